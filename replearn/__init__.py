@@ -1,0 +1,24 @@
+"""replearn: repetitive (iterative) learning control of robot manipulators from any URDF."""
+
+from replearn.errors import ReplearnError
+from replearn.history import History
+from replearn.learning import learn
+from replearn.loading import load_robot
+from replearn.robot import Robot
+from replearn.simulate import DivergenceError, MeasurementNoise, TrialSettings, run_trial
+from replearn.trajectory import Trajectory
+from replearn.trial import Trial
+
+__all__ = [
+    "DivergenceError",
+    "History",
+    "MeasurementNoise",
+    "ReplearnError",
+    "Robot",
+    "Trajectory",
+    "Trial",
+    "TrialSettings",
+    "learn",
+    "load_robot",
+    "run_trial",
+]

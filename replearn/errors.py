@@ -1,0 +1,8 @@
+"""The one root exception of replearn."""
+
+
+class ReplearnError(Exception):
+    """Anything replearn refuses to do, with a message that says what is wrong and how to fix it.
+
+    The command line prints the message on one line and exits with status 2.
+    """

@@ -1,0 +1,69 @@
+"""What every plant offers the trial loop: a state, its derivative, and what is measured."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from replearn.robot import Robot
+
+
+class Measurement(NamedTuple):
+    """What a controller sees at one sample.
+
+    Attributes:
+        q: link positions, rad (or m), shape (dof,).
+        v: link velocities, rad/s (or m/s), shape (dof,).
+        motor_q: motor positions (flexible joints), rad, or None.
+        motor_v: motor velocities (flexible joints), rad/s, or None.
+        force: measured contact force (N), shape (m,), or None.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    motor_q: np.ndarray | None = None
+    motor_v: np.ndarray | None = None
+    force: np.ndarray | None = None
+
+
+class Plant(ABC):
+    """A system the controller drives: a state x = (positions, velocities) and x' = f(x, u).
+
+    The state vector is laid out positions first, then velocities of the same length, so
+    that the semi-implicit Euler integrator can treat any plant.
+    """
+
+    #: the rigid robot this plant is made of (the link side of a flexible-joint robot).
+    robot: Robot
+
+    @property
+    def dof(self) -> int:
+        """Number of commands (torques), one per actuated joint."""
+        return self.robot.dof
+
+    @property
+    def kind(self) -> str:
+        """A word for what this plant is: 'rigid', 'flexible', 'constrained', 'contact'."""
+        return "rigid"
+
+    @abstractmethod
+    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """The state at rest on the desired motion's start (q0, v0) of the links."""
+
+    @abstractmethod
+    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """X' under the command u held constant."""
+
+    @abstractmethod
+    def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:
+        """What the sensors read in state x while u is applied (u matters for a force)."""
+
+    @abstractmethod
+    def with_robot(self, robot: Robot) -> Plant:
+        """The same plant around another rigid robot (e.g. carrying another payload)."""
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Put a state back on the plant's manifold after a step; nothing to do by default."""
+        return x

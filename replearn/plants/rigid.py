@@ -1,0 +1,42 @@
+"""The rigid robot of (4.1): M(q) q'' + C(q, q') q' + g(q) = u."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from replearn.plants.base import Measurement, Plant
+from replearn.robot import Robot
+
+
+class RigidPlant(Plant):
+    """A rigid serial robot driven by joint torques; it measures q and q'."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self._n = robot.dof
+        # Bound once: the derivative is the hot path of every trial (4 calls per RK4 step).
+        self._model, self._data = robot.model, robot.data
+        self._cfg = robot.configuration
+
+    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """X = (q, q')."""
+        return np.concatenate([q0, v0]).astype(float)
+
+    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(q', q'') with q'' from the articulated body algorithm."""
+        n = self._n
+        q, v = x[:n], x[n:]
+        out = np.empty(2 * n)
+        out[:n] = v
+        out[n:] = pin.aba(self._model, self._data, self._cfg(q), v, u)
+        return out
+
+    def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:
+        """Link positions and velocities."""
+        n = self._n
+        return Measurement(x[:n].copy(), x[n:].copy())
+
+    def with_robot(self, robot: Robot) -> RigidPlant:
+        """The same plant around another robot."""
+        return RigidPlant(robot)

@@ -1,0 +1,295 @@
+"""A serial robot loaded into Pinocchio, with the dynamics the thesis's controllers use.
+
+Coordinates: every public function here takes joint coordinates ``q`` with one entry per
+degree of freedom (``dof = model.nv``): angles in rad for revolute and continuous joints,
+metres for prismatic ones. Pinocchio stores a continuous joint as (cos, sin), so its
+configuration vector can be longer (``nq > nv``, the Kinova arm); :meth:`Robot.configuration`
+maps our coordinates to Pinocchio's, and nothing else in replearn needs to know.
+
+The equation of motion is the thesis's (4.1): ``M(q) q'' + C(q, q') q' + g(q) = u``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from replearn.errors import ReplearnError
+
+_FRAME_HINTS = ("tcp", "tool0", "end_effector", "ee_link", "link_eef", "ee", "tip", "hand")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits read from the URDF, one entry per degree of freedom.
+
+    Attributes:
+        lower: lowest position (rad or m); -inf where the joint is unbounded.
+        upper: highest position (rad or m); +inf where unbounded.
+        velocity: largest speed (rad/s or m/s); +inf where the URDF gives none.
+        effort: largest torque or force (N m or N); +inf where the URDF gives none.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    @property
+    def has_effort(self) -> bool:
+        """Whether the URDF limits the effort of at least one joint."""
+        return bool(np.any(np.isfinite(self.effort)))
+
+
+class Robot:
+    """A fixed-base serial robot: Pinocchio model and data, an end-effector frame, limits.
+
+    Make one with :func:`replearn.load_robot`. A Robot is cheap to copy with other inertial
+    parameters (:meth:`nominal`, :meth:`with_payload`), which is how a controller's model is
+    made to differ from the true plant.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        name: str,
+        *,
+        source: str | None = None,
+        ee_frame: str | None = None,
+        reference: np.ndarray | None = None,
+        package_dirs: Sequence[str] = (),
+        locked: tuple[tuple[str, ...], np.ndarray] | None = None,
+    ) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.source = source
+        self.package_dirs = tuple(package_dirs)
+        # (names of the joints locked, full-model configuration they were locked at):
+        # what the viewer needs to rebuild the same reduced geometry.
+        self.locked = locked
+        self.dof = model.nv
+        self._continuous = [(j.idx_q, j.idx_v) for j in model.joints[1:] if j.nq == 2 and j.nv == 1]
+        self.ee_frame = ee_frame if ee_frame is not None else _default_frame(model)
+        if not model.existFrame(self.ee_frame):
+            names = [f.name for f in model.frames]
+            raise ReplearnError(
+                f"{name}: no frame named '{self.ee_frame}'. Frames: {', '.join(names)}."
+            )
+        self.ee_frame_id = model.getFrameId(self.ee_frame)
+        self.limits = _limits(model, self._continuous)
+        self.reference = (
+            np.asarray(reference, dtype=float)
+            if reference is not None
+            else _middle_of_limits(self.limits)
+        )
+        self.joint_names = [model.names[i] for i in range(1, model.njoints)]
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, ee_frame={self.ee_frame!r})"
+
+    # -- coordinates ---------------------------------------------------------------------
+    def configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration vector (length nq) for joint coordinates ``q`` (length nv)."""
+        if not self._continuous:
+            return q
+        out = np.empty(self.model.nq)
+        iq = iv = 0
+        for jq, jv in self._continuous:
+            n = jv - iv
+            out[iq : iq + n] = q[iv:jv]
+            out[jq] = np.cos(q[jv])
+            out[jq + 1] = np.sin(q[jv])
+            iq, iv = jq + 2, jv + 1
+        out[iq:] = q[iv:]
+        return out
+
+    # -- dynamics (4.1) ------------------------------------------------------------------
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia M(q) by the composite rigid body algorithm, (dof, dof)."""
+        M = pin.crba(self.model, self.data, self.configuration(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis matrix C(q, q') of (4.1), the one for which M' - 2C is skew-symmetric."""
+        return pin.computeCoriolisMatrix(self.model, self.data, self.configuration(q), v).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity torque g(q) of (4.1), N m (or N)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, self.configuration(q)).copy()
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, q') q' + g(q), N m."""
+        return pin.nonLinearEffects(self.model, self.data, self.configuration(q), v).copy()
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Torque u = M(q) a + C(q, q') q' + g(q) by RNEA, N m."""
+        return pin.rnea(self.model, self.data, self.configuration(q), v, a).copy()
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Acceleration q'' = M^-1 (u - C q' - g) by the articulated body algorithm, rad/s^2."""
+        return pin.aba(self.model, self.data, self.configuration(q), v, u).copy()
+
+    def regressor(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Joint-torque regressor Y(q, q', q'') with Y theta = u (the linearity of Property 1)."""
+        return pin.computeJointTorqueRegressor(
+            self.model, self.data, self.configuration(q), v, a
+        ).copy()
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """Inertial parameter vector theta of :meth:`regressor`: 10 per joint body.
+
+        Per body: mass, first moments m c (x, y, z), inertia about the joint frame
+        (xx, xy, yy, xz, yz, zz), as Pinocchio orders them.
+        """
+        return np.concatenate([b.toDynamicParameters() for b in self.model.inertias[1:]])
+
+    # -- a frame -------------------------------------------------------------------------
+    def _frame_id(self, frame: str | None) -> int:
+        if frame is None:
+            return self.ee_frame_id
+        if not self.model.existFrame(frame):
+            raise ReplearnError(f"{self.name}: no frame named '{frame}'.")
+        return self.model.getFrameId(frame)
+
+    def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """World position of a frame (the end effector by default), m."""
+        fid = self._frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, self.configuration(q))
+        return self.data.oMf[fid].translation.copy()
+
+    def frame_rotation(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """World orientation of a frame as a 3x3 rotation matrix."""
+        fid = self._frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, self.configuration(q))
+        return self.data.oMf[fid].rotation.copy()
+
+    def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Jacobian (6, dof) of a frame, linear rows first, in world-aligned axes at the frame."""
+        fid = self._frame_id(frame)
+        return pin.computeFrameJacobian(
+            self.model, self.data, self.configuration(q), fid, pin.LOCAL_WORLD_ALIGNED
+        ).copy()
+
+    def frame_drift(self, q: np.ndarray, v: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """Drift J'(q, q') q' (6,) of a frame: its classical acceleration when q'' = 0.
+
+        Linear part in m/s^2, angular in rad/s^2, world-aligned axes, so that the frame's
+        acceleration is ``J q'' + J' q'``.
+        """
+        fid = self._frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, self.configuration(q), v, np.zeros(self.dof))
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+        return acc.vector.copy()
+
+    # -- other models of the same robot ---------------------------------------------------
+    def copy_with(self, model: pin.Model, name: str) -> Robot:
+        """A Robot like this one (frame, limits, reference) around another Pinocchio model."""
+        return Robot(
+            model,
+            name,
+            source=self.source,
+            ee_frame=self.ee_frame,
+            reference=self.reference,
+            package_dirs=self.package_dirs,
+            locked=self.locked,
+        )
+
+    def with_payload(self, mass: float, radius: float = 0.03) -> Robot:
+        """A copy carrying a solid sphere of ``mass`` kg at the end-effector frame.
+
+        A negative mass removes load (used to vary a payload); the body it is added to must
+        keep a positive mass.
+        """
+        if mass == 0.0:
+            return self.copy_with(pin.Model(self.model), self.name)
+        model = pin.Model(self.model)
+        frame = model.frames[self.ee_frame_id]
+        sphere = pin.Inertia.FromSphere(abs(mass), radius)
+        sphere = pin.Inertia(mass, sphere.lever, sphere.inertia * np.sign(mass))
+        joint = frame.parentJoint
+        model.inertias[joint] = model.inertias[joint] + frame.placement.act(sphere)
+        if model.inertias[joint].mass <= 0.0:
+            raise ReplearnError(
+                f"{self.name}: removing {-mass} kg leaves the last body with no mass; "
+                "use a smaller payload change."
+            )
+        return self.copy_with(model, f"{self.name}+{mass:g}kg")
+
+    def nominal(self, model_error: float = 0.0, payload: float = 0.0) -> Robot:
+        """The model a controller believes in: masses and inertias off by up to ``model_error``.
+
+        Body i's mass and inertia (about its centre of mass, which stays where it is) are
+        scaled by ``1 + model_error * s_i`` with a fixed pattern ``s_i`` of alternating sign
+        and varying size in [0.5, 1], so the same call always gives the same model and the
+        errors do not cancel into a plain scale. ``payload`` (kg) is then added at the end
+        effector (:meth:`with_payload`).
+
+        Args:
+            model_error: relative size of the error, in [0, 1).
+            payload: extra mass at the end effector, kg.
+        """
+        if not 0.0 <= model_error < 1.0:
+            raise ReplearnError(
+                f"model_error must be in [0, 1) (a fraction, 0.2 for 20 %); got {model_error}."
+            )
+        model = pin.Model(self.model)
+        for i in range(1, model.njoints):
+            f = 1.0 + model_error * model_error_pattern(i - 1)
+            inertia = model.inertias[i]
+            model.inertias[i] = pin.Inertia(
+                inertia.mass * f, inertia.lever.copy(), inertia.inertia * f
+            )
+        label = f"{self.name} (nominal, error {model_error:g})" if model_error else self.name
+        robot = self.copy_with(model, label)
+        return robot.with_payload(payload) if payload else robot
+
+
+def model_error_pattern(i: int) -> float:
+    """The sign and size (in [-1, -0.5] or [0.5, 1]) of the model error of body ``i``."""
+    golden = 0.6180339887498949
+    size = 1.0 - 0.5 * ((i * golden) % 1.0)
+    return size if i % 2 == 0 else -size
+
+
+def _default_frame(model: pin.Model) -> str:
+    """The end effector: a frame named like one, else the last body frame of the last joint."""
+    last_joint = model.njoints - 1
+    candidates = [f for f in model.frames if f.parentJoint == last_joint]
+    for hint in _FRAME_HINTS:
+        for frame in reversed(candidates):
+            if hint in frame.name.lower():
+                return frame.name
+    bodies = [f for f in candidates if f.type == pin.FrameType.BODY]
+    return (bodies or candidates)[-1].name
+
+
+def _limits(model: pin.Model, continuous: list[tuple[int, int]]) -> Limits:
+    """Limits per degree of freedom; Pinocchio's placeholder values become +-inf."""
+    lower = np.full(model.nv, -np.inf)
+    upper = np.full(model.nv, np.inf)
+    cont_v = {jv for _, jv in continuous}
+    for j in model.joints[1:]:
+        if j.idx_v in cont_v:
+            continue
+        lo = model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq]
+        hi = model.upperPositionLimit[j.idx_q : j.idx_q + j.nq]
+        lower[j.idx_v : j.idx_v + j.nv] = np.where(np.abs(lo) > 1e10, -np.inf, lo)
+        upper[j.idx_v : j.idx_v + j.nv] = np.where(np.abs(hi) > 1e10, np.inf, hi)
+    velocity = np.where(
+        (model.velocityLimit <= 0) | (model.velocityLimit > 1e10), np.inf, model.velocityLimit
+    )
+    effort = np.where(
+        (model.effortLimit <= 0) | (model.effortLimit > 1e10), np.inf, model.effortLimit
+    )
+    return Limits(lower, upper, velocity.copy(), effort.copy())
+
+
+def _middle_of_limits(limits: Limits) -> np.ndarray:
+    bounded = np.isfinite(limits.lower) & np.isfinite(limits.upper)
+    middle = 0.5 * (np.where(bounded, limits.lower, 0.0) + np.where(bounded, limits.upper, 0.0))
+    return middle

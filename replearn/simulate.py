@@ -1,0 +1,159 @@
+"""One trial: the plant from the desired start, the command held over each sample."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from replearn.controllers.base import Controller
+from replearn.errors import ReplearnError
+from replearn.integrators import integrator
+from replearn.plants.base import Plant
+from replearn.trajectory import Trajectory
+from replearn.trial import Trial
+
+
+class DivergenceError(ReplearnError):
+    """A trial blew up (NaN or an absurd state); the message names trial, time and joint."""
+
+
+@dataclass(frozen=True)
+class MeasurementNoise:
+    """Gaussian sensor noise, relative as in the thesis's ch. 8 (5 % position, 10 % velocity).
+
+    The standard deviation on joint j is ``position`` times the RMS over the trial of the
+    desired position of joint j (``velocity`` times that of the desired velocity); relative to
+    the motion, not to the instantaneous value, which passes through zero.
+    """
+
+    position: float = 0.05
+    velocity: float = 0.10
+
+    def __post_init__(self) -> None:
+        if not (self.position >= 0 and self.velocity >= 0):
+            raise ReplearnError(
+                f"noise fractions must be >= 0; got position {self.position}, "
+                f"velocity {self.velocity} (0.05 means 5 %)."
+            )
+
+
+@dataclass(frozen=True)
+class TrialSettings:
+    """How a trial is run.
+
+    Attributes:
+        integrator: 'rk4' (default) or 'euler' (semi-implicit).
+        saturate: clip the command at the URDF's effort limits (where it has them).
+        noise: sensor noise, or None.
+        initial_error: added to the desired initial position (rad), scalar or per joint;
+            0 is the ILC reset x_k(0) = x_d(0).
+        divergence_limit: a |state| above this (rad, rad/s) ends the trial with an error.
+    """
+
+    integrator: str = "rk4"
+    saturate: bool = True
+    noise: MeasurementNoise | None = None
+    initial_error: float | tuple[float, ...] = 0.0
+    divergence_limit: float = 1e4
+
+    def __post_init__(self) -> None:
+        integrator(self.integrator)  # fails early on an unknown name
+
+
+def run_trial(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    index: int = 1,
+    settings: TrialSettings | None = None,
+    rng: np.random.Generator | None = None,
+    force_desired: np.ndarray | None = None,
+) -> Trial:
+    """Run one trial and return its time series.
+
+    The controller is asked for a command at t_0..t_{N-1} from what the sensors read; the
+    command (saturated at the effort limits if ``settings.saturate``) is held while the plant
+    is integrated over the step.
+
+    Raises:
+        DivergenceError: the state became NaN or absurd.
+    """
+    settings = settings or TrialSettings()
+    rng = rng if rng is not None else np.random.default_rng(0)
+    step = integrator(settings.integrator)
+    n, N, dt = plant.dof, trajectory.steps, trajectory.dt
+    q0 = trajectory.q[0] + np.asarray(settings.initial_error, float)
+    x = plant.initial_state(q0, trajectory.v[0].copy())
+    limits = plant.robot.limits
+    effort = limits.effort if settings.saturate and limits.has_effort else None
+    noise = settings.noise
+    if noise is not None:
+        sigma_q = noise.position * np.sqrt(np.mean(trajectory.q**2, axis=0))
+        sigma_v = noise.velocity * np.sqrt(np.mean(trajectory.v**2, axis=0))
+
+    q, v = np.empty((N + 1, n)), np.empty((N + 1, n))
+    qm, vm = np.empty((N + 1, n)), np.empty((N + 1, n))
+    u_all, fb_all, ff_all = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
+    motor_q = motor_v = force = None
+    saturated = 0
+    u = np.zeros(n)
+    limit = settings.divergence_limit
+    controller.start_trial(index)
+    for i in range(N + 1):
+        y = plant.measure(x, u)
+        q[i], v[i] = y.q, y.v
+        if noise is not None:
+            y = y._replace(
+                q=y.q + sigma_q * rng.standard_normal(n), v=y.v + sigma_v * rng.standard_normal(n)
+            )
+        qm[i], vm[i] = y.q, y.v
+        if y.motor_q is not None:
+            if motor_q is None:
+                motor_q, motor_v = np.empty((N + 1, n)), np.empty((N + 1, n))
+            motor_q[i], motor_v[i] = y.motor_q, y.motor_v
+        if y.force is not None:
+            if force is None:
+                force = np.empty((N + 1, y.force.size))
+            force[i] = y.force
+        if i == N:
+            break
+        fb, ff = controller.command(i, y)
+        u = fb + ff
+        if effort is not None and np.any(np.abs(u) > effort):
+            u = np.clip(u, -effort, effort)
+            saturated += 1
+        fb_all[i], ff_all[i], u_all[i] = fb, ff, u
+        x = plant.project(step(plant, x, u, dt))
+        if not np.abs(x).max() < limit:
+            _diverged(plant, x, index, trajectory.t[i + 1])
+    trial = Trial(
+        index=index,
+        desired=trajectory,
+        q=q,
+        v=v,
+        q_measured=qm,
+        v_measured=vm,
+        u=u_all,
+        u_feedback=fb_all,
+        u_feedforward=ff_all,
+        saturated_steps=saturated,
+        motor_q=motor_q,
+        motor_v=motor_v,
+        force=force,
+        force_desired=force_desired,
+    )
+    trial.extras.update(controller.record())
+    return trial
+
+
+def _diverged(plant: Plant, x: np.ndarray, index: int, t: float) -> None:
+    bad = np.flatnonzero(~(np.abs(x) < 1e300) | (np.abs(x) == np.abs(x).max()))
+    k = int(bad[0]) if bad.size else 0
+    n = plant.dof
+    joint = plant.robot.joint_names[k % n]
+    what = "velocity" if (k // n) % 2 else "position"
+    raise DivergenceError(
+        f"trial {index} diverged at t = {t:.4f} s: joint '{joint}' {what} reached {x[k]:.3g}. "
+        "Lower the gains or the learning rate, shorten dt, or check the model error."
+    )
