@@ -1,6 +1,6 @@
 """replearn: repetitive (iterative) learning control of robot manipulators from any URDF."""
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.history import History
 from replearn.learning import learn
 from replearn.loading import load_robot
@@ -14,6 +14,7 @@ __all__ = [
     "History",
     "MeasurementNoise",
     "ReplearnError",
+    "ReplearnWarning",
     "Robot",
     "Trajectory",
     "Trial",

@@ -6,3 +6,7 @@ class ReplearnError(Exception):
 
     The command line prints the message on one line and exits with status 2.
     """
+
+
+class ReplearnWarning(UserWarning):
+    """Something replearn can do but advises against (a convergence condition that fails)."""
