@@ -135,9 +135,9 @@ class Robot:
 
     def regressor(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Joint-torque regressor Y(q, q', q'') with Y theta = u (the linearity of Property 1)."""
-        return pin.computeJointTorqueRegressor(
-            self.model, self.data, self.configuration(q), v, a
-        ).copy()
+        Y = pin.computeJointTorqueRegressor(self.model, self.data, self.configuration(q), v, a)
+        # Pinocchio hands a one-row matrix back as a vector (one-dof robots): keep it 2-D.
+        return np.array(Y).reshape(self.dof, -1)
 
     @property
     def parameters(self) -> np.ndarray:
@@ -171,9 +171,11 @@ class Robot:
     def frame_jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """Jacobian (6, dof) of a frame, linear rows first, in world-aligned axes at the frame."""
         fid = self._frame_id(frame)
-        return pin.computeFrameJacobian(
+        J = pin.computeFrameJacobian(
             self.model, self.data, self.configuration(q), fid, pin.LOCAL_WORLD_ALIGNED
-        ).copy()
+        )
+        # Pinocchio hands a one-column matrix back as a vector (one-dof robots): keep it 2-D.
+        return np.array(J).reshape(6, self.dof)
 
     def frame_drift(self, q: np.ndarray, v: np.ndarray, frame: str | None = None) -> np.ndarray:
         """Drift J'(q, q') q' (6,) of a frame: its classical acceleration when q'' = 0.
@@ -278,8 +280,11 @@ def _limits(model: pin.Model, continuous: list[tuple[int, int]]) -> Limits:
             continue
         lo = model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq]
         hi = model.upperPositionLimit[j.idx_q : j.idx_q + j.nq]
-        lower[j.idx_v : j.idx_v + j.nv] = np.where(np.abs(lo) > 1e10, -np.inf, lo)
-        upper[j.idx_v : j.idx_v + j.nv] = np.where(np.abs(hi) > 1e10, np.inf, hi)
+        # lower >= upper (e.g. both 0, as in example-robot-data's double pendulum) is a
+        # placeholder for "no limit": a joint with that range could not move at all.
+        empty = lo >= hi
+        lower[j.idx_v : j.idx_v + j.nv] = np.where((np.abs(lo) > 1e10) | empty, -np.inf, lo)
+        upper[j.idx_v : j.idx_v + j.nv] = np.where((np.abs(hi) > 1e10) | empty, np.inf, hi)
     velocity = np.where(
         (model.velocityLimit <= 0) | (model.velocityLimit > 1e10), np.inf, model.velocityLimit
     )
