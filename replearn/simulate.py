@@ -93,12 +93,14 @@ def run_trial(
         sigma_v = noise.velocity * np.sqrt(np.mean(trajectory.v**2, axis=0))
 
     q, v = np.empty((N + 1, n)), np.empty((N + 1, n))
-    qm, vm = np.empty((N + 1, n)), np.empty((N + 1, n))
+    # Without noise the sensors read the true state: copied once at the end, not per step.
+    qm, vm = (np.empty((N + 1, n)), np.empty((N + 1, n))) if noise is not None else (q, v)
     u_all, fb_all, ff_all = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     motor_q = motor_v = force = None
     saturated = 0
     u = np.zeros(n)
     limit = settings.divergence_limit
+    limit2 = limit * limit
     controller.start_trial(index)
     for i in range(N + 1):
         y = plant.measure(x, u)
@@ -107,7 +109,7 @@ def run_trial(
             y = y._replace(
                 q=y.q + sigma_q * rng.standard_normal(n), v=y.v + sigma_v * rng.standard_normal(n)
             )
-        qm[i], vm[i] = y.q, y.v
+            qm[i], vm[i] = y.q, y.v
         if y.motor_q is not None:
             if motor_q is None:
                 motor_q, motor_v = np.empty((N + 1, n)), np.empty((N + 1, n))
@@ -120,20 +122,21 @@ def run_trial(
             break
         fb, ff = controller.command(i, y)
         u = fb + ff
-        if effort is not None and np.any(np.abs(u) > effort):
+        if effort is not None and (np.abs(u) > effort).any():
             u = np.clip(u, -effort, effort)
             saturated += 1
         fb_all[i], ff_all[i], u_all[i] = fb, ff, u
         x = plant.project(step(plant, x, u, dt))
-        if not np.abs(x).max() < limit:
+        # x.x < limit^2 implies max|x| < limit (and is False for NaN): a cheap first test.
+        if not x.dot(x) < limit2 and not np.abs(x).max() < limit:
             _diverged(plant, x, index, trajectory.t[i + 1])
     trial = Trial(
         index=index,
         desired=trajectory,
         q=q,
         v=v,
-        q_measured=qm,
-        v_measured=vm,
+        q_measured=qm if noise is not None else q.copy(),
+        v_measured=vm if noise is not None else v.copy(),
         u=u_all,
         u_feedback=fb_all,
         u_feedforward=ff_all,

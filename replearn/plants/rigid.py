@@ -17,7 +17,8 @@ class RigidPlant(Plant):
         self._n = robot.dof
         # Bound once: the derivative is the hot path of every trial (4 calls per RK4 step).
         self._model, self._data = robot.model, robot.data
-        self._cfg = robot.configuration
+        # Our coordinates are Pinocchio's unless a continuous joint is stored as (cos, sin).
+        self._cfg = robot.configuration if robot.model.nq != robot.dof else None
 
     def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """X = (q, q')."""
@@ -29,7 +30,8 @@ class RigidPlant(Plant):
         q, v = x[:n], x[n:]
         out = np.empty(2 * n)
         out[:n] = v
-        out[n:] = pin.aba(self._model, self._data, self._cfg(q), v, u)
+        cfg = self._cfg
+        out[n:] = pin.aba(self._model, self._data, q if cfg is None else cfg(q), v, u)
         return out
 
     def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:
