@@ -7,10 +7,12 @@ we check what a simulation needs and say what to change.
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 import yourdfpy
+from lxml import etree
 
 from replearn.errors import ReplearnError
 
@@ -34,13 +36,11 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
             f"{label}: no such file. Give the path to a .urdf file, the name of a robot in "
             "robots/, or an example-robot-data name (`replearn robots` lists them)."
         )
+    data = text.encode() if is_xml else Path(text).read_bytes()
+    _check_xml(data, label)
     try:
-        if is_xml:
-            import io
-
-            return yourdfpy.URDF.load(io.StringIO(text), build_scene_graph=False, load_meshes=False)
         return yourdfpy.URDF.load(
-            text,
+            io.BytesIO(data),
             build_scene_graph=False,
             load_meshes=False,
             build_collision_scene_graph=False,
@@ -51,6 +51,33 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
             f"{label}: not a valid URDF ({type(exc).__name__}: {exc}). Check that the file is "
             "well-formed XML with a <robot> root, and that every joint names existing links."
         ) from exc
+
+
+def _check_xml(data: bytes, label: str) -> None:
+    """Refuse a document that is not well-formed XML with a <robot> root.
+
+    yourdfpy silently recovers from broken XML (a truncated file reads as a robot with fewer
+    links), so the document is parsed strictly first. Undeclared namespace prefixes (xacro
+    leftovers) are the one slip let through: Pinocchio's parser ignores them too.
+    """
+    parser = etree.XMLParser(recover=True)
+    root = etree.fromstring(data, parser=parser) if data.strip() else None
+    errors = [
+        e
+        for e in parser.error_log
+        if e.domain_name != "NAMESPACE" and e.level >= etree.ErrorLevels.ERROR
+    ]
+    if errors or root is None:
+        where = f"line {errors[0].line}: {errors[0].message}" if errors else "the file is empty"
+        raise ReplearnError(
+            f"{label}: not well-formed XML ({where}). Fix the XML there (a URDF is an XML "
+            "document with a <robot> root)."
+        )
+    if etree.QName(root).localname != "robot":
+        raise ReplearnError(
+            f"{label}: the root element is <{etree.QName(root).localname}>, not <robot>: this "
+            "is not a URDF. Give a URDF file (an XML document with a <robot> root)."
+        )
 
 
 def check_urdf(urdf: yourdfpy.URDF, label: str) -> None:
@@ -94,8 +121,18 @@ def check_urdf(urdf: yourdfpy.URDF, label: str) -> None:
                 "kg m^2 that break the triangle inequality (the largest exceeds the sum of the "
                 "other two), which no body can have. Fix its <inertia>."
             )
+    links = {link.name for link in robot.links}
+    for joint in robot.joints:
+        for role, name in (("parent", joint.parent), ("child", joint.child)):
+            if name not in links:
+                raise ReplearnError(
+                    f"{label}: joint '{joint.name}' has {role} link '{name}', which the file "
+                    "does not define. Add a <link name=...> of that name or fix the joint's "
+                    f"<{role} link=...>."
+                )
     if not any(j.type in MOVING_JOINT_TYPES for j in robot.joints):
         raise ReplearnError(
-            f"{label}: the robot has no moving joint (only fixed or floating ones); a learning "
-            "controller needs at least one revolute, continuous or prismatic joint."
+            f"{label}: the robot has no moving joint (only fixed or floating ones), so there "
+            "is nothing to control. Make the joints that should move revolute, continuous or "
+            "prismatic (<joint type=...>)."
         )
