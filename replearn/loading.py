@@ -167,25 +167,31 @@ def robot_from_model(
     missing = [n for n in lock if n not in joint_names]
     if missing:
         raise ReplearnError(
-            f"{label}: cannot lock {missing}: no such joint. Joints: {', '.join(joint_names)}."
+            f"{label}: cannot lock {missing}: no such moving joint (fixed joints are fixed "
+            f"already). Pick names from: {', '.join(joint_names)}."
         )
     to_lock = set(lock)
+    gripper = set()
     for i, joint in enumerate(model.joints[1:], start=1):
         lowered = model.names[i].lower()
-        if joint.nv not in (1,) or (lock_gripper and any(h in lowered for h in GRIPPER_HINTS)):
-            # Floating or planar roots are fixed to the world; grippers are held closed.
+        if joint.nv != 1:  # floating or planar roots are fixed to the world
             to_lock.add(model.names[i])
+        elif lock_gripper and any(h in lowered for h in GRIPPER_HINTS):
+            gripper.add(model.names[i])  # grippers are held closed
+    # A robot that is all "finger" (finger_edu) is not an arm with a gripper: keep it moving.
+    if len(to_lock | gripper) < model.njoints - 1:
+        to_lock |= gripper
     locked = None
     if to_lock:
-        ids = [model.getJointId(n) for n in to_lock]
-        if len(ids) == model.njoints - 1:
+        if len(to_lock) == model.njoints - 1:
             raise ReplearnError(
                 f"{label}: locking {sorted(to_lock)} leaves no moving joint. Unlock one "
                 "(lock_gripper=False, or fewer names in lock)."
             )
         full_reference = reference.copy()
         full_model = model
-        model = pin.buildReducedModel(full_model, ids, full_reference)
+        ids = [full_model.getJointId(n) for n in to_lock]
+        model = pin.buildReducedModel(_unclash_joint_frames(full_model, ids), ids, full_reference)
         reference = _reduced_reference(full_model, model, full_reference)
         locked = (tuple(sorted(to_lock)), full_reference)
     robot = Robot(
@@ -203,6 +209,29 @@ def robot_from_model(
         robot.reference = q_ref
     check_regular(robot, label)
     return robot
+
+
+def _unclash_joint_frames(model: pin.Model, ids: Sequence[int]) -> pin.Model:
+    """A copy in which the joints ``ids`` have names no other frame has.
+
+    pin.buildReducedModel looks a locked joint's frame up by name alone and fails when a body
+    has the same name (so100: joint and link "gripper"); the joint is renamed "<name>_joint".
+    """
+    names = [f.name for f in model.frames]
+    clashing = [j for j in ids if names.count(model.names[j]) > 1]
+    if not clashing:
+        return model
+    model = pin.Model(model)
+    for j in clashing:
+        old, new = model.names[j], model.names[j] + "_joint"
+        while new in names:
+            new += "_"
+        model.names[j] = new
+        for k, frame in enumerate(model.frames):
+            if frame.name == old and frame.type == pin.FrameType.JOINT and frame.parentJoint == j:
+                frame.name = new
+                model.frames[k] = frame
+    return model
 
 
 def _reduced_reference(full: pin.Model, reduced: pin.Model, q_full: np.ndarray) -> np.ndarray:

@@ -79,7 +79,7 @@ class Robot:
             raise ReplearnError(
                 f"{name}: no frame named '{self.ee_frame}'. Frames: {', '.join(names)}."
             )
-        self.ee_frame_id = model.getFrameId(self.ee_frame)
+        self.ee_frame_id = _find_frame(model, self.ee_frame)
         self.limits = _limits(model, self._continuous)
         self.reference = (
             np.asarray(reference, dtype=float)
@@ -154,7 +154,7 @@ class Robot:
             return self.ee_frame_id
         if not self.model.existFrame(frame):
             raise ReplearnError(f"{self.name}: no frame named '{frame}'.")
-        return self.model.getFrameId(frame)
+        return _find_frame(self.model, frame)
 
     def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """World position of a frame (the end effector by default), m."""
@@ -256,6 +256,20 @@ def model_error_pattern(i: int) -> float:
     golden = 0.6180339887498949
     size = 1.0 - 0.5 * ((i * golden) % 1.0)
     return size if i % 2 == 0 else -size
+
+
+def _find_frame(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; a body's frame where a joint or a fixed joint shares it.
+
+    (model.getFrameId refuses a name that several frames have, so100's "gripper".)
+    """
+    order = (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT)
+    matches = [k for k, f in enumerate(model.frames) if f.name == name]
+    rank = {
+        k: order.index(model.frames[k].type) if model.frames[k].type in order else 3
+        for k in matches
+    }
+    return min(matches, key=lambda k: (rank[k], k))
 
 
 def _default_frame(model: pin.Model) -> str:
