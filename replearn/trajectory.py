@@ -77,10 +77,10 @@ class Trajectory:
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
     """Sample times 0, dt, ..., duration (duration rounded to a whole number of steps)."""
-    if not dt > 0:
-        raise ReplearnError(f"dt must be > 0 s; got {dt}. The default is 0.001 s.")
-    if not duration > 0:
-        raise ReplearnError(f"duration must be > 0 s; got {duration}.")
+    if not 0 < dt < np.inf:
+        raise ReplearnError(f"dt must be > 0 s and finite; got {dt}. The default is 0.001 s.")
+    if not 0 < duration < np.inf:
+        raise ReplearnError(f"duration must be > 0 s and finite; got {duration}.")
     steps = int(round(duration / dt))
     if steps < 2:
         raise ReplearnError(f"duration {duration} s at dt {dt} s is fewer than two steps.")
