@@ -1,0 +1,199 @@
+"""The two-operational-modes controller of chapters 3-4, (4.11)-(4.27), and its one-mode relative.
+
+Per trial k and sample t (all vectors per joint, gains diagonal):
+
+- v_k = q_d' - lambda e_k (4.11), e_k = q_k - q_d
+- r_k = e_k' + lambda e_k (4.12)
+- S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t) (4.27)
+- u_k = S_hat_k - kp r_k - beta r_k |e_k|^2 (4.24)-(4.26), |e_k| the norm over all joints
+
+The update (4.27) is made *within* trial k, at each sample, from the value S_hat_{k-1}(t)
+stored at the same t of the previous trial: the current r_k acts at once through -K_L r_k
+(the single operational mode, a feedback of total gain kp + K_L on r), and the stored profile
+carries what was learned to the next trial (the repetitive operational mode). Written out,
+u_k = u_{k-1} - kp (r_k - r_{k-1}) - K_L r_k - (f_k - f_{k-1}), the thesis's (4.48).
+
+Reading of the OCR: (4.27) is printed without its time argument; the proof of Theorem 4.1
+(the Lyapunov term integrated over [(k-1)T, kT] in (4.34), and (4.32)) and of Theorem 4.2
+((4.47)-(4.48)) compare S_hat of consecutive trials at the same time t, which is the reading
+used here. The sign of (4.27) follows from (4.37): with u = S_hat - ..., the closed loop (4.30)
+has M r' + (C + kp) r = S_hat - S - f, so a positive r (the arm ahead of the motion) must
+lower S_hat, hence the minus sign.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from replearn.controllers.base import Controller, Task
+from replearn.errors import ReplearnError
+from replearn.gains import joint_inertia, per_joint
+from replearn.plants.base import Measurement
+from replearn.robot import Robot
+from replearn.trial import Trial
+
+Gain = float | Sequence[float] | None
+
+#: where S_hat_0 comes from.
+STARTS = ("model", "desired", "zero")
+
+#: w of the default gains, rad/s (our choice). 15 rather than the PD's 10: on the Kinova the
+#: wrist's gravity stiffness (sqrt(dg/dq / m) = 8 rad/s) is too close to 10 rad/s and its
+#: error then falls slowly and not monotonically over ten trials; at 15 every arm we ship
+#: converges monotonically (two_link_ch4/ch8, panda, ur5, kinova, z1).
+DEFAULT_BANDWIDTH = 15.0
+
+#: |e| (rad) at which the default robust term beta r |e|^2 equals kp r (our choice).
+ROBUST_ERROR_SCALE = 0.1
+
+
+def inertia_along(model: Robot, q: np.ndarray, samples: int = 21) -> np.ndarray:
+    """The largest inertia each joint sees along the motion q (steps + 1, dof), diag M.
+
+    Gains are scaled by it (our choice) rather than by the inertia at the start: on an arm
+    whose light joints carry the others (a wrist, the Kinova's first joint) the inertia
+    seen changes several-fold along the motion, and gains set at a light posture leave the
+    joint with a fraction of the intended bandwidth where it is heavy.
+    """
+    rows = np.linspace(0, len(q) - 1, min(samples, len(q))).round().astype(int)
+    return np.max([joint_inertia(model, q[i]) for i in rows], axis=0)
+
+
+class TwoMode(Controller):
+    """u_k = S_hat_k - kp r_k - beta r_k |e_k|^2, S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t).
+
+    The thesis's controller (4.24)-(4.27), converging within a trial (Theorem 4.1) and across
+    trials (Theorem 4.2). The feedforward part of the command is the memory S_hat_{k-1}(t)
+    (S_hat_0 in the first trial); the feedback part is -(kp + K_L) r - beta r |e|^2.
+
+    Default gains (our choice; the thesis gives none): with w = ``bandwidth`` and m_i the
+    largest inertia joint i sees in the model along the motion (:func:`inertia_along`),
+    kp_i = K_L,i = w m_i and lambda_i = w / 2. The feedback on r then has gain 2 w m_i, i.e.
+    the PD of :func:`replearn.gains.default_pd` (w^2 m_i, 2 w m_i) with a critically damped
+    double pole at -w; each trial keeps kp / (kp + K_L) = 1/2 of the slowly varying
+    feedforward error.
+    beta_i = kp_i / (0.1 rad)^2: the robust term equals kp r when |e| = 0.1 rad and
+    vanishes as the error does.
+
+    The memory sums -K_L r over the trials with no forgetting, as (4.27) does: sensor noise
+    in r is summed into it too. With the ch. 8 noise (``--noise``) the error stops falling
+    after a few trials (and grows slowly on the Panda); the thesis studies ch. 4 without noise.
+
+    Args:
+        kp: feedback gain on r per joint, N m s/rad (4.24).
+        kl: learning gain K_L per joint, N m s/rad (4.27); it also acts as feedback within
+            the trial.
+        lam: lambda per joint, 1/s (4.11)-(4.12).
+        beta: gain of the robust term f = beta r |e|^2 (4.25), N m s/rad^3; 0 switches it
+            off.
+        bandwidth: w of the default gains, rad/s.
+        start: S_hat_0, what the first trial uses in place of a previous trial:
+            'model': the nominal model's estimate (4.26) M~(q) v' + C~(q, q') v + g~(q) at
+            the measured state, as in (4.24); 'desired': the same along the desired motion
+            (the nominal inverse dynamics, a pure feedforward); 'zero': nothing.
+    """
+
+    name = "two-mode"
+    summary = (
+        "two operational modes: u = S_hat - kp r - beta r|e|^2, "
+        "S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t) (4.11)-(4.27)"
+    )
+
+    #: whether the memory is carried to the next trial (False: single operational mode).
+    learns_across_trials = True
+
+    def __init__(
+        self,
+        kp: Gain = None,
+        kl: Gain = None,
+        lam: Gain = None,
+        beta: Gain = None,
+        bandwidth: float = DEFAULT_BANDWIDTH,
+        start: str = "model",
+    ) -> None:
+        if start not in STARTS:
+            raise ReplearnError(f"start must be one of {', '.join(STARTS)}; got '{start}'.")
+        if not (np.isfinite(bandwidth) and bandwidth > 0):
+            raise ReplearnError(f"bandwidth must be a positive number of rad/s; got {bandwidth}.")
+        self._kp, self._kl, self._lam, self._beta = kp, kl, lam, beta
+        self.bandwidth, self.start = float(bandwidth), start
+
+    def reset(self, task: Task) -> None:
+        """Resolve the gains against the model and set S_hat_0."""
+        super().reset(task)
+        tr, model = task.trajectory, task.model
+        n, w = model.dof, self.bandwidth
+        m = inertia_along(model, tr.q)
+        self.kp = w * m if self._kp is None else per_joint(self._kp, n, "kp")
+        self.kl = w * m if self._kl is None else per_joint(self._kl, n, "kl")
+        self.lam = np.full(n, w / 2) if self._lam is None else per_joint(self._lam, n, "lam")
+        self.beta = (
+            self.kp / ROBUST_ERROR_SCALE**2
+            if self._beta is None
+            else per_joint(self._beta, n, "beta", allow_zero=True)
+        )
+        self._gain = self.kp + self.kl  # the feedback on r within the trial
+        self._q, self._v, self._a = tr.q, tr.v, tr.a
+        # S_hat_{k-1}(t_i): None where it is computed from the measurement (S_hat_0 'model').
+        self.memory: np.ndarray | None = None
+        if self.start == "zero":
+            self.memory = np.zeros((tr.steps, n))
+        elif self.start == "desired":
+            self.memory = np.array(
+                [model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)]
+            )
+        self._used = np.zeros((tr.steps, n))  # S_hat_{k-1}(t_i) as applied in trial k
+        self._current = np.zeros((tr.steps, n))  # S_hat_k(t_i)
+
+    def start_trial(self, index: int) -> None:
+        """Trial ``index`` fills S_hat_index from S_hat_{index - 1}."""
+        self._used = np.zeros_like(self._used)
+        self._current = np.zeros_like(self._current)
+
+    def model_estimate(self, q: np.ndarray, qdot: np.ndarray, i: int) -> np.ndarray:
+        """(4.26) S = M~(q) v' + C~(q, q') v + g~(q) on the nominal model at sample i, N m."""
+        model = self.task.model
+        e, de = q - self._q[i], qdot - self._v[i]
+        v = self._v[i] - self.lam * e  # (4.11)
+        dv = self._a[i] - self.lam * de
+        return model.mass_matrix(q) @ dv + model.coriolis_matrix(q, qdot) @ v + model.gravity(q)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """Feedback -(kp + K_L) r - beta r |e|^2 and feedforward S_hat_{k-1}(t_i)."""
+        e = y.q - self._q[i]
+        r = (y.v - self._v[i]) + self.lam * e  # (4.12)
+        previous = self.model_estimate(y.q, y.v, i) if self.memory is None else self.memory[i]
+        self._used[i] = previous
+        self._current[i] = previous - self.kl * r  # (4.27), within the trial
+        feedback = -self._gain * r - self.beta * r * float(e @ e)  # -K_L r - kp r - f (4.25)
+        return feedback, previous
+
+    def learn(self, trial: Trial) -> None:
+        """Keep S_hat_k for the next trial (the repetitive operational mode)."""
+        if self.learns_across_trials:
+            self.memory = self._current.copy()
+
+    def record(self) -> dict[str, Any]:
+        """S_hat_k over the trial (N m), and the RMS of the learning step K_L r_k."""
+        step = self._current - self._used
+        return {
+            "S_hat": self._current.copy(),
+            "summary": {"rms_learning_step": float(np.sqrt(np.mean(step**2)))},
+        }
+
+
+class TwoModeSingle(TwoMode):
+    """The same law in the single operational mode only: no memory across trials.
+
+    Every trial starts again from S_hat_0 (the nominal model, as :class:`TwoMode`'s
+    ``start``), with the same feedback -(kp + K_L) r - beta r |e|^2, so without noise every
+    trial is the two-mode controller's first one. This is what an adaptive-type controller
+    restarted each trial does: the error of one trial is repeated in the next (ch. 3).
+    """
+
+    name = "two-mode-single"
+    summary = "the two-mode law without memory across trials (single operational mode, ch. 3-4)"
+    learns_across_trials = False
