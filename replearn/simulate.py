@@ -59,6 +59,8 @@ class TrialSettings:
 
     def __post_init__(self) -> None:
         integrator(self.integrator)  # fails early on an unknown name
+        if not np.all(np.isfinite(np.asarray(self.initial_error, float))):
+            raise ReplearnError(f"initial_error must be finite (rad); got {self.initial_error}.")
 
 
 def run_trial(
@@ -83,7 +85,13 @@ def run_trial(
     rng = rng if rng is not None else np.random.default_rng(0)
     step = integrator(settings.integrator)
     n, N, dt = plant.dof, trajectory.steps, trajectory.dt
-    q0 = trajectory.q[0] + np.asarray(settings.initial_error, float)
+    initial_error = np.asarray(settings.initial_error, float)
+    if initial_error.shape not in ((), (n,)):
+        raise ReplearnError(
+            f"initial_error needs one value per joint ({n}) or a single value; got "
+            f"{initial_error.size} values."
+        )
+    q0 = trajectory.q[0] + initial_error
     x = plant.initial_state(q0, trajectory.v[0].copy())
     limits = plant.robot.limits
     effort = limits.effort if settings.saturate and limits.has_effort else None
@@ -153,9 +161,13 @@ def run_trial(
 def _diverged(plant: Plant, x: np.ndarray, index: int, t: float) -> None:
     bad = np.flatnonzero(~(np.abs(x) < 1e300) | (np.abs(x) == np.abs(x).max()))
     k = int(bad[0]) if bad.size else 0
-    n = plant.dof
+    # x is (positions, velocities) of equal halves; a half longer than dof also holds motor
+    # states (flexible joints: q, theta, q', theta').
+    n, half = plant.dof, x.size // 2
     joint = plant.robot.joint_names[k % n]
-    what = "velocity" if (k // n) % 2 else "position"
+    what = "velocity" if k >= half else "position"
+    if k % half >= n:
+        what = f"motor {what}"
     raise DivergenceError(
         f"trial {index} diverged at t = {t:.4f} s: joint '{joint}' {what} reached {x[k]:.3g}. "
         "Lower the gains or the learning rate, shorten dt, or check the model error."
