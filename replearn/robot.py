@@ -204,22 +204,34 @@ class Robot:
     def with_payload(self, mass: float, radius: float = 0.03) -> Robot:
         """A copy carrying a solid sphere of ``mass`` kg at the end-effector frame.
 
-        A negative mass removes load (used to vary a payload); the body it is added to must
-        keep a positive mass.
+        A negative mass removes such a sphere (used to vary a payload: removing what was
+        added gives back the robot exactly); the body it is taken from must keep a positive
+        mass and a physical inertia.
+
+        Raises:
+            ReplearnError: the mass is not finite, or removing it leaves an impossible body.
         """
+        if not np.isfinite(mass):
+            raise ReplearnError(
+                f"{self.name}: the payload must be a finite mass in kg; got {mass}."
+            )
         if mass == 0.0:
             return self.copy_with(pin.Model(self.model), self.name)
         model = pin.Model(self.model)
         frame = model.frames[self.ee_frame_id]
-        sphere = pin.Inertia.FromSphere(abs(mass), radius)
-        sphere = pin.Inertia(mass, sphere.lever, sphere.inertia * np.sign(mass))
+        # pin.Inertia refuses a negative inertia, so a load is removed by subtraction (exact:
+        # the inertial parameters are linear in the bodies).
+        sphere = frame.placement.act(pin.Inertia.FromSphere(abs(mass), radius))
         joint = frame.parentJoint
-        model.inertias[joint] = model.inertias[joint] + frame.placement.act(sphere)
-        if model.inertias[joint].mass <= 0.0:
+        body = model.inertias[joint] + sphere if mass > 0 else model.inertias[joint] - sphere
+        moments = np.linalg.eigvalsh(body.inertia) if body.mass > 0 else np.array([-1.0])
+        if body.mass <= 0.0 or moments[0] < -1e-12 * max(float(moments[-1]), 1e-12):
             raise ReplearnError(
-                f"{self.name}: removing {-mass} kg leaves the last body with no mass; "
+                f"{self.name}: removing {-mass:g} kg at '{self.ee_frame}' leaves its body with "
+                f"no mass or an impossible inertia (it has {model.inertias[joint].mass:g} kg); "
                 "use a smaller payload change."
             )
+        model.inertias[joint] = body
         return self.copy_with(model, f"{self.name}+{mass:g}kg")
 
     def nominal(self, model_error: float = 0.0, payload: float = 0.0) -> Robot:
