@@ -93,8 +93,8 @@ def learn(
         metrics = trial.metrics()
         if progress is not None:
             progress(k, trials, metrics)
+        if stop_rms is not None and metrics["rms_error"] < stop_rms:
+            break  # before learning: nothing would use what the controller learns now
         if k < trials:
             controller.learn(trial)
-        if stop_rms is not None and metrics["rms_error"] < stop_rms:
-            break
     return history
