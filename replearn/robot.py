@@ -73,6 +73,13 @@ class Robot:
         self.locked = locked
         self.dof = model.nv
         self._continuous = [(j.idx_q, j.idx_v) for j in model.joints[1:] if j.nq == 2 and j.nv == 1]
+        # Index maps of configuration(): angles of continuous joints go to (cos, sin), the
+        # coordinates of every other joint (nq = nv) are copied.
+        self._cont_q = np.array([jq for jq, _ in self._continuous], dtype=int)
+        self._cont_v = np.array([jv for _, jv in self._continuous], dtype=int)
+        plain = [j for j in model.joints[1:] if j.nq == j.nv]
+        self._plain_q = np.array([j.idx_q + k for j in plain for k in range(j.nq)], dtype=int)
+        self._plain_v = np.array([j.idx_v + k for j in plain for k in range(j.nv)], dtype=int)
         self.ee_frame = ee_frame if ee_frame is not None else _default_frame(model)
         if not model.existFrame(self.ee_frame):
             names = [f.name for f in model.frames]
@@ -93,18 +100,24 @@ class Robot:
 
     # -- coordinates ---------------------------------------------------------------------
     def configuration(self, q: np.ndarray) -> np.ndarray:
-        """Pinocchio's configuration vector (length nq) for joint coordinates ``q`` (length nv)."""
+        """Pinocchio's configuration vector (length nq) for joint coordinates ``q`` (length nv).
+
+        Raises:
+            ReplearnError: ``q`` does not hold one number per degree of freedom.
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.dof,):
+            raise ReplearnError(
+                f"{self.name}: joint coordinates need one value per degree of freedom "
+                f"({self.dof}: {', '.join(self.joint_names)}); got shape {q.shape}."
+            )
         if not self._continuous:
             return q
         out = np.empty(self.model.nq)
-        iq = iv = 0
-        for jq, jv in self._continuous:
-            n = jv - iv
-            out[iq : iq + n] = q[iv:jv]
-            out[jq] = np.cos(q[jv])
-            out[jq + 1] = np.sin(q[jv])
-            iq, iv = jq + 2, jv + 1
-        out[iq:] = q[iv:]
+        out[self._plain_q] = q[self._plain_v]
+        angles = q[self._cont_v]
+        out[self._cont_q] = np.cos(angles)
+        out[self._cont_q + 1] = np.sin(angles)
         return out
 
     # -- dynamics (4.1) ------------------------------------------------------------------
