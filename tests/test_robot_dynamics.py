@@ -35,6 +35,8 @@ ARMS = [
     "talos_arm",
     "so101",  # example-robot-data gives it a floating root; ours is fixed to the world
     "double_pendulum",
+    "double_pendulum_continuous",  # continuous joints only
+    "so100",  # a joint and a link share the name "gripper"
     *THESIS_ARMS,
 ]
 
@@ -247,3 +249,16 @@ def test_limits_and_reference(name):
     assert np.all(lim.velocity > 0) and np.all(lim.effort > 0)
     assert r.reference.shape == (r.dof,)
     assert np.all((r.reference >= lim.lower) & (r.reference <= lim.upper))
+
+
+@pytest.mark.parametrize("name", ["two_link_ch8", "kinova"])
+def test_coordinates_of_the_wrong_length_are_refused(name):
+    from replearn.errors import ReplearnError
+
+    r = robot(name)
+    q = np.full(r.dof, 0.3)
+    np.testing.assert_array_equal(r.mass_matrix(list(q)), r.mass_matrix(q))  # lists do too
+    with pytest.raises(ReplearnError, match=f"one value per degree of freedom \\({r.dof}"):
+        r.gravity(np.zeros(r.dof + 1))
+    with pytest.raises(ReplearnError, match="got shape"):
+        r.frame_position(np.zeros(r.model.nq + 1))
