@@ -15,7 +15,7 @@ from replearn.setup import make_setup
 from replearn.simulate import MeasurementNoise, TrialSettings
 
 DEFAULT_ROBOT = "two_link_ch4"
-DEFAULT_CONTROLLER = "pd-feedforward"
+DEFAULT_CONTROLLER = "two-mode"
 
 
 def run(
