@@ -1,5 +1,6 @@
 """replearn: repetitive (iterative) learning control of robot manipulators from any URDF."""
 
+from replearn.api import run
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.history import History
 from replearn.learning import learn
@@ -21,5 +22,6 @@ __all__ = [
     "TrialSettings",
     "learn",
     "load_robot",
+    "run",
     "run_trial",
 ]

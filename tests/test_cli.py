@@ -60,7 +60,11 @@ def test_run_json_writes_the_issue_json(tmp_path, capsys):
     out, _ = capsys.readouterr()
     d = json.loads(path.read_text())
     assert {"robot", "dof", "controller", "dt", "duration", "trials"} <= set(d)
-    assert (d["robot"], d["dof"], d["controller"]) == ("two_link_ch8", 2, replearn.api.DEFAULT_CONTROLLER)
+    assert (d["robot"], d["dof"], d["controller"]) == (
+        "two_link_ch8",
+        2,
+        replearn.api.DEFAULT_CONTROLLER,
+    )
     assert d["dt"] == pytest.approx(1e-3) and d["duration"] == pytest.approx(0.5)
     assert [t["trial"] for t in d["trials"]] == [1, 2, 3]
     for entry, row in zip(d["trials"], table_rows(out), strict=True):
@@ -242,10 +246,5 @@ def test_run_returns_a_history():
     assert [t["trial"] for t in history.to_dict()["trials"]] == [1, 2]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="replearn/__init__.py does not export run yet (lead: add `from replearn.api import "
-    "run`); remove this mark then",
-)
 def test_run_is_replearn_run():
     assert replearn.run is replearn.api.run
