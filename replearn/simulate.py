@@ -95,6 +95,7 @@ def run_trial(
     x = plant.initial_state(q0, trajectory.v[0].copy())
     limits = plant.robot.limits
     effort = limits.effort if settings.saturate and limits.has_effort else None
+    least = None if effort is None else -effort
     noise = settings.noise
     if noise is not None:
         sigma_q = noise.position * np.sqrt(np.mean(trajectory.q**2, axis=0))
@@ -105,7 +106,6 @@ def run_trial(
     qm, vm = (np.empty((N + 1, n)), np.empty((N + 1, n))) if noise is not None else (q, v)
     u_all, fb_all, ff_all = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     motor_q = motor_v = force = None
-    saturated = 0
     u = np.zeros(n)
     limit = settings.divergence_limit
     limit2 = limit * limit
@@ -130,14 +130,16 @@ def run_trial(
             break
         fb, ff = controller.command(i, y)
         u = fb + ff
-        if effort is not None and (np.abs(u) > effort).any():
-            u = np.clip(u, -effort, effort)
-            saturated += 1
+        if effort is not None:  # clip always (cheaper than testing); counted after the loop
+            u = np.minimum(np.maximum(u, least), effort)
         fb_all[i], ff_all[i], u_all[i] = fb, ff, u
         x = plant.project(step(plant, x, u, dt))
         # x.x < limit^2 implies max|x| < limit (and is False for NaN): a cheap first test.
         if not x.dot(x) < limit2 and not np.abs(x).max() < limit:
             _diverged(plant, x, index, trajectory.t[i + 1])
+    saturated = 0
+    if effort is not None:
+        saturated = int(np.count_nonzero((np.abs(fb_all + ff_all) > effort).any(axis=1)))
     trial = Trial(
         index=index,
         desired=trajectory,
