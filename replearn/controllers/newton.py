@@ -1,0 +1,146 @@
+"""The Newton (model-based) learning update (2.27)-(2.30) with the nominal model.
+
+For J(u_k) = 1/2 e_{k+1}^T Q e_{k+1} (2.27) the Newton step is
+
+    u_k^{i+1} = u_k^i - [grad_uu J]^-1 grad_u J = u_k^i + L_k^i e_{k+1}^i,
+    L_k^i = (G phi(x_k^i))^-1                                                      (2.30)
+
+which meets (2.25) with rho = 0. Output y = q' as for (2.3) and (2.24), so G phi = dt M^-1
+and L_k^i = M~(q_k^i) / dt from the nominal model at the measured state of trial i.
+
+Two forms (``step``):
+
+- ``'sample'``: (2.30) as printed. It is a *local* step: e_{k+1} holds the error that u_k
+  caused and also everything the earlier samples caused, which their own corrections
+  already remove; correcting it again at every sample over-corrects by the length of the
+  plant's velocity response in samples (about 0.74 / (w dt) under a PD of bandwidth w,
+  about N open loop). The diagonal of the trial-to-trial iteration is 0 (rho = 0), but its
+  off-diagonal part has norm >> 1 and the trials diverge: the thesis's own remark that "the
+  local analysis tells us little about the global feature of the algorithms".
+  :meth:`Newton.reset` computes that norm for a decoupled linear model of each joint and
+  warns when it is >= 1 (it always is at practical dt).
+- ``'trial'`` (default, our reading): Newton's step for the whole trial, J = sum_k (2.27).
+  The lifted response is lower triangular and its inverse, on the nominal model, is the
+  linearized inverse dynamics of the error: the part of e_{k+1} that u_k is responsible
+  for, given the measured state error at t_k. Per sample (e = desired - measured):
+
+      u_k^{i+1} = u_k^i + M~ (e'_{k+1} - e'_k) / dt + dtau~/dq' e'_k + dtau~/dq e_k
+
+  with the derivatives of the nominal RNEA (Pinocchio) at the measured q, q' of trial i
+  and q_d'' (the acceleration aimed at; a differenced measured acceleration would carry
+  the sensor noise). On an exact model this converges in one trial (rho = 0 for the whole
+  trial); the Arimoto D-type is this step without the two state terms.
+
+``gain`` scales the step (1 is Newton's); the check ||I - gain I|| < 1 needs 0 < gain < 2.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from replearn.controllers.arimoto import FeedforwardILC, Gain, warn_if_fails
+from replearn.controllers.base import Task
+from replearn.errors import ReplearnError
+from replearn.gains import joint_inertia, per_joint
+from replearn.trial import Trial
+
+
+def velocity_markov_tail(
+    inertia: np.ndarray, kp: np.ndarray, kd: np.ndarray, dt: float, steps: int
+) -> np.ndarray:
+    """Per joint, sum_{n>=2} |h_n| / h_1 of the velocity response to a held torque pulse.
+
+    The joint is modelled as m q'' = u - kp q - kd q' (decoupled, linear), sampled with a
+    zero-order hold at dt; h_n is the velocity n samples after a unit pulse of u. This is
+    the infinity-norm of the off-diagonal part of the per-sample Newton iteration (2.30).
+    """
+    out = np.empty(inertia.size)
+    for j, (m, p, d) in enumerate(zip(inertia, kp, kd, strict=True)):
+        a = np.array([[0.0, 1.0, 0.0], [-p / m, -d / m, 1.0 / m], [0.0, 0.0, 0.0]])
+        phi = scipy.linalg.expm(a * dt)
+        A, B = phi[:2, :2], phi[:2, 2]
+        x, h = B.copy(), np.empty(steps)
+        for n in range(steps):
+            h[n] = x[1]
+            x = A @ x
+        out[j] = float(np.sum(np.abs(h[1:])) / abs(h[0]))
+    return out
+
+
+class Newton(FeedforwardILC):
+    """Newton's learning update (2.30) on the nominal model; see the module docstring.
+
+    Args:
+        step: 'trial' (Newton's step for the whole trial, default) or 'sample' ((2.30) as
+            printed, which diverges; it warns).
+        gain: scales the step, per joint, > 0; 1 is Newton's.
+        start: u_0, 'model' (nominal inverse dynamics along q_d) or 'zero'.
+        feedback: current-trial PD feedback (not in the thesis's law). On by default: open
+            loop, the first trial of a robot under a 20 % model error drifts far from q_d,
+            where the linearization is useless.
+        kp, kd, bandwidth: the PD, see :class:`FeedforwardILC`.
+    """
+
+    name = "newton"
+    summary = (
+        "Newton (model-based) ILC update u^{i+1} = u^i + L e_{k+1}, nominal model (2.27)-(2.30)"
+    )
+
+    def __init__(
+        self,
+        step: str = "trial",
+        gain: Gain = 1.0,
+        start: str = "model",
+        feedback: bool = True,
+        kp: Gain | None = None,
+        kd: Gain | None = None,
+        bandwidth: float = 10.0,
+    ) -> None:
+        super().__init__(start, feedback, kp, kd, bandwidth)
+        if step not in ("trial", "sample"):
+            raise ReplearnError(f"step must be 'trial' or 'sample'; got '{step}'.")
+        self.step, self._gain = step, gain
+
+    def reset(self, task: Task) -> None:
+        """Resolve the gain and check the iteration on the nominal model."""
+        super().reset(task)
+        model, tr = task.model, task.trajectory
+        self.gain = per_joint(self._gain, model.dof, "gain")
+        # On the nominal model the Newton step removes the whole error: I - L G phi = I - gain.
+        self.condition = float(np.max(np.abs(1.0 - self.gain)))
+        warn_if_fails(
+            self.condition,
+            "||I - L G phi|| (2.25)",
+            "newton (2.30)",
+            "Use a gain in (0, 2); 1 is Newton's step.",
+        )
+        self.tail = None
+        if self.step == "sample":
+            m = joint_inertia(model, tr.q[0])
+            self.tail = velocity_markov_tail(m, self.kp, self.kd, tr.dt, tr.steps)
+            warn_if_fails(
+                float(np.max(self.tail)),
+                "the off-diagonal norm of the per-sample Newton iteration",
+                "newton step=sample (2.30 as printed)",
+                "Each sample re-corrects the error of all earlier ones; use step=trial.",
+            )
+
+    def correction(self, trial: Trial) -> np.ndarray:
+        """Newton's step from trial i, per sample (see the module docstring)."""
+        model, tr = self.task.model, trial.desired
+        dt, N = tr.dt, tr.steps
+        q, v = trial.q_measured, trial.v_measured
+        ev = tr.v - v
+        eq = tr.q - q
+        delta = np.empty((N, model.dof))
+        for k in range(N):
+            cfg = model.configuration(q[k])
+            if self.step == "sample":
+                delta[k] = model.mass_matrix(q[k]) @ ev[k + 1] / dt
+                continue
+            dq, dv, M = pin.computeRNEADerivatives(model.model, model.data, cfg, v[k], tr.a[k])
+            M = np.triu(M) + np.triu(M, 1).T
+            delta[k] = M @ (ev[k + 1] - ev[k]) / dt + dv @ ev[k] + dq @ eq[k]
+        return delta * self.gain

@@ -1,0 +1,152 @@
+"""Sadegh's nonlinear repetitive law with a projected periodic feedforward (2.31)-(2.40).
+
+    u(t) = w_hat(t) - K_d r - K_p e - sigma r ||e||^2                 (2.36)-(2.37)
+    r = e' + lambda e,  e = q - q_d
+    w_hat*(t) = w_hat(t - T) - K_L r(t),  w_hat(t) = pi[w_hat*(t)]     (2.38)
+    pi: keep w_hat*_j if lower_j(t) - delta_j <= w_hat*_j <= upper_j(t) + delta_j,
+        else lower_j(t) (below) or upper_j(t) (above)                                 (2.39)
+
+w_hat estimates w_r(t) = M(q_d) q_d'' + C(q_d, q_d') q_d' + g(q_d) (2.32)-(2.33), the torque
+of the desired motion; it is learned per sample, t - T being the same sample of the last
+trial. The update uses the current r(t), so the learned part acts within the trial too.
+
+Our choices (the thesis only says the bounds are "known" and delta "small"):
+
+- Bounds (2.34): w~_r(t) of the nominal model (RNEA along q_d) plus or minus
+  ``margin`` * max_t |w~_rj| per joint, margin = 0.5. The true w_r differs from w~_r by the
+  model error times the torque of each body, which can be large where w~_rj(t) itself is
+  small (bodies' torques cancel), hence a margin on the joint's largest torque rather than on
+  w~_rj(t); 0.5 covers a 20 % model error with room for a payload change.
+- delta_j = 0.1 * margin * max_t |w~_rj|; the jump back from outside the band is as printed.
+- w_hat for the first trial: w~_r(t) (``start='model'``) or 0 (``start='zero'``, projected).
+- Convergence (2.40) asks for K_d, K_p, sigma "sufficiently large", which cannot be checked.
+  What can: the sampled loop of the feedback, -(K_d + K_L)(e' + lambda e) - K_p e held over
+  each step, must be stable on the nominal inertia along q_d (an upper bound on the gains
+  for the sample time); :meth:`Sadegh.reset` warns when its spectral radius is >= 1.
+- Gains from the inertia each joint sees, I_j = mean_t diag M~(q_d(t)), and a bandwidth
+  w = 10 rad/s: lambda = w / 2, K_d = w I, K_L = w I, K_p = w^2 I / 2, sigma = K_d
+  (N m s/rad per rad^2: the damping doubles at an error of 1 rad). Within the first trial
+  this is a critically damped PD of bandwidth about w.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from replearn.controllers.arimoto import (
+    Gain,
+    model_torque_along,
+    nominal_inertia_along,
+    warn_if_fails,
+)
+from replearn.controllers.base import Controller, Task
+from replearn.controllers.high_gain import sampled_loop_radius
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+from replearn.trial import Trial
+
+
+def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.ndarray):
+    """The projection (2.39), element-wise: outside [lower - delta, upper + delta] -> bound."""
+    out = np.where(value < lower - delta, lower, value)
+    return np.where(value > upper + delta, upper, out)
+
+
+class Sadegh(Controller):
+    """Nonlinear repetitive control with projection (2.36)-(2.39); see the module docstring.
+
+    Args:
+        kd, kp, kl: K_d, K_p, K_L per joint (N m s/rad, N m/rad, N m s/rad).
+        lam: lambda of r = e' + lambda e per joint, 1/s.
+        sigma: sigma of (2.37) per joint, N m s/rad^3; 0 switches the term off.
+        margin: half-width of the projection band as a fraction of the joint's largest
+            nominal torque along q_d; > 0.
+        start: w_hat of the first trial, 'model' or 'zero'.
+        bandwidth: w of the default gains, rad/s.
+    """
+
+    name = "sadegh"
+    summary = (
+        "Sadegh's repetitive law u = w_hat - Kd r - Kp e - sigma r |e|^2, "
+        "w_hat learned with projection (2.36)-(2.39)"
+    )
+
+    def __init__(
+        self,
+        kd: Gain | None = None,
+        kp: Gain | None = None,
+        kl: Gain | None = None,
+        lam: Gain | None = None,
+        sigma: Gain | None = None,
+        margin: float = 0.5,
+        start: str = "model",
+        bandwidth: float = 10.0,
+    ) -> None:
+        if not margin > 0:
+            raise ReplearnError(f"margin must be > 0 (0.5 for 50 %); got {margin}.")
+        if start not in ("zero", "model"):
+            raise ReplearnError(f"start must be 'zero' or 'model'; got '{start}'.")
+        if not bandwidth > 0:
+            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
+        self._kd, self._kp, self._kl, self._lam, self._sigma = kd, kp, kl, lam, sigma
+        self.margin, self.start, self.bandwidth = float(margin), start, float(bandwidth)
+
+    def reset(self, task: Task) -> None:
+        """Resolve the gains, the bounds of w_r along q_d and the first w_hat."""
+        super().reset(task)
+        n, w = task.model.dof, self.bandwidth
+        M = nominal_inertia_along(task)
+        inertia = np.mean(np.diagonal(M, axis1=1, axis2=2), axis=0)
+
+        def gain(value: Gain | None, default: np.ndarray, name: str, **kw: Any) -> np.ndarray:
+            return default if value is None else per_joint(value, n, name, **kw)
+
+        self.kd = gain(self._kd, w * inertia, "kd")
+        self.kp = gain(self._kp, 0.5 * w**2 * inertia, "kp")
+        self.kl = gain(self._kl, w * inertia, "kl")
+        self.lam = gain(self._lam, np.full(n, 0.5 * w), "lam")
+        self.sigma = gain(self._sigma, self.kd, "sigma", allow_zero=True)
+        # Within a trial, near e = 0: u = -(K_d + K_L)(e' + lambda e) - K_p e.
+        kv = self.kd + self.kl
+        self.condition = sampled_loop_radius(M, self.kp + self.lam * kv, kv, None, task.dt)
+        warn_if_fails(
+            self.condition,
+            "the spectral radius of the sampled loop of K_d, K_L, K_p",
+            "sadegh (2.36)",
+            "The gains are too high for dt: lower kd, kl, kp or lam, or shorten dt.",
+        )
+        w_model = model_torque_along(task)
+        half = self.margin * np.max(np.abs(w_model), axis=0)
+        half = np.maximum(half, 1e-6 * max(float(np.max(half)), 1.0))  # no zero-width band
+        self.lower, self.upper = w_model - half, w_model + half
+        self.delta = 0.1 * half
+        self.w_last = w_model if self.start == "model" else np.zeros_like(w_model)
+        self.w_hat = self.w_last.copy()
+        self._tr = task.trajectory
+
+    def start_trial(self, index: int) -> None:
+        """Count the projections of this trial afresh."""
+        self._projected = 0
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """Feedback -K_d r - K_p e - sigma r ||e||^2; feedforward w_hat(t_i) of (2.38)."""
+        tr = self._tr
+        e = y.q - tr.q[i]
+        r = y.v - tr.v[i] + self.lam * e
+        w_star = self.w_last[i] - self.kl * r
+        w_hat = project(w_star, self.lower[i], self.upper[i], self.delta)
+        self._projected += int(np.any(w_hat != w_star))
+        self.w_hat[i] = w_hat
+        fb = -self.kd * r - self.kp * e - self.sigma * r * float(e @ e)
+        return fb, w_hat
+
+    def learn(self, trial: Trial) -> None:
+        """The w_hat of this trial becomes w_hat(t - T) of the next."""
+        self.w_last = self.w_hat.copy()
+
+    def record(self) -> dict[str, Any]:
+        """How many samples of the trial the projection (2.39) changed."""
+        return {"summary": {"projected_samples": self._projected}}
