@@ -83,8 +83,9 @@ def test_stiff_joints_move_like_the_rigid_robot_with_the_motor_inertia(arm):
         plant = FlexiblePlant(arm, K, J)
         q = _open_loop(plant, plant.initial_state(q0, np.zeros(2)), dt, steps, torque)
         gaps.append(float(np.abs(q - q_rigid).max()))
-    assert gaps[0] > gaps[1] > gaps[2]
-    assert gaps[2] < 0.1 * gaps[0] and gaps[2] < 2e-3
+    # The gap shrinks like 1/K (2.2e-3, 2.2e-4, 2.2e-5 rad here).
+    assert gaps[1] < 0.2 * gaps[0] and gaps[2] < 0.2 * gaps[1]
+    assert gaps[2] < 1e-4
     # ... and not the rigid arm without the motor inertia: J really is on the diagonal.
     bare = _open_loop(RigidPlant(arm), np.concatenate([q0, np.zeros(2)]), dt, steps, torque)
     assert np.abs(bare - q_rigid).max() > 10 * gaps[2]

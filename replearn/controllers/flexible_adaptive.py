@@ -1,0 +1,283 @@
+"""Flexible joints with unknown link parameters, J and K: the adaptive law (6.34)-(6.45).
+
+The non-singular law of :mod:`replearn.controllers.flexible_nonsingular` with every model
+term replaced by an estimate that moves while the trial runs:
+
+- (6.6) Y1 theta1 = M v1' + C(q, q') v1 + g, Y1 from Pinocchio's joint-torque regressor, so
+  theta1 is Pinocchio's 10 inertial parameters per body (mass, first moments, inertia about
+  the joint frame), all of them or a named subset (the rest stay at the nominal model's);
+- (6.34)-(6.35) J v_eps' = Y2 theta2, Y2 = diag(v_eps'), theta2 = (J_1 .. J_n);
+- (6.36)-(6.37) K (q - theta) = Y3 theta3, Y3 = diag(q - theta), theta3 = (K_1 .. K_n).
+
+Law (6.38) u = -Kd r_eps + Y2 theta2^ - Y3 theta3^ + du, du_i = r1_i [Y3_i theta3^ +
+Y1_i theta1^] / r_eps_i (0 where r_eps_i = 0) (6.39); estimates (6.40):
+theta1^' = -Gamma1 Y1' r1, theta2^' = -Gamma2 Y2' r_eps, theta3^' = -Gamma3 Y3' (r1 - r_eps),
+integrated once per sample (explicit Euler) after the command is formed.
+
+Readings of the OCR: the Lyapunov function (6.41) prints ``r_z^T J r_z`` without the 1/2 and
+with a V' on its left; the V of (6.27) plus the three parameter terms is meant, and with it
+(6.42)-(6.45) follow. (6.43) prints ``Y3 th3~ - Y2 th2~`` for the motor residual; with
+th~ = th^ - th as defined it is ``Y2 th2~ - Y3 th3~``, which is what makes (6.40) cancel the
+cross terms in (6.44). r_z and r_e are the OCR's r_eps.
+
+Across trials (our addition, the two-mode idea of ch. 3 applied to ch. 6): with
+``carry_estimates`` trial k + 1 starts from the estimates at the end of trial k; without it
+every trial starts from the initial estimates, as the thesis's single run does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from replearn.controllers.base import Task
+from replearn.controllers.flexible_nonsingular import FlexibleNonsingular, link_regressor
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+from replearn.robot import Robot
+from replearn.trajectory import Trajectory
+
+#: at most this many link estimates are named one by one in a trial's summary.
+NAMED_IN_SUMMARY = 12
+
+#: Pinocchio's order of the 10 inertial parameters of a body (Robot.parameters).
+PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+
+
+def parameter_names(robot: Robot) -> list[str]:
+    """'<joint>.<parameter>' for every entry of ``robot.parameters``, e.g. 'joint1.Izz'."""
+    return [f"{joint}.{p}" for joint in robot.joint_names for p in PARAMETER_NAMES]
+
+
+def select_parameters(robot: Robot, parameters: str | Sequence[str]) -> np.ndarray:
+    """Indices into ``robot.parameters`` of the estimated theta1: 'all' or names.
+
+    Names as :func:`parameter_names` gives them, in a sequence or one string separated by
+    commas or colons ('joint1.Izz,joint1.mcx').
+
+    Raises:
+        ReplearnError: an unknown name (with the known ones).
+    """
+    names = parameter_names(robot)
+    if isinstance(parameters, str):
+        if parameters == "all":
+            return np.arange(len(names))
+        parameters = [p.strip() for p in parameters.replace(":", ",").split(",") if p.strip()]
+    unknown = [p for p in parameters if p not in names]
+    if unknown or not parameters:
+        raise ReplearnError(
+            f"unknown link parameter(s) {', '.join(unknown) or '(none given)'}: give 'all' or "
+            f"names <joint>.<{'|'.join(PARAMETER_NAMES)}> of joints {', '.join(robot.joint_names)}"
+            " (e.g. joint1.Izz,joint1.mcx)."
+        )
+    return np.array([names.index(p) for p in parameters])
+
+
+def parameter_scales(robot: Robot) -> np.ndarray:
+    """A size per inertial parameter of ``robot``, to scale the default adaptation gains.
+
+    Per body: its mass for 'm', mass times the reach (distance from the joint to the end
+    of the chain's next joint, or to the centre of mass) for the first moments, and the
+    largest principal inertia about the joint for the inertias. Zero-valued parameters then
+    get the size of their kind instead of 0.
+    """
+    scales = []
+    for i in range(1, robot.model.njoints):
+        inertia = robot.model.inertias[i]
+        m = max(inertia.mass, 1e-6)
+        reach = max(float(np.linalg.norm(inertia.lever)), 0.05)
+        for child in range(i + 1, robot.model.njoints):
+            if robot.model.parents[child] == i:
+                reach = max(
+                    reach, float(np.linalg.norm(robot.model.jointPlacements[child].translation))
+                )
+        big = max(float(np.linalg.eigvalsh(inertia.inertia).max()) + m * reach**2, 1e-8)
+        scales.extend([m, m * reach, m * reach, m * reach] + [big] * 6)
+    return np.array(scales)
+
+
+def default_gammas(
+    model: Robot,
+    trajectory: Trajectory,
+    free: np.ndarray,
+    motor_inertia: np.ndarray,
+    stiffness: np.ndarray,
+    adaptation: float,
+    samples: int = 50,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gamma1, Gamma2, Gamma3 of (6.40) that need no tuning (our choice, not the thesis's).
+
+    A parameter of size theta that adds a torque of typical size tau moves, under
+    theta^' = -Gamma Y' r, at a relative rate Gamma tau |r| / theta^2. So Gamma = adaptation
+    theta^2 / tau gives every estimate the same relative rate, ``adaptation`` per second for
+    each rad/s of r. tau is the RMS over the desired motion (``samples`` points) of: the
+    parameter's column of Y1 times its size (link parameters, sizes from
+    :func:`parameter_scales`), J q_d'' (motor inertia), the link torque (stiffness, whose
+    spring carries it). Floors of 1e-3 of the largest link torque keep unexcited parameters
+    from getting huge gains.
+    """
+    idx = np.unique(np.linspace(0, trajectory.steps, samples).round().astype(int))
+    q, v, a = trajectory.q[idx], trajectory.v[idx], trajectory.a[idx]
+    Y = np.array([model.regressor(q[k], v[k], a[k]) for k in range(idx.size)])
+    scale = parameter_scales(model)
+    tau_link = np.sqrt(np.mean(np.einsum("kij,j->ki", Y, model.parameters) ** 2, axis=0))
+    floor = max(1e-3 * float(tau_link.max()), 1e-9)
+    tau1 = np.sqrt(np.mean(np.sum(Y**2, axis=1), axis=0)) * scale
+    tau2 = np.sqrt(np.mean((motor_inertia * a) ** 2, axis=0))
+    gamma1 = adaptation * scale[free] ** 2 / np.maximum(tau1[free], floor)
+    gamma2 = adaptation * motor_inertia**2 / np.maximum(tau2, floor)
+    gamma3 = adaptation * stiffness**2 / np.maximum(tau_link, floor)
+    return gamma1, gamma2, gamma3
+
+
+class FlexibleAdaptive(FlexibleNonsingular):
+    """The adaptive law (6.38)-(6.40): estimates theta1 (link), J and K while it runs.
+
+    Initial estimates: theta1 from the nominal model (``task.model``), J and K from the
+    options or ``task.info`` (see :func:`joint_knowledge`).
+
+    Args:
+        kd, lambda1, lambda2, alpha, delta: as :class:`FlexibleNonsingular` (the thesis's
+            ch. 6 values by default; kd from the initial J estimate).
+        gamma1: Gamma1 of (6.40), one value per estimated link parameter or one for all
+            (units of theta1^2 / (N m rad)); default from :func:`default_gammas`.
+        gamma2: Gamma2 per joint, for J; default from :func:`default_gammas`.
+        gamma3: Gamma3 per joint, for K; default from :func:`default_gammas`.
+        adaptation: the relative rate of the default gammas, 1/rad (our choice). The
+            thesis's ch. 6 gains are 73 (I), 21 (MgL), 7 (J) and 1.0 (K) in these units;
+            we default to 1, its most cautious, because larger rates make the estimates
+            drift faster (the law has no term that stops a drift).
+        parameters: which link parameters theta1 holds: 'all' (default) or names such as
+            'joint1.Izz,joint1.mcx' (see :func:`parameter_names`).
+        carry_estimates: start trial k + 1 from the estimates at the end of trial k.
+        stiffness, motor_inertia: initial estimates of K (N m/rad) and J (kg m^2).
+    """
+
+    name = "flexible-adaptive"
+    summary = "flexible joints, adaptive: estimates link parameters, J and K (6.34)-(6.40)"
+    plants = ("flexible",)
+
+    def __init__(
+        self,
+        kd: float | Sequence[float] | None = None,
+        lambda1: float | Sequence[float] = 2.5,
+        lambda2: float | Sequence[float] = 1.5,
+        alpha: float | Sequence[float] = 10.0,
+        delta: float = 0.08,
+        gamma1: float | Sequence[float] | None = None,
+        gamma2: float | Sequence[float] | None = None,
+        gamma3: float | Sequence[float] | None = None,
+        adaptation: float = 1.0,
+        parameters: str | Sequence[str] = "all",
+        carry_estimates: bool | float | str = False,
+        stiffness: float | Sequence[float] | None = None,
+        motor_inertia: float | Sequence[float] | None = None,
+    ) -> None:
+        super().__init__(kd, lambda1, lambda2, alpha, delta, stiffness, motor_inertia)
+        if not adaptation > 0:
+            raise ReplearnError(f"adaptation must be > 0; got {adaptation}.")
+        self._gamma1, self._gamma2, self._gamma3 = gamma1, gamma2, gamma3
+        self.adaptation = float(adaptation)
+        self.parameters = parameters
+        self.carry_estimates = _flag(carry_estimates, "carry_estimates")
+
+    def reset(self, task: Task) -> None:
+        """Resolve gains, the estimated parameters and their initial values."""
+        super().reset(task)
+        model = task.model
+        self.free = select_parameters(model, self.parameters)
+        self.names = [parameter_names(model)[j] for j in self.free]
+        self.theta1_nominal = model.parameters
+        self.initial = (
+            self.theta1_nominal[self.free].copy(),
+            self.motor_inertia.copy(),
+            self.stiffness.copy(),
+        )
+        n, p = model.dof, self.free.size
+        g1, g2, g3 = default_gammas(
+            model, task.trajectory, self.free, self.initial[1], self.initial[2], self.adaptation
+        )
+        self.gamma1 = g1 if self._gamma1 is None else per_joint(self._gamma1, p, "gamma1")
+        self.gamma2 = g2 if self._gamma2 is None else per_joint(self._gamma2, n, "gamma2")
+        self.gamma3 = g3 if self._gamma3 is None else per_joint(self._gamma3, n, "gamma3")
+        self.estimates = tuple(x.copy() for x in self.initial)
+
+    def start_trial(self, index: int) -> None:
+        """Reset the eps window; start from the initial estimates unless carrying them over."""
+        super().start_trial(index)
+        if index == 1 or not self.carry_estimates:
+            self.estimates = tuple(x.copy() for x in self.initial)
+        self.trial_start = tuple(x.copy() for x in self.estimates)
+        steps = self.task.trajectory.steps
+        self._history = (
+            np.empty((steps + 1, self.free.size)),
+            np.empty((steps + 1, self.task.model.dof)),
+            np.empty((steps + 1, self.task.model.dof)),
+        )
+        self._steps = 0
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(6.38)-(6.39) with the current estimates, then one Euler step of (6.40)."""
+        s = self.signals(i, y)
+        theta1, J, K = self.estimates
+        for store, value in zip(self._history, self.estimates, strict=True):
+            store[i] = value
+        self._steps = i + 1
+        Y1 = link_regressor(self.task.model, y.q, y.v, s.v1, s.a1)
+        theta = self.theta1_nominal.copy()
+        theta[self.free] = theta1
+        spring = K * s.deflection  # Y3 theta3^
+        du = self.correction(s, spring + Y1 @ theta)
+        u_fb = -self.kd * s.r_eps + du
+        u_ff = J * s.a_eps - spring  # Y2 theta2^ - Y3 theta3^
+        dt = self.task.dt
+        self.estimates = (
+            theta1 - dt * self.gamma1 * (Y1[:, self.free].T @ s.r1),
+            J - dt * self.gamma2 * s.a_eps * s.r_eps,
+            K - dt * self.gamma3 * s.deflection * (s.r1 - s.r_eps),
+        )
+        return u_fb, u_ff
+
+    def record(self) -> dict[str, Any]:
+        """Estimates over the trial (``estimates``) and at its end (``summary``)."""
+        k = self._steps
+        for store, value in zip(self._history, self.estimates, strict=True):
+            store[k] = value
+        theta1, J, K = (h[: k + 1].copy() for h in self._history)
+        end = self.estimates
+        start = self.trial_start
+        drift = float(
+            np.linalg.norm(end[0] - self.initial[0]) / max(np.linalg.norm(self.initial[0]), 1e-12)
+        )
+        summary: dict[str, Any] = {
+            "estimate_J": end[1].tolist(),
+            "estimate_K": end[2].tolist(),
+            "estimate_theta1_change": drift,
+            "estimates_carried": bool(self.carry_estimates and not _same(start, self.initial)),
+        }
+        if len(self.names) <= NAMED_IN_SUMMARY:
+            summary.update(
+                {f"estimate_{n}": float(v) for n, v in zip(self.names, end[0], strict=True)}
+            )
+        return {
+            "estimates": {"names": list(self.names), "theta1": theta1, "J": J, "K": K},
+            "summary": summary,
+        }
+
+
+def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def _flag(value: bool | float | str, name: str) -> bool:
+    """A yes/no option from Python (bool) or the command line (1/0, true/false, yes/no)."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str) and value.lower() in ("true", "yes", "on", "false", "no", "off"):
+        return value.lower() in ("true", "yes", "on")
+    raise ReplearnError(f"{name} is a yes/no option (true/false or 1/0); got {value!r}.")

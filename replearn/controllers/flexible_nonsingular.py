@@ -1,0 +1,229 @@
+"""Flexible joints with K, J and the link model known: the non-singular law (6.16)-(6.33).
+
+The thesis's (6.1)-(6.2), in replearn's names (q the link, theta the motor angles):
+``M q'' + C q' + g + K (q - theta) = 0`` and ``J theta'' - K (q - theta) = u``.
+
+Signals, all rad/s (q_d the desired link motion, which the motor also aims at):
+
+- (6.3) e1 = q - q_d, v1 = q_d' - lambda1 e1, r1 = q' - v1 = e1' + lambda1 e1;
+- (6.4) e2 = theta - q_d, v2 = q_d' - lambda2 e2, r2 = theta' - v2;
+- (6.19)-(6.20) eps_i = alpha_i sgn(r2_i) int_{t-delta}^{t} |r1_i| (from 0 while t <= delta);
+- (6.16)-(6.18) v_eps = v2 - eps, r_eps = theta' - v_eps = r2 + eps.
+
+The law (6.29) u = -Kd r_eps + J v_eps' - K (q - theta) + du with
+du_i = r1_i [K_i (q_i - theta_i) + Y1_i theta1] / r_eps_i (0 where r_eps_i = 0) (6.25), where
+Y1 theta1 = M v1' + C(q, q') v1 + g (6.6) on the nominal model. Then
+V = r1' M r1 / 2 + r_eps' J r_eps / 2 has V' = -r_eps' Kd r_eps (6.33).
+
+Readings of the OCR: (6.24) prints ``-r_eps^T K_d r_eps``; the proof's (6.29) and (6.33) need
+``-K_d r_eps``, which we use. (6.23) prints eps' = alpha sgn(r2) (|r1(t)| - |r1(t1)|); the
+second term is there only once the window slides (t > delta, t1 = t - delta): before that t1 =
+0 is fixed and eps' = alpha sgn(r2) |r1(t)|. As (6.22) says, sgn(r2)' is taken as 0: eps jumps
+when r2 changes sign.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from replearn.controllers.base import Controller, Task
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+from replearn.robot import Robot
+
+#: |r_eps| below this (rad/s) counts as the r_eps = 0 branch of (6.25).
+ZERO_R = 1e-12
+
+#: default motor-loop gain Kd = MOTOR_LOOP * J / dt (our choice): with the thesis's
+#: Kd = 5 N m s/rad on J~ = 0.005 kg m^2 at dt = 1 ms, Kd dt / J~ = 1; half of that keeps the
+#: sampled motor loop stable with J up to 4 times smaller than believed.
+MOTOR_LOOP = 0.5
+
+
+def joint_knowledge(
+    task: Task,
+    stiffness: float | Sequence[float] | None,
+    motor_inertia: float | Sequence[float] | None,
+    law: str,
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the law believes K (N m/rad) and J (kg m^2) are, per joint.
+
+    Taken from the constructor options if given, else from ``task.info["stiffness"]`` and
+    ``task.info["motor_inertia"]`` (what the plant's datasheet says; a case sets them).
+
+    Raises:
+        ReplearnError: neither says, with how to give them.
+    """
+    n = task.model.dof
+    out = []
+    for name, value in (("stiffness", stiffness), ("motor_inertia", motor_inertia)):
+        if value is None:
+            value = task.info.get(name)
+        if value is None:
+            raise ReplearnError(
+                f"controller '{law}' needs a value of {name} (K in N m/rad, J in kg m^2) for "
+                f"the flexible joints: pass --gain {name}=VALUE (one, or one per joint) or put "
+                f"'{name}' in the task info."
+            )
+        out.append(per_joint(value, n, name))
+    return out[0], out[1]
+
+
+def link_torque(model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray):
+    """Y1 theta1 = M(q) v1' + C(q, q') v1 + g(q) of (6.6) on ``model``, N m.
+
+    C(q, q') v1 with the Christoffel C (the one Pinocchio's RNEA holds, for which M' - 2C is
+    skew) by polarisation of RNEA's quadratic velocity term:
+    C(q, a) b = [h(a + b) - h(a - b)] / 4, h(w) = C(q, w) w.
+    """
+    z = np.zeros_like(q)
+    quad = model.inverse_dynamics(q, v + v1, z) - model.inverse_dynamics(q, v - v1, z)
+    return model.inverse_dynamics(q, z, a1) + 0.25 * quad
+
+
+def link_regressor(
+    model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray
+) -> np.ndarray:
+    """Y1 of (6.6) with Y1 theta = M v1' + C(q, q') v1 + g for Pinocchio's parameters theta.
+
+    (dof, 10 bodies): the joint-torque regressor, polarised as in :func:`link_torque`.
+    """
+    z = np.zeros_like(q)
+    quad = model.regressor(q, v + v1, z) - model.regressor(q, v - v1, z)
+    return model.regressor(q, z, a1) + 0.25 * quad
+
+
+class SlidingWindow:
+    """int_{t-delta}^{t} |r1| per joint over the last samples (6.19)-(6.20), and its rate.
+
+    Rectangles of width dt over the samples up to now (the current one included, so that
+    eps is non-zero as soon as r1 is).
+    """
+
+    def __init__(self, samples: int, dof: int, dt: float) -> None:
+        self.samples, self.dt = samples, dt
+        self._buffer = np.zeros((samples, dof))
+        self._sum = np.zeros(dof)
+        self._count = 0
+
+    def push(self, abs_r1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Add |r1(t)|; return (the integral, its time derivative (6.23))."""
+        k = self._count % self.samples
+        leaving = self._buffer[k] if self._count >= self.samples else 0.0
+        rate = abs_r1 - leaving  # the t > delta term of (6.23): |r1(t)| - |r1(t - delta)|
+        self._sum += rate
+        self._buffer[k] = abs_r1
+        self._count += 1
+        return self._sum * self.dt, rate
+
+
+class Signals(NamedTuple):
+    """The errors of one sample (rad, rad/s, rad/s^2), see the module docstring."""
+
+    r1: np.ndarray
+    v1: np.ndarray
+    a1: np.ndarray
+    r_eps: np.ndarray
+    a_eps: np.ndarray
+    deflection: np.ndarray  # q - theta, the thesis's q_bar (6.11)
+
+
+class FlexibleNonsingular(Controller):
+    """The non-singular law (6.29) with du of (6.25): K, J and the link model known.
+
+    Args:
+        kd: motor-loop gain Kd per joint, N m s/rad; default ``MOTOR_LOOP * J / dt``.
+        lambda1: link error gain lambda1 of (6.3), 1/s (the thesis's 2.5).
+        lambda2: motor error gain lambda2 of (6.4), 1/s (the thesis's 1.5; 0 for motor
+            velocity feedback only, see the thesis's note b).
+        alpha: eps gain alpha of (6.19), 1/s (the thesis's 10).
+        delta: eps window delta of (6.20), s (the thesis's 80 samples of 1 ms).
+        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
+        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+    """
+
+    name = "flexible-nonsingular"
+    summary = "flexible joints, K and J known: non-singular law with eps (6.16)-(6.25), (6.29)"
+    plants = ("flexible",)
+
+    def __init__(
+        self,
+        kd: float | Sequence[float] | None = None,
+        lambda1: float | Sequence[float] = 2.5,
+        lambda2: float | Sequence[float] = 1.5,
+        alpha: float | Sequence[float] = 10.0,
+        delta: float = 0.08,
+        stiffness: float | Sequence[float] | None = None,
+        motor_inertia: float | Sequence[float] | None = None,
+    ) -> None:
+        if not delta > 0:
+            raise ReplearnError(f"delta (the eps window of (6.20)) must be > 0 s; got {delta}.")
+        self._kd, self._lambda1, self._lambda2 = kd, lambda1, lambda2
+        self._alpha, self.delta = alpha, float(delta)
+        self._stiffness, self._motor_inertia = stiffness, motor_inertia
+
+    def reset(self, task: Task) -> None:
+        """Resolve K, J and the gains."""
+        super().reset(task)
+        n, dt = task.model.dof, task.dt
+        self.stiffness, self.motor_inertia = joint_knowledge(
+            task, self._stiffness, self._motor_inertia, self.name
+        )
+        self.kd = (
+            MOTOR_LOOP * self.motor_inertia / dt
+            if self._kd is None
+            else per_joint(self._kd, n, "kd")
+        )
+        self.lambda1 = per_joint(self._lambda1, n, "lambda1")
+        self.lambda2 = per_joint(self._lambda2, n, "lambda2", allow_zero=True)
+        self.alpha = per_joint(self._alpha, n, "alpha")
+        self.window_samples = max(1, int(round(self.delta / dt)))
+        self._traj = task.trajectory
+
+    def start_trial(self, index: int) -> None:
+        """Empty the eps window: (6.20) starts at t = 0 in every trial."""
+        self._window = SlidingWindow(self.window_samples, self.task.model.dof, self.task.dt)
+
+    def signals(self, i: int, y: Measurement) -> Signals:
+        """r1, v1, v1', r_eps and v_eps' at sample i, (6.3)-(6.4), (6.16)-(6.23)."""
+        if y.motor_q is None or y.motor_v is None:
+            raise ReplearnError(
+                f"controller '{self.name}' needs the motor positions and velocities of a "
+                "flexible-joint plant; this plant does not measure them."
+            )
+        tr = self._traj
+        qd, vd, ad = tr.q[i], tr.v[i], tr.a[i]
+        lam1, lam2 = self.lambda1, self.lambda2
+        v1 = vd - lam1 * (y.q - qd)
+        a1 = ad - lam1 * (y.v - vd)
+        r1 = y.v - v1
+        v2 = vd - lam2 * (y.motor_q - qd)
+        a2 = ad - lam2 * (y.motor_v - vd)
+        r2 = y.motor_v - v2
+        integral, rate = self._window.push(np.abs(r1))
+        sign = np.where(r2 >= 0, 1.0, -1.0)  # (6.21)
+        eps = self.alpha * sign * integral
+        eps_rate = self.alpha * sign * rate
+        return Signals(r1, v1, a1, r2 + eps, a2 - eps_rate, y.q - y.motor_q)
+
+    @staticmethod
+    def correction(s: Signals, link_and_spring: np.ndarray) -> np.ndarray:
+        """Du of (6.25): r1_i [K_i qbar_i + Y1_i theta1] / r_eps_i, 0 where r_eps_i = 0."""
+        safe = np.abs(s.r_eps) > ZERO_R
+        return np.where(safe, s.r1 * link_and_spring / np.where(safe, s.r_eps, 1.0), 0.0)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(6.29): feedback -Kd r_eps + du; feedforward J v_eps' - K (q - theta)."""
+        s = self.signals(i, y)
+        spring = self.stiffness * s.deflection
+        link = link_torque(self.task.model, y.q, y.v, s.v1, s.a1)
+        du = self.correction(s, spring + link)
+        return -self.kd * s.r_eps + du, self.motor_inertia * s.a_eps - spring
+
+    def record(self) -> dict[str, Any]:
+        """Nothing is estimated."""
+        return {}

@@ -1,0 +1,89 @@
+"""Flexible joints, the first law of ch. 6 (6.13)-(6.14): singular where r2 = 0 (reference).
+
+With lambda1 = lambda2 = lambda (as (6.10) requires), V = r1' M r1 / 2 + r2' J r2 / 2 of
+(6.8) has (6.12) V' = -qbar' lambda K qbar - qbar'' K qbar' - qbar'' K (qbar - qbar')
++ r2' (u - J v2') - r1' Y1 theta1, with qbar = q - theta (6.11). The law (6.13)
+u = -Kd r2 + J v2' + du with r2' du = r1' Y1 theta1 + qbar'' K (qbar - qbar') (6.14) makes
+V' = -qbar' lambda K qbar - qbar'' K qbar' - r2' Kd r2 (6.15).
+
+(6.14) fixes only r2' du; we take its smallest solution du = r2 s / |r2|^2 (our choice; the
+thesis does not say which). It is unbounded as r2 -> 0 while s is not 0: the control
+singularity that the thesis's Case 2 removes. Where |r2|^2 is exactly 0 we apply du = 0.
+(6.15) prints K_p for the K_d of (6.13). Kept as the reference the non-singular law is
+measured against; expect torque spikes and saturation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from replearn.controllers.base import Controller, Task
+from replearn.controllers.flexible_nonsingular import MOTOR_LOOP, joint_knowledge, link_torque
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+
+
+class FlexibleSingular(Controller):
+    """The law (6.13)-(6.14): -Kd r2 + J v2' + du with r2' du fixed by (6.14).
+
+    Args:
+        kd: motor-loop gain Kd per joint, N m s/rad; default ``MOTOR_LOOP * J / dt``.
+        lambda1: lambda = lambda1 = lambda2 of (6.3)-(6.4), 1/s (one value: (6.10) needs
+            them equal).
+        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
+        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+    """
+
+    name = "flexible-singular"
+    summary = "flexible joints, K and J known: the singular first law (6.13)-(6.14), reference"
+    plants = ("flexible",)
+
+    def __init__(
+        self,
+        kd: float | Sequence[float] | None = None,
+        lambda1: float | Sequence[float] = 2.5,
+        stiffness: float | Sequence[float] | None = None,
+        motor_inertia: float | Sequence[float] | None = None,
+    ) -> None:
+        self._kd, self._lambda = kd, lambda1
+        self._stiffness, self._motor_inertia = stiffness, motor_inertia
+
+    def reset(self, task: Task) -> None:
+        """Resolve K, J and the gains."""
+        super().reset(task)
+        n = task.model.dof
+        self.stiffness, self.motor_inertia = joint_knowledge(
+            task, self._stiffness, self._motor_inertia, self.name
+        )
+        self.kd = (
+            MOTOR_LOOP * self.motor_inertia / task.dt
+            if self._kd is None
+            else per_joint(self._kd, n, "kd")
+        )
+        self.lam = per_joint(self._lambda, n, "lambda1")
+        self._traj = task.trajectory
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(6.13): feedback -Kd r2 + du, feedforward J v2'."""
+        if y.motor_q is None or y.motor_v is None:
+            raise ReplearnError(
+                f"controller '{self.name}' needs the motor positions and velocities of a "
+                "flexible-joint plant; this plant does not measure them."
+            )
+        tr, lam = self._traj, self.lam
+        qd, vd, ad = tr.q[i], tr.v[i], tr.a[i]
+        v1 = vd - lam * (y.q - qd)
+        a1 = ad - lam * (y.v - vd)
+        r1 = y.v - v1
+        a2 = ad - lam * (y.motor_v - vd)
+        r2 = y.motor_v - (vd - lam * (y.motor_q - qd))
+        qbar, qbar_v = y.q - y.motor_q, y.v - y.motor_v
+        s = r1 @ link_torque(self.task.model, y.q, y.v, v1, a1) + qbar_v @ (
+            self.stiffness * (qbar - qbar_v)
+        )
+        norm2 = float(r2 @ r2)
+        du = r2 * (s / norm2) if norm2 > 0.0 else np.zeros_like(r2)
+        return -self.kd * r2 + du, self.motor_inertia * a2
