@@ -6,8 +6,12 @@ import warnings
 import numpy as np
 import pytest
 
-from replearn.controllers import Task, controller_classes, make_controller
-from replearn.controllers.sadegh import project
+from replearn.controllers import Task, controller_classes
+from replearn.controllers.arimoto import ArimotoD, ArimotoP, ArimotoPD
+from replearn.controllers.discrete_time import DiscreteTime
+from replearn.controllers.high_gain import HighGain
+from replearn.controllers.newton import Newton
+from replearn.controllers.sadegh import Sadegh, project
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.learning import learn
 from replearn.loading import load_robot
@@ -15,7 +19,8 @@ from replearn.plants.rigid import RigidPlant
 from replearn.simulate import DivergenceError
 from replearn.trajectory import default_motion, thesis_trajectory
 
-LAWS = ["arimoto-d", "arimoto-p", "arimoto-pd", "high-gain", "discrete-time", "newton", "sadegh"]
+CLASSES = [ArimotoD, ArimotoP, ArimotoPD, HighGain, DiscreteTime, Newton, Sadegh]
+LAWS = [cls.name for cls in CLASSES]
 # The ch. 8 two-link arm with its ch. 8 motion; the industrial arms with their default motion.
 ROBOTS = ["two_link_ch8", "panda", "ur5"]
 MODEL_ERROR = 0.2
@@ -35,6 +40,11 @@ def setups():
     return get
 
 
+def make_controller(name, **options):
+    """Like the registry's, without importing the other engineers' controllers."""
+    return {cls.name: cls for cls in CLASSES}[name](**options)
+
+
 def rms_series(robot, law, motion, model, trials=10):
     history = learn(RigidPlant(robot), law, motion, model, trials=trials)
     return np.array(history.series("rms_error"))
@@ -50,9 +60,9 @@ def reset_with(name, setups, **options):
 
 def test_every_survey_law_is_listed():
     names = controller_classes()
-    for law in LAWS:
-        assert law in names
-        assert names[law].summary and "(2." in names[law].summary
+    for cls in CLASSES:
+        assert names[cls.name] is cls
+        assert "(2." in cls.summary
 
 
 @pytest.mark.parametrize("robot_name", ROBOTS)
