@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 
 
 def _gain(text: str) -> tuple[str, Any]:
@@ -242,6 +243,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv = ["run", *argv]  # `replearn` alone, or `replearn panda ...`, is `replearn run`
     args = parser.parse_args(argv)
     command = args.command
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _dispatch(command, args)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A ReplearnWarning is advice to the user: one line, no source location."""
+    if issubclass(category, ReplearnWarning):
+        print(f"replearn: warning: {' '.join(str(message).split())}", file=sys.stderr)
+    else:
+        print(warnings.formatwarning(message, category, filename, lineno, line), file=sys.stderr)
+
+
+def _dispatch(command: str, args: argparse.Namespace) -> int:
     try:
         if command == "run":
             return _cmd_run(args)
