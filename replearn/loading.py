@@ -57,6 +57,11 @@ def example_robot_names() -> list[str]:
     return sorted(ROBOTS)
 
 
+def _erd_package_dirs(root: Path) -> list[str]:
+    """Where example-robot-data's ``package://example-robot-data/robots/...`` meshes resolve."""
+    return [str(root), str(root.parent), str(root.parent.parent)]
+
+
 def _resolve(x: str | Path) -> tuple[Path, list[str], Path | None, str]:
     """(URDF path, package dirs, SRDF path or None, display name) for what the user gave."""
     text = str(x)
@@ -72,19 +77,19 @@ def _resolve(x: str | Path) -> tuple[Path, list[str], Path | None, str]:
         loader = ROBOTS[text]
         if text in _ERD_FILE_FIXES:
             urdf_sub, srdf_sub = _ERD_FILE_FIXES[text]
-            root = Path(getModelPath(urdf_sub))
-            return root / urdf_sub, [str(root), str(root / "..")], root / srdf_sub, text
+            root = Path(getModelPath(urdf_sub)).resolve()
+            return root / urdf_sub, _erd_package_dirs(root), root / srdf_sub, text
         if not loader.urdf_filename:
             raise ReplearnError(
                 f"example-robot-data's '{text}' comes as SDF, not URDF; replearn reads URDF. "
                 f"Pick another robot (`replearn robots`)."
             )
         urdf_sub = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
-        root = Path(getModelPath(urdf_sub))
+        root = Path(getModelPath(urdf_sub)).resolve()
         srdf = None
         if loader.srdf_filename:
             srdf = root / loader.path / loader.srdf_subpath / loader.srdf_filename
-        return root / urdf_sub, [str(root), str(root / "..")], srdf, text
+        return root / urdf_sub, _erd_package_dirs(root), srdf, text
     known = shipped_robots() + example_robot_names()
     close = difflib.get_close_matches(text, known, n=5, cutoff=0.5)
     hint = f" Did you mean: {', '.join(close)}?" if close else ""
