@@ -78,6 +78,9 @@ def learn(
         info={"plant": plant.kind, "trajectory": trajectory.name, "seed": seed},
         true_robot=plant.robot,
     )
+    if info and "force_axes" in info:
+        # The world directions of the measured force components, for drawing arrows.
+        history.info["force_axes"] = np.asarray(info["force_axes"], float).tolist()
     base = plant.robot
     last_mass = base.model.inertias[base.model.frames[base.ee_frame_id].parentJoint].mass
     for k in range(1, trials + 1):
