@@ -242,7 +242,14 @@ class FlexibleAdaptive(FlexibleNonsingular):
         return u_fb, u_ff
 
     def record(self) -> dict[str, Any]:
-        """Estimates over the trial (``estimates``) and at its end (``summary``)."""
+        """Estimates over the trial and at its end.
+
+        ``estimates``: ``names`` of the link parameters, ``theta1`` (samples, p), ``J`` and
+        ``K`` (samples, dof), one row per sample. ``summary`` (the trial's JSON entry):
+        ``estimate_J``, ``estimate_K`` per joint at the end, ``estimate_theta1_change``
+        (|theta1^ - theta1^(0)| / |theta1^(0)|), ``estimates_carried`` (the trial began from
+        the last one's), and ``estimate_<joint>.<parameter>`` when there are few parameters.
+        """
         k = self._steps
         for store, value in zip(self._history, self.estimates, strict=True):
             store[k] = value

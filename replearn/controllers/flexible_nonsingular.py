@@ -25,7 +25,7 @@ when r2 changes sign.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -73,7 +73,9 @@ def joint_knowledge(
     return out[0], out[1]
 
 
-def link_torque(model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray):
+def link_torque(
+    model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray
+) -> np.ndarray:
     """Y1 theta1 = M(q) v1' + C(q, q') v1 + g(q) of (6.6) on ``model``, N m.
 
     C(q, q') v1 with the Christoffel C (the one Pinocchio's RNEA holds, for which M' - 2C is
@@ -223,7 +225,3 @@ class FlexibleNonsingular(Controller):
         link = link_torque(self.task.model, y.q, y.v, s.v1, s.a1)
         du = self.correction(s, spring + link)
         return -self.kd * s.r_eps + du, self.motor_inertia * s.a_eps - spring
-
-    def record(self) -> dict[str, Any]:
-        """Nothing is estimated."""
-        return {}

@@ -67,6 +67,7 @@ class FlexiblePlant(Plant):
         self.motor_damping = per_joint(motor_damping, n, "motor damping D", allow_zero=True)
         self._n = n
         self._inv_J = 1.0 / self.motor_inertia
+        self._damped = bool(np.any(self.motor_damping))
         # Bound once: derivative() is the hot path (4 calls per RK4 step), one ABA each.
         self._model, self._data = robot.model, robot.data
         self._cfg = robot.configuration
@@ -107,13 +108,15 @@ class FlexiblePlant(Plant):
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """(q', theta', q'', theta'') with q'' from one articulated-body pass."""
         n = self._n
-        q, theta, v, w = x[:n], x[n : 2 * n], x[2 * n : 3 * n], x[3 * n :]
-        spring = self.stiffness * (theta - q)
+        q, v = x[:n], x[2 * n : 3 * n]
+        spring = self.stiffness * (x[n : 2 * n] - q)
         out = np.empty(4 * n)
-        out[:n] = v
-        out[n : 2 * n] = w
+        out[: 2 * n] = x[2 * n :]
         out[2 * n : 3 * n] = pin.aba(self._model, self._data, self._cfg(q), v, spring)
-        out[3 * n :] = (u - spring - self.motor_damping * w) * self._inv_J
+        if self._damped:
+            out[3 * n :] = (u - spring - self.motor_damping * x[3 * n :]) * self._inv_J
+        else:
+            out[3 * n :] = (u - spring) * self._inv_J
         return out
 
     def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:
