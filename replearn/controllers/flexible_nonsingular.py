@@ -20,6 +20,12 @@ Readings of the OCR: (6.24) prints ``-r_eps^T K_d r_eps``; the proof's (6.29) an
 second term is there only once the window slides (t > delta, t1 = t - delta): before that t1 =
 0 is fixed and eps' = alpha sgn(r2) |r1(t)|. As (6.22) says, sgn(r2)' is taken as 0: eps jumps
 when r2 changes sign.
+
+What we measure (``replearn reproduce ch6``): the motor loop drives r_eps towards 0, which
+r2 + eps can only approach by r2 switching sign at every sample (a sliding mode on r2 = 0,
+also at dt = 50 us). There V' = -r_eps' Kd r_eps no longer holds (the jumps of sgn(r2) that
+(6.22) sets aside carry the motor equation), du switches sign with r_eps, and the link is
+left short of q_d by the spring's static deflection g(q)/K while the motor tracks q_d.
 """
 
 from __future__ import annotations
