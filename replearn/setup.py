@@ -97,5 +97,7 @@ def make_setup(
     if flexible:
         from replearn.plants.flexible import plant_from_option
 
-        return Setup(plant_from_option(robot, flexible), traj)
+        plant = plant_from_option(robot, flexible)
+        # The controller may know the nominal stiffness and motor inertia (ch. 6 estimates).
+        return Setup(plant, traj, info=dict(plant.info))
     return Setup(RigidPlant(robot), traj)
