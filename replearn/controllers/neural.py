@@ -219,7 +219,7 @@ def network_inputs(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 
 def low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
-    """Zero-phase 2nd-order Butterworth low-pass of each column of x (filtered both ways).
+    """Zero-phase 2nd-order Butterworth low-pass of each column of x (run both ways).
 
     Args:
         x: (samples, channels) signals sampled every dt.
@@ -227,7 +227,10 @@ def low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
         dt: sample time, s.
     """
     b, a = butter(2, cutoff * 2.0 * dt)
-    return filtfilt(b, a, x, axis=0, padlen=min(3 * max(len(a), len(b)), x.shape[0] - 1))
+    # The signal is extended by its odd reflection at both ends over one period of the
+    # cutoff (scipy's default, 6 samples, leaves edge transients of a few % of the signal).
+    padlen = min(math.ceil(1.0 / (cutoff * dt)), x.shape[0] - 1)
+    return filtfilt(b, a, x, axis=0, padlen=padlen)
 
 
 def _widths(hidden: Sequence[int] | int) -> tuple[int, ...]:
