@@ -44,9 +44,9 @@ def learn(
         stop_rms: stop early once a trial's RMS position error is below this (rad).
         settings: integrator, saturation, noise, initial-state error.
         seed: seeds the generator of noise and payload draws.
-        payload_variation: from trial 2 on, the true plant carries an extra mass of this
-            fraction of its last body's mass times a draw in [-1, 1] (ch. 8's "10 % payload
-            variation"); the controller is not told.
+        payload_variation: from trial 2 on, the mass and inertia of the true plant's last
+            body (with what it carries) change by this fraction times a draw in [-1, 1]
+            (ch. 8's "10 % payload variation"); the controller is not told.
         force: desired contact force per sample (N), (steps + 1, m), where there is one.
         info: handed to the controller in its Task (what it may know of the plant).
         progress: called after each trial with (trial, trials, its figures).
@@ -82,11 +82,17 @@ def learn(
         # The world directions of the measured force components, for drawing arrows.
         history.info["force_axes"] = np.asarray(info["force_axes"], float).tolist()
     base = plant.robot
-    last_mass = base.model.inertias[base.model.frames[base.ee_frame_id].parentJoint].mass
+    last_joint = base.model.frames[base.ee_frame_id].parentJoint
+    last_mass = base.model.inertias[last_joint].mass
     for k in range(1, trials + 1):
         if payload_variation and k > 1:
-            extra = payload_variation * last_mass * rng.uniform(-1.0, 1.0)
-            plant = plant.with_robot(base.with_payload(extra))
+            # Scale the last body rather than add or remove a point mass at the tool: a
+            # lighter part must not leave an impossible inertia behind (compact end links).
+            change = payload_variation * rng.uniform(-1.0, 1.0)
+            factors = np.ones(base.model.njoints - 1)
+            factors[last_joint - 1] = 1.0 + change
+            plant = plant.with_robot(base.with_bodies_scaled(factors, f"{base.name}{change:+.1%}"))
+            extra = change * last_mass
         trial = run_trial(plant, controller, trajectory, k, settings, rng, force)
         if payload_variation:
             trial.extras.setdefault("summary", {})["payload_change_kg"] = (

@@ -247,6 +247,25 @@ class Robot:
         model.inertias[joint] = body
         return self.copy_with(model, f"{self.name}+{mass:g}kg")
 
+    def with_bodies_scaled(self, factors: Sequence[float], name: str | None = None) -> Robot:
+        """A copy whose body i has its mass and inertia times ``factors[i]`` (> 0).
+
+        The centre of mass of each body stays where it is, so any positive factor gives a
+        physical body.
+        """
+        if len(factors) != self.model.njoints - 1 or min(factors) <= 0:
+            raise ReplearnError(
+                f"{self.name}: need one factor > 0 per body ({self.model.njoints - 1}); "
+                f"got {list(factors)}."
+            )
+        model = pin.Model(self.model)
+        for i, f in enumerate(factors, start=1):
+            inertia = model.inertias[i]
+            model.inertias[i] = pin.Inertia(
+                inertia.mass * f, inertia.lever.copy(), inertia.inertia * f
+            )
+        return self.copy_with(model, name or self.name)
+
     def nominal(self, model_error: float = 0.0, payload: float = 0.0) -> Robot:
         """The model a controller believes in: masses and inertias off by up to ``model_error``.
 
@@ -264,15 +283,11 @@ class Robot:
             raise ReplearnError(
                 f"model_error must be in [0, 1) (a fraction, 0.2 for 20 %); got {model_error}."
             )
-        model = pin.Model(self.model)
-        for i in range(1, model.njoints):
-            f = 1.0 + model_error * model_error_pattern(i - 1)
-            inertia = model.inertias[i]
-            model.inertias[i] = pin.Inertia(
-                inertia.mass * f, inertia.lever.copy(), inertia.inertia * f
-            )
+        factors = [
+            1.0 + model_error * model_error_pattern(i) for i in range(self.model.njoints - 1)
+        ]
         label = f"{self.name} (nominal, error {model_error:g})" if model_error else self.name
-        robot = self.copy_with(model, label)
+        robot = self.with_bodies_scaled(factors, label)
         return robot.with_payload(payload) if payload else robot
 
 
