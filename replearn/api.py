@@ -27,6 +27,7 @@ def run(
     duration: float | None = None,
     dt: float = 1e-3,
     model_error: float = 0.2,
+    model: str | Path | Robot | None = None,
     payload: float = 0.0,
     payload_variation: float = 0.0,
     noise: bool | MeasurementNoise = False,
@@ -53,6 +54,8 @@ def run(
         duration: trial length, s (None: the trajectory's own, 2 s for 'default').
         dt: sample time, s.
         model_error: relative error of the controller's model (masses and inertias).
+        model: the controller's model as a robot of its own (e.g. ``two_link_ch8_nominal``,
+            the thesis's ch. 8 model); it replaces ``model_error``.
         payload: kg carried by the true robot at its end effector, unknown to the model.
         payload_variation: fraction of the last body's mass by which the true payload changes
             from one trial to the next (ch. 8).
@@ -84,7 +87,15 @@ def run(
         wall=wall,
         force=force,
     )
-    model = setup.plant.robot.nominal(model_error)
+    if model is None:
+        nominal = setup.plant.robot.nominal(model_error)
+    else:
+        nominal = model if isinstance(model, Robot) else load_robot(model, lock=lock)
+        if nominal.dof != true_robot.dof:
+            raise ReplearnError(
+                f"the model {nominal.name} has {nominal.dof} joints but {true_robot.name} has "
+                f"{true_robot.dof}; give a model of the same robot."
+            )
     plant = (
         setup.plant.with_robot(setup.plant.robot.with_payload(payload)) if payload else setup.plant
     )
@@ -101,7 +112,7 @@ def run(
         plant,
         law,
         setup.trajectory,
-        model,
+        nominal,
         trials=trials,
         stop_rms=stop_rms,
         settings=settings,
@@ -113,7 +124,8 @@ def run(
     )
     history.info.update(
         {
-            "model_error": model_error,
+            "model_error": model_error if model is None else None,
+            "model": nominal.name,
             "payload": payload,
             "noise": bool(noise),
             "integrator": integrator,

@@ -63,6 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="relative error of the controller's model (default 0.2)",
     )
     run.add_argument(
+        "--model",
+        default=None,
+        metavar="ROBOT",
+        help="the controller's model as a robot of its own (e.g. two_link_ch8_nominal); "
+        "replaces --model-error",
+    )
+    run.add_argument(
         "--payload",
         type=float,
         default=0.0,
@@ -165,6 +172,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         duration=args.duration,
         dt=args.dt,
         model_error=args.model_error,
+        model=args.model,
         payload=args.payload,
         payload_variation=args.payload_variation,
         noise=args.noise,
@@ -184,7 +192,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(
         f"{history.robot} ({history.dof} dof), controller {history.controller}, "
         f"{history.info.get('trajectory')} motion over {history.duration:g} s at dt "
-        f"{history.dt:g} s, model error {history.info.get('model_error')}"
+        f"{history.dt:g} s, model {history.info.get('model')}"
     )
     print(history.table())
     if args.json:
