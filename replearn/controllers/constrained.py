@@ -1,0 +1,268 @@
+"""Motion and force on a holonomic constraint, with parameters learned across trials (5.29)-(5.38).
+
+In the reduced coordinates x of :mod:`replearn.reduced_form` (x_1 = 0 on the surface, x_2 the
+free joints), per trial k and sample t (gains diagonal, one entry per joint):
+
+- e_m = x - x_d (5.29); e_f = int_0^t T^T (f - f_d) (5.30), f = J^T lambda (5.7)
+- v = x_d' - Lambda_1 e_m (5.31); z = v + Lambda_2 e_f; r = x' - z (5.32)
+- Y theta = A z' + B z + G (5.24)-(5.26), the reduced regressor at the measured state
+- theta_hat_k(t) = theta_hat_{k-1}(t) - K_L Y_k^T r_k (5.37)
+- T^T u = Y theta_hat_k - K_D r - T^T f_d ((5.33) + (5.34))
+
+Readings of the OCR and of the text, ours:
+
+- (5.34) is printed T^T u_f = A^ Lambda_2 e_f' + B^ Lambda_2 e_f - T^T f with f the measured
+  force. Cancelling the measured constraint force cannot be meant: on a rigid constraint
+  the force answers the command at once (lambda changes by -mu when u changes by J^T mu),
+  so u = ... - J^T lambda_measured makes the loop lambda <- lambda_0 + lambda, which
+  diverges. With -T^T f_d instead, the constrained rows of (5.17) give
+  A r' + (B + K_D) r = Y theta~ + T^T (f - f_d): its free rows are exactly (5.35), and its
+  constrained rows, where r_1 = -Lambda_2 e_f (x_1 = x_1' = 0 on the surface), are an
+  integral force loop that drives f to f_d. That is the reading used: the force law
+  feeds the desired force forward and corrects it through e_f.
+- e_f integrates the joint-space force f = J^T lambda (as (5.1) and (5.30) write it) mapped
+  to x by T^T; by (5.20) it is zero on the free coordinates, so Lambda_2 matters on the
+  constrained joints only (the thesis's Lambda_2 = [0.5 0.5] has one entry per joint).
+- K_D is what the case study calls kp = [10 5] (the only other gain of the law).
+- (5.37) is printed without its time argument. As in chapter 4 ((4.27), Theorem 5.1's
+  integral over [(k-1)T, kT] in (5.40)), theta_hat_k(t) is updated within trial k from the
+  value stored at the same t of trial k-1: an estimate per sample, whose change within the
+  trial, -K_L Y^T r, acts at once (a feedback Y K_L Y^T r) and is carried to the next trial.
+- The measured force enters z' (through e_f'), so the torque at t_i uses lambda(t_i) read
+  under the previous command: a one-sample loop whose gain is about Lambda_2 times the
+  inertia of the constrained joint; it must stay below 1 (see ``force_gain``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from replearn.constraints import ON_SURFACE, Constraint
+from replearn.controllers.base import Controller, Task
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+from replearn.reduced_form import ReducedForm
+from replearn.trial import Trial
+
+Gain = float | Sequence[float] | None
+
+
+class ConstrainedLearning(Controller):
+    """Reduced-form motion and force control with parameter learning, (5.29)-(5.38).
+
+    The feedforward part of the command is T^-T Y theta_hat_{k-1}(t) - J^T lambda_d (the
+    memory and the desired force); the feedback part is T^-T (-Y K_L Y^T r - K_D r).
+
+    Args:
+        kd: K_D per joint (the thesis's "kp"), N m s/rad. Default 2 w a_j on a free joint,
+            with a_j the largest reduced inertia diag A it sees in the model along the
+            motion: r then settles at 2 w. On a constrained joint, where r = -Lambda_2 e_f,
+            K_D sets the force loop: its default makes K_D Lambda_2 / (1 + Lambda_2 a_j) =
+            ``force_bandwidth``.
+        lambda1: Lambda_1 per joint, 1/s. Default w / 2: with the default K_D the motion
+            error has the PD (w^2 a, 2 w a), critically damped (our choice).
+        lambda2: Lambda_2 per joint, 1/(kg m^2) (r in rad/s per N m s of e_f). Default
+            ``force_gain`` / a_j.
+        kl: K_L, one value or one per parameter (``model.parameters``). Default, per body b
+            carried by joint j: ``learning`` K_D,j / mean_t sum_p Y_jp^2 over its 10
+            parameters p along the motion, so that the learning feedback Y K_L Y^T of
+            joint j's own body is ``learning`` times K_D,j on any robot (our choice; a single
+            K_L for all parameters over-drives the light wrist joints of a 7-dof arm).
+        bandwidth: w of the defaults, rad/s.
+        force_gain: Lambda_2 a_j of the default Lambda_2, in (0, 1): the gain of the
+            one-sample force loop (module docstring); 0.5 is our choice.
+        learning: the size of the default K_L relative to K_D; 0 learns nothing.
+        force_bandwidth: rate of the force loop, rad/s; default 2 w, the rate at which r
+            settles on the free joints (our choice).
+    """
+
+    name = "constrained"
+    summary = (
+        "motion and force on a constraint, McClamroch-Wang reduced form, parameters "
+        "learned across trials (5.29)-(5.38)"
+    )
+    plants = ("constrained",)
+
+    def __init__(
+        self,
+        kd: Gain = None,
+        lambda1: Gain = None,
+        lambda2: Gain = None,
+        kl: Gain = None,
+        bandwidth: float = 10.0,
+        force_gain: float = 0.5,
+        learning: float = 2.0,
+        force_bandwidth: float | None = None,
+    ) -> None:
+        if not (np.isfinite(bandwidth) and bandwidth > 0):
+            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
+        if not 0 < force_gain < 1:
+            raise ReplearnError(
+                f"force_gain must be in (0, 1) for the sampled force loop to settle; got "
+                f"{force_gain}."
+            )
+        if not (np.isfinite(learning) and learning >= 0):
+            raise ReplearnError(f"learning must be >= 0; got {learning}.")
+        if force_bandwidth is not None and not (
+            np.isfinite(force_bandwidth) and force_bandwidth > 0
+        ):
+            raise ReplearnError(f"force_bandwidth must be > 0 rad/s; got {force_bandwidth}.")
+        self._kd, self._l1, self._l2, self._kl = kd, lambda1, lambda2, kl
+        self.bandwidth, self.force_gain, self.learning = bandwidth, force_gain, learning
+        self.force_bandwidth = 2 * bandwidth if force_bandwidth is None else force_bandwidth
+
+    # -- before the first trial ------------------------------------------------------------
+    def reset(self, task: Task) -> None:
+        """Build the reduced form along the motion, resolve the gains, theta_hat_0 = model's."""
+        super().reset(task)
+        constraint = task.info.get("constraint")
+        if not isinstance(constraint, Constraint):
+            raise ReplearnError(
+                "controller 'constrained' needs the plant's constraint in the task's info "
+                "(info={'constraint': ...}); run it on a constrained plant (--constraint)."
+            )
+        model, tr = task.model, task.trajectory
+        self.constraint = constraint.with_robot(model)
+        off = max(
+            float(np.max(np.abs(self.constraint.phi(q)))) for q in tr.q[:: max(1, tr.steps // 50)]
+        )
+        if off > ON_SURFACE:
+            raise ReplearnError(
+                f"the desired motion leaves the constraint (|phi| up to {off:.3g}); give a "
+                "motion on the surface (replearn.plants.constrained.trajectory_along)."
+            )
+        self.rf = ReducedForm(self.constraint, tr.q[:: max(1, tr.steps // 20)])
+        n, m, N = model.dof, self.constraint.m, tr.steps
+        f, c = self.rf.free, self.rf.constrained
+        # On the surface x_d,1 = x_d,1' = x_d,1'' = 0 and x_d,2 = q_d,2 (5.10), (5.23).
+        self.xd = np.zeros((N + 1, n))
+        self.xd_dot = np.zeros((N + 1, n))
+        self.xd_ddot = np.zeros((N + 1, n))
+        self.xd[:, f], self.xd_dot[:, f], self.xd_ddot[:, f] = tr.q[:, f], tr.v[:, f], tr.a[:, f]
+        if task.force is None:
+            self.force_desired = np.zeros((N + 1, m))
+        else:
+            self.force_desired = np.asarray(task.force, float)
+            if self.force_desired.shape != (N + 1, m):
+                raise ReplearnError(
+                    f"the desired force must be (steps + 1, m) = ({N + 1}, {m}); got "
+                    f"{self.force_desired.shape}."
+                )
+        a, own = self._along_motion()
+        w = self.bandwidth
+        if self._kd is None:
+            # On a constrained joint r = -Lambda_2 e_f: K_D sets the force loop's rate,
+            # K_D Lambda_2 / (1 + Lambda_2 a) = force_bandwidth there (our choice).
+            self.kd = 2 * w * a
+            l2 = self.force_gain / a if self._l2 is None else per_joint(self._l2, n, "lambda2")
+            self.kd[c] = self.force_bandwidth * (1 + l2[c] * a[c]) / l2[c]
+        else:
+            self.kd = per_joint(self._kd, n, "kd")
+        self.lambda1 = np.full(n, w / 2) if self._l1 is None else per_joint(self._l1, n, "lambda1")
+        self.lambda2 = (
+            self.force_gain / a if self._l2 is None else per_joint(self._l2, n, "lambda2")
+        )
+        p = model.parameters.size
+        if self._kl is None:
+            # Per body b: its own joint's learning feedback sum_p K_L,p Y_bp^2 = learning K_D,b.
+            own = np.maximum(own, 1e-2 * float(np.max(own)))
+            self.kl = np.repeat(self.learning * self.kd[self._body_joint] / own, 10)
+        else:
+            self.kl = per_joint(self._kl, p, "kl", allow_zero=True)
+        self.theta0 = model.parameters.copy()
+        self.memory = np.tile(self.theta0, (N, 1))
+        self._c = c
+
+    def _along_motion(self, samples: int = 21) -> tuple[np.ndarray, np.ndarray]:
+        """The largest diag A per joint, and per body the mean of its own joint's sum Y^2.
+
+        Along the desired motion; for body b, carried by joint j(b): sum_p Y_{j(b) p}^2 over
+        its 10 parameters p.
+        """
+        model, tr = self.task.model, self.task.trajectory
+        # Body b (model.inertias[b + 1]) is carried by joint b + 1 of Pinocchio, whose
+        # coordinate is idx_v (one per joint: replearn robots are chains of 1-dof joints).
+        self._body_joint = np.array([j.idx_v for j in model.model.joints[1:]], dtype=int)
+        rows = np.linspace(0, tr.steps, min(samples, tr.steps + 1)).round().astype(int)
+        diag, own = [], []
+        for i in rows:
+            st = self.rf.to_reduced(tr.q[i], tr.v[i])
+            A, _, _ = self.rf.dynamics(model, st)
+            diag.append(np.diag(A))
+            Y = self.rf.regressor(model, st, self.xd_ddot[i], self.xd_dot[i])
+            blocks = (Y * Y).reshape(model.dof, -1, 10).sum(axis=2)  # (joint, body)
+            own.append(blocks[self._body_joint, np.arange(blocks.shape[1])])
+        return np.max(diag, axis=0), np.maximum(np.mean(own, axis=0), 1e-12)
+
+    # -- one trial -------------------------------------------------------------------------
+    def start_trial(self, index: int) -> None:
+        """e_f(0) = 0; room for this trial's estimates."""
+        n = self.task.model.dof
+        self.e_f = np.zeros(n)
+        self.theta = self.memory.copy()
+        N = self.task.trajectory.steps
+        self._em = np.empty((N, n))
+        self._em_dot = np.empty((N, n))
+        self._phi = np.zeros(N)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(5.29)-(5.37) at sample i; see the module docstring."""
+        if y.force is None:
+            raise ReplearnError(
+                "controller 'constrained' needs the contact force measured; run it on a "
+                "constrained plant."
+            )
+        model, rf = self.task.model, self.rf
+        st = rf.to_reduced(y.q, y.v)
+        lam_d = self.force_desired[i]
+        e_m = st.x - self.xd[i]
+        e_m_dot = st.xdot - self.xd_dot[i]
+        # The force read at t_0 answers no command of this trial (the plant holds u = 0
+        # before the first one): it is not fed back, and the metrics skip it (record()).
+        e_f_dot = st.T.T @ (st.J.T @ (y.force - lam_d)) if i > 0 else np.zeros(model.dof)
+        v = self.xd_dot[i] - self.lambda1 * e_m
+        z = v + self.lambda2 * self.e_f
+        z_dot = self.xd_ddot[i] - self.lambda1 * e_m_dot + self.lambda2 * e_f_dot
+        r = st.xdot - z
+        Y = rf.regressor(model, st, z_dot, z)
+        theta_prev = self.memory[i]
+        step = -self.kl * (Y.T @ r)
+        self.theta[i] = theta_prev + step
+        f_d = st.J.T @ lam_d
+        u_ff = rf.torque(st, Y @ theta_prev) - f_d
+        u_fb = rf.torque(st, Y @ step - self.kd * r)
+        self.e_f = self.e_f + self.task.dt * e_f_dot
+        self._em[i], self._em_dot[i] = e_m, e_m_dot
+        self._phi[i] = float(np.max(np.abs(self.constraint.phi(y.q))))
+        return u_fb, u_ff
+
+    def learn(self, trial: Trial) -> None:
+        """Keep this trial's theta_hat_k(t) for the next (5.37)."""
+        self.memory = self.theta.copy()
+
+    def record(self) -> dict[str, Any]:
+        """Errors along the surface (free coordinates) and the constraint violation.
+
+        summary: rms_surface_error (rad), rms_surface_velocity_error (rad/s), RMS over the
+        samples and the free joints of e_m and e_m' as measured; max_abs_phi (|phi| at the
+        measured postures, m for a surface); parameter_change (|theta_hat_k - theta_hat_0|
+        RMS over the trial).
+        """
+        f = self.rf.free
+        change = np.sqrt(np.mean(np.sum((self.theta - self.theta0) ** 2, axis=1)))
+        mask = np.ones(self.task.trajectory.steps + 1, bool)
+        mask[0] = False
+        return {
+            "force_mask": mask,
+            "theta_hat": self.theta[:: max(1, len(self.theta) // 100)].copy(),
+            "summary": {
+                "rms_surface_error": float(np.sqrt(np.mean(self._em[:, f] ** 2))),
+                "rms_surface_velocity_error": float(np.sqrt(np.mean(self._em_dot[:, f] ** 2))),
+                "max_abs_phi": float(np.max(self._phi)),
+                "parameter_change": float(change),
+            },
+        }

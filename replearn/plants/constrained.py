@@ -1,0 +1,460 @@
+"""A robot held on a holonomic constraint: M q'' + h = u + J^T lambda, phi(q) = 0 (5.1), (5.7).
+
+At each derivative call the accelerations and the multiplier come from the KKT system with
+the mass matrix,
+
+    [M  J^T] [ q''   ]   [ u - h                                      ]
+    [J  0  ] [-lambda] = [ -J' q' - 2 w J q' - w^2 phi                 ],
+
+whose last row is phi'' + 2 w phi' + w^2 phi = 0 (Baumgarte's stabilisation, w = 50 rad/s,
+critically damped: our choice). After each step :meth:`ConstrainedPlant.project` puts the
+state back on phi = 0, J q' = 0 (Gauss-Newton on q, then the velocity's normal part
+removed), so that |phi| stays at round-off level (< 1e-12) rather than at the integrator's
+error. Either one alone keeps |phi| well below 1e-5 over a 2 s trial at dt = 1 ms (see the
+tests).
+
+The plant measures the contact force lambda (N for a surface; sign convention in
+:mod:`replearn.constraints`: lambda > 0 is the robot pressing on the surface). The sample
+taken at t_i is lambda(x_i, u_{i-1}): on a rigid constraint the force follows the command at
+once, and the sensor reads it under the command held over the step that ends at t_i (u = 0
+before the first command).
+
+:func:`setup_from_option` builds the plant, its start on the surface and a motion on it from
+the ``--constraint`` text of ``replearn run``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from replearn.constraints import (
+    ON_SURFACE,
+    Constraint,
+    FrameConstraint,
+    parse_surface,
+)
+from replearn.errors import ReplearnError
+from replearn.plants.base import Measurement, Plant
+from replearn.reduced_form import ReducedForm
+from replearn.robot import Robot
+from replearn.setup import Setup
+from replearn.trajectory import Trajectory, time_grid
+
+#: Baumgarte's w, rad/s (our choice: fast against the motion, slow against 1/dt).
+BAUMGARTE = 50.0
+
+#: |J q'| (m/s for a surface) of the desired start velocity still projected onto the surface.
+START_VELOCITY_TOLERANCE = 1e-4
+
+
+class ConstrainedPlant(Plant):
+    """A rigid robot whose configuration stays on phi(q) = 0; it measures q, q' and lambda.
+
+    Args:
+        robot: the true robot.
+        constraint: phi(q) = 0 (built on ``robot`` or a robot of the same kinematics).
+        stabilisation: Baumgarte's w (rad/s); 0 for none.
+        projection: put the state back on the constraint after each step.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        constraint: Constraint,
+        *,
+        stabilisation: float = BAUMGARTE,
+        projection: bool = True,
+    ) -> None:
+        if constraint.dof != robot.dof:
+            raise ReplearnError(
+                f"the constraint is on {constraint.dof} joints; {robot.name} has {robot.dof}."
+            )
+        if not stabilisation >= 0:
+            raise ReplearnError(f"stabilisation must be >= 0 rad/s; got {stabilisation}.")
+        self.robot = robot
+        self.constraint = constraint.with_robot(robot)
+        self.stabilisation = float(stabilisation)
+        self.projection = bool(projection)
+        self._n = robot.dof
+        self._model, self._data = robot.model, robot.data
+        self._cfg = robot.configuration
+        self._lower = np.tril_indices(self._n, -1)
+
+    @property
+    def kind(self) -> str:
+        """'constrained'."""
+        return "constrained"
+
+    def with_robot(self, robot: Robot) -> ConstrainedPlant:
+        """The same constraint and settings around another robot (another payload)."""
+        return ConstrainedPlant(
+            robot,
+            self.constraint,
+            stabilisation=self.stabilisation,
+            projection=self.projection,
+        )
+
+    # -- dynamics --------------------------------------------------------------------------
+    def accelerations(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q'', lambda) from the KKT system of the module docstring.
+
+        lambda = (J M^-1 J^T)^-1 (b - J M^-1 (u - h)), q'' = M^-1 (u - h + J^T lambda), with
+        b = -J' q' - 2 w J q' - w^2 phi.
+        """
+        model, data = self._model, self._data
+        cfg = self._cfg(q)
+        Minv = pin.computeMinverse(model, data, cfg)
+        Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
+        h = pin.nonLinearEffects(model, data, cfg, v)
+        phi, J, drift = self.constraint.evaluate(q, v)
+        w = self.stabilisation
+        b = -drift - 2.0 * w * (J @ v) - w * w * phi
+        a_free = Minv @ (u - h)
+        MJt = Minv @ J.T
+        S = J @ MJt
+        rhs = b - J @ a_free
+        lam = rhs / S[0, 0] if S.shape == (1, 1) else np.linalg.solve(S, rhs)
+        return a_free + MJt @ lam, lam
+
+    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """(q', q'') on the constraint."""
+        n = self._n
+        out = np.empty(2 * n)
+        out[:n] = x[n:]
+        out[n:] = self.accelerations(x[:n], x[n:], u)[0]
+        return out
+
+    def contact_force(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """lambda (m,) in state x under the command u (N for a surface)."""
+        n = self._n
+        return self.accelerations(x[:n], x[n:], u)[1]
+
+    def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:
+        """Link q, q' and the contact force lambda."""
+        n = self._n
+        return Measurement(x[:n].copy(), x[n:].copy(), force=self.contact_force(x, u))
+
+    # -- staying on the constraint ---------------------------------------------------------
+    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """X = (q0, q0') checked to be on the constraint and regular there.
+
+        Raises:
+            ReplearnError: q0 is off the constraint (|phi| > 1e-6), the constraint is
+                singular at q0, or v0 leaves the surface (|J v0| > 1e-4).
+        """
+        q0 = np.asarray(q0, float)
+        v0 = np.asarray(v0, float)
+        c = self.constraint
+        off = float(np.max(np.abs(c.phi(q0))))
+        if off > ON_SURFACE:
+            raise ReplearnError(
+                f"{self.robot.name} starts off the constraint ({c.describe()}): |phi| = "
+                f"{off:.3g} (m for a surface). Start the motion on it (constraint.solve(q0) "
+                "finds a posture there), and keep --initial-error at 0 on a constrained plant."
+            )
+        if c.is_singular(q0):
+            raise ReplearnError(
+                f"the constraint ({c.describe()}) is singular at the start "
+                f"{np.round(q0, 4).tolist()}: its Jacobian has rank < {c.m}, so the contact "
+                "force is not defined. Start from a posture where the frame can move across "
+                "the surface."
+            )
+        q0 = c.solve(q0)
+        J = c.jacobian(q0)
+        leave = float(np.max(np.abs(J @ v0)))
+        if leave > START_VELOCITY_TOLERANCE:
+            raise ReplearnError(
+                f"the start velocity leaves the constraint: |J q'| = {leave:.3g}; start at "
+                "rest or moving along the surface."
+            )
+        v0 = v0 - np.linalg.lstsq(J, J @ v0, rcond=None)[0]
+        return np.concatenate([q0, v0])
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """Back onto phi = 0 (min-norm Gauss-Newton on q) and J q' = 0 (min-norm on q')."""
+        if not self.projection:
+            return x
+        n = self._n
+        q, v = x[:n].copy(), x[n:].copy()
+        c = self.constraint
+        for _ in range(3):
+            phi = c.phi(q)
+            J = c.jacobian(q)
+            if np.max(np.abs(phi)) < 1e-13:
+                break
+            q -= np.linalg.lstsq(J, phi, rcond=None)[0]
+        v -= np.linalg.lstsq(J, J @ v, rcond=None)[0]
+        return np.concatenate([q, v])
+
+
+# -- a start and a motion on the surface -------------------------------------------------------
+def _motion_rank(robot: Robot, frame: str) -> int:
+    """How many directions the frame's position can move in (2 for a planar arm)."""
+    rng = np.random.default_rng(3)
+    lo = np.where(np.isfinite(robot.limits.lower), robot.limits.lower, -np.pi)
+    hi = np.where(np.isfinite(robot.limits.upper), robot.limits.upper, np.pi)
+    ranks = []
+    for _ in range(5):
+        s = np.linalg.svd(robot.frame_jacobian(rng.uniform(lo, hi), frame)[:3], compute_uv=False)
+        ranks.append(int(np.sum(s > 1e-8 * max(s[0], 1e-12))))
+    return max(ranks)
+
+
+def _conditioning(robot: Robot, frame: str, q: np.ndarray, rank: int) -> float:
+    """sigma_rank / sigma_1 of the frame's position Jacobian: 0 at a singular posture."""
+    s = np.linalg.svd(robot.frame_jacobian(q, frame)[:3], compute_uv=False)
+    return float(s[rank - 1] / s[0]) if s[0] > 0 else 0.0
+
+
+def starts_on_surface(
+    constraint: FrameConstraint, near: np.ndarray | None = None, *, tries: int = 12
+) -> list[np.ndarray]:
+    """Postures on the surface near ``near`` (default the robot's reference), best first.
+
+    Gauss-Newton (:meth:`~replearn.constraints.Constraint.solve`) from ``near`` and from
+    seeded perturbations of it by 0.6 rad, within the joint limits. The posture reached from
+    ``near`` itself comes first if it is well conditioned (sigma_min / sigma_max of the
+    frame's position Jacobian >= 0.25; a straight two-link arm is not) and keeps 5 % of each
+    joint's range from its limits; the others follow by that conditioning (our choices).
+
+    Raises:
+        ReplearnError: the surface is out of reach from near the posture.
+    """
+    robot = constraint.robot
+    lim = robot.limits
+    q_ref = robot.reference.copy() if near is None else np.asarray(near, float)
+    rank = _motion_rank(robot, constraint.frame)
+    span = np.where(np.isfinite(lim.upper - lim.lower), lim.upper - lim.lower, np.inf)
+    rng = np.random.default_rng(0)
+    guesses = [q_ref] + [
+        np.clip(q_ref + 0.6 * rng.standard_normal(robot.dof), lim.lower, lim.upper)
+        for _ in range(tries)
+    ]
+    found = []
+    first_error: ReplearnError | None = None
+    for k, guess in enumerate(guesses):
+        try:
+            q = constraint.solve(guess, lower=lim.lower, upper=lim.upper)
+        except ReplearnError as exc:
+            first_error = first_error or exc
+            continue
+        if constraint.is_singular(q):
+            continue
+        bounded = np.isfinite(span)
+        room = np.minimum(q - lim.lower, lim.upper - q)[bounded] / span[bounded]
+        margin = float(np.min(room)) if room.size else 1.0
+        score = _conditioning(robot, constraint.frame, q, rank) * (margin >= 0.05)
+        preferred = k == 0 and score >= 0.25
+        found.append((preferred, score, -k, q))
+    if not found:
+        raise ReplearnError(
+            f"{robot.name}: the surface ({constraint.describe()}) is out of reach from near "
+            f"the reference posture. {first_error or ''}"
+        )
+    return [item[3] for item in sorted(found, key=lambda item: item[:3], reverse=True)]
+
+
+def start_on_surface(constraint: FrameConstraint, near: np.ndarray | None = None) -> np.ndarray:
+    """The best posture of :func:`starts_on_surface`."""
+    return starts_on_surface(constraint, near)[0]
+
+
+def trajectory_along(
+    constraint: FrameConstraint,
+    q0: np.ndarray,
+    path: Callable[[np.ndarray], np.ndarray],
+    duration: float,
+    dt: float = 1e-3,
+    name: str = "on-surface",
+) -> Trajectory:
+    """A joint motion on the surface whose frame follows ``path`` as closely as it can.
+
+    At each sample the free coordinates x_2 of the reduced form (:mod:`replearn.reduced_form`)
+    are moved by minimum-norm Gauss-Newton steps to minimise |p(Q(0, x_2)) - path(t)|, from
+    the last sample's solution: the frame stays exactly on the surface (|phi| < 1e-12), and
+    it meets the path wherever the path lies on the surface within reach. Velocities and
+    accelerations are second-order central differences of the positions.
+
+    Args:
+        constraint: the frame and surface.
+        q0: start posture on the surface.
+        path: t (steps + 1,) -> frame positions (steps + 1, 3), m.
+        duration: s.
+        dt: sample time, s.
+        name: the trajectory's name.
+
+    Raises:
+        ReplearnError: the motion leaves the robot's reach or its joint limits.
+    """
+    robot = constraint.robot
+    t = time_grid(duration, dt)
+    targets = np.asarray(path(t), float)
+    if targets.shape != (t.size, 3):
+        raise ReplearnError(f"a path must give (steps + 1, 3) positions; got {targets.shape}.")
+    rf = ReducedForm(constraint, q0)
+    f = rf.free
+    x2 = np.asarray(q0, float)[f].copy()
+    qs = np.empty((t.size, robot.dof))
+    for k, target in enumerate(targets):
+        if k > 0 and _ill_conditioned(constraint.jacobian(qs[k - 1]), rf.constrained):
+            # Omega is about to stop existing for these free joints: swap the partition.
+            rf = ReducedForm(constraint, qs[k - 1])
+            f = rf.free
+            x2 = qs[k - 1][f].copy()
+        for _ in range(100 if k == 0 else 20):
+            q, J, T, _ = rf.transform(x2)
+            Jr = robot.frame_jacobian(q, constraint.frame)[:3] @ T[:, f]
+            step = np.linalg.lstsq(Jr, target - constraint.position(q), rcond=1e-8)[0]
+            # At most 0.2 rad at once: the first sample may start far from the path.
+            step *= min(1.0, 0.2 / max(float(np.max(np.abs(step))), 1e-300))
+            x2 = x2 + step
+            if np.linalg.norm(step) < 1e-13:
+                break
+        qs[k] = rf.surface_posture(x2)
+    lim = robot.limits
+    if np.any(qs < lim.lower) or np.any(qs > lim.upper):
+        raise ReplearnError(
+            f"{robot.name}: the motion on the surface leaves the joint limits; use a "
+            "smaller curve or another surface."
+        )
+    v = np.gradient(qs, dt, axis=0, edge_order=2)
+    a = np.gradient(v, dt, axis=0, edge_order=2)
+    return Trajectory(t, qs, v, a, name)
+
+
+def _ill_conditioned(J: np.ndarray, constrained: np.ndarray, ratio: float = 0.3) -> bool:
+    """Whether d phi / d q_1 is small against the whole J (a partition to swap)."""
+    s1 = np.linalg.svd(J[:, constrained], compute_uv=False)[-1]
+    return bool(s1 < ratio * np.linalg.svd(J, compute_uv=False)[-1])
+
+
+def rest_to_rest(t: np.ndarray, duration: float) -> np.ndarray:
+    """The phase s = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T: 0 to 1, at rest at both ends."""
+    tau = np.clip(t / duration, 0.0, 1.0)
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
+def surface_curve(
+    constraint: FrameConstraint,
+    q0: np.ndarray,
+    *,
+    radius: float | None = None,
+    duration: float = 2.0,
+    dt: float = 1e-3,
+) -> Trajectory:
+    """A closed curve on the surface through the start, traced once, at rest at both ends.
+
+    The curve is a circle of ``radius`` tangent to the surface at the start, in the plane of
+    the two directions along the surface in which the frame moves most easily there
+    (principal directions of its reduced Jacobian), projected onto the surface by
+    :func:`trajectory_along`. Where the frame moves along one direction only (a planar arm
+    on a line or circle), it goes out and back along it. The phase follows
+    :func:`rest_to_rest` from 0 to 2 pi.
+
+    Args:
+        constraint: the frame and surface.
+        q0: start posture on the surface.
+        duration: s.
+        dt: sample time, s.
+        radius: m; default 25 % of the distance from the first joint to the frame, within
+            [0.02, 0.15] m (our choice). Halved up to three times if the curve leaves the
+            robot's reach or limits.
+
+    Raises:
+        ReplearnError: even the smallest curve leaves the reach or the limits.
+    """
+    robot = constraint.robot
+    q0 = np.asarray(q0, float)
+    p0 = constraint.position(q0)
+    rf = ReducedForm(constraint, q0)
+    _, _, T, _ = rf.transform(q0[rf.free])
+    Jr = robot.frame_jacobian(q0, constraint.frame)[:3] @ T[:, rf.free]
+    U, s, _ = np.linalg.svd(Jr)
+    e1 = U[:, 0]
+    e2 = U[:, 1] if s.size > 1 and s[1] > 0.05 * s[0] else np.zeros(3)
+    if radius is None:
+        base = robot.frame_position(q0, robot.joint_names[0])
+        radius = float(np.clip(0.25 * np.linalg.norm(p0 - base), 0.02, 0.15))
+    if not radius > 0:
+        raise ReplearnError(f"the curve's radius must be > 0 m; got {radius}.")
+    last: ReplearnError | None = None
+    for k in range(4):
+        rho = radius / 2**k
+
+        def path(t: np.ndarray, rho: float = rho) -> np.ndarray:
+            s_ = 2 * np.pi * rest_to_rest(t, duration)
+            return p0 + rho * (np.outer(np.sin(s_), e1) + np.outer(1 - np.cos(s_), e2))
+
+        try:
+            traj = trajectory_along(constraint, q0, path, duration, dt, "surface-curve")
+        except ReplearnError as exc:
+            last = exc
+            continue
+        reached = np.array([constraint.position(q) for q in traj.q[:: max(1, traj.steps // 50)]])
+        wanted = path(traj.t[:: max(1, traj.steps // 50)])
+        # A planar arm cannot follow the circle's second direction (e2 = 0 then): only the
+        # directions it moves in are checked.
+        miss = np.max(np.abs((reached - wanted) @ np.stack([e1, e2]).T))
+        if miss < 0.2 * rho:
+            return traj
+        last = ReplearnError(f"the frame misses the curve by {miss:.3g} m (out of reach)")
+    raise ReplearnError(
+        f"{robot.name}: no curve of radius {radius:g} m or down to {radius / 8:g} m on the "
+        f"surface ({constraint.describe()}) stays within reach and the joint limits ({last})."
+    )
+
+
+def desired_force(constraint: Constraint, force: float | None, samples: int) -> np.ndarray:
+    """lambda_d per sample, (samples, m): ``force`` N on the pressing equations, 0 elsewhere."""
+    value = 0.0 if force is None else float(force)
+    if not np.isfinite(value):
+        raise ReplearnError(f"--force must be a finite number of N; got {force}.")
+    return np.tile(value * constraint.pressing, (samples, 1))
+
+
+def setup_from_option(
+    robot: Robot,
+    text: str,
+    *,
+    force: float | None = None,
+    duration: float | None = None,
+    dt: float = 1e-3,
+) -> Setup:
+    """The plant, motion and force of ``replearn run ROBOT --constraint TEXT [--force F]``.
+
+    The surface (:func:`replearn.constraints.parse_surface`, e.g. ``plane:z=0.30`` or
+    ``sphere:c=0.5,0,0.3:r=0.2``) is in the world frame, touched by the end-effector frame
+    (or ``:frame=NAME``), and faces the robot's reference posture (the robot presses from
+    the side it starts on). The start is on the surface near the reference posture
+    (:func:`start_on_surface`); the motion is :func:`surface_curve` over ``duration``
+    (default 2 s); the desired force is ``force`` N (default 0: slide along the surface
+    without pressing, our choice).
+
+    Raises:
+        ReplearnError: a bad surface text, a surface out of reach, or no curve within reach.
+    """
+    surface, frame = parse_surface(text)
+    frame = frame or robot.ee_frame
+    surface = surface.facing(robot.frame_position(robot.reference, frame))
+    constraint = FrameConstraint(robot, surface, frame)
+    T = 2.0 if duration is None else duration
+    error: ReplearnError | None = None
+    for q0 in starts_on_surface(constraint):
+        try:
+            traj = surface_curve(constraint, q0, duration=T, dt=dt)
+            break
+        except ReplearnError as exc:
+            error = error or exc
+    else:
+        raise error  # type: ignore[misc]
+    return Setup(
+        ConstrainedPlant(robot, constraint),
+        traj,
+        desired_force(constraint, force, traj.t.size),
+        {"constraint": constraint, "surface": constraint.describe()},
+    )
