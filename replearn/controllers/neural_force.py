@@ -1,0 +1,156 @@
+"""Neural learning control of force against a compliant surface, thesis chapter 9 (fig. 9.2).
+
+The ch. 8 scheme (:class:`replearn.controllers.neural.NeuralLearning`) with the contact force
+as one more input of the network and a P force loop beside the PD:
+
+- trial 1 is the teacher trial: task-space inverse dynamics with force feedback on the
+  nominal model, (9.8)-(9.16) (:class:`replearn.controllers.task_space_teacher.TaskSpaceTeacher`);
+- after each trial the network is retrained on that trial's (measured q, q', desired q'',
+  measured force F) -> u (fig. 9.3: "position, velocity, force and desired acceleration");
+  7 inputs on a two-link arm, the thesis's N_{7,25,35,2};
+- in the next trial u = N(q_d, q_d', q_d'', F_d) - kp e - kd e' + J^T n kf (F_d - F): the
+  network's output along the desired motion and force, computed before the trial, beside a
+  PD position loop and a P force loop (fig. 9.2: Kp, Kv, Kf). J^T n maps a force along the
+  wall's normal n to joint torques (9.6).
+
+Our choices: the PD is the ch. 8 one (:func:`replearn.gains.default_pd`); the force gain kf
+(N per N of error) is :func:`replearn.controllers.task_space_teacher.force_gain` with the
+damping the PD gives along the normal, so that the force loop sampled at dt stays damped
+(it is 1 on a soft wall and smaller on a stiff one). The force is low-pass filtered with
+the other training data (see :mod:`replearn.controllers.neural`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from replearn.controllers.base import Task
+from replearn.controllers.neural import (
+    DEFAULT_BANDWIDTH,
+    THESIS_HIDDEN,
+    NeuralLearning,
+    low_pass,
+)
+from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
+from replearn.errors import ReplearnError
+from replearn.nn import Network
+from replearn.plants.base import Measurement
+from replearn.trial import Trial
+
+Gain = float | Sequence[float] | None
+
+#: smallest scale of the network's force input, N (for a desired force of 0).
+FORCE_SCALE_FLOOR = 1.0
+
+
+class NeuralForce(NeuralLearning):
+    """u_k = N_{k-1}(q_d, q_d', q_d'', F_d) - kp e - kd e' + J^T n kf (F_d - F) (fig. 9.2).
+
+    Trial 1 is the task-space teacher (9.16). See the module docstring for our choices.
+
+    Args:
+        kf: P force gain along the wall's normal, N/N; default
+            :func:`~replearn.controllers.task_space_teacher.force_gain`.
+        teacher_kf: the teacher's force gain (its ``kf``); default the same rule.
+        hidden, method, epochs, teacher_epochs, alpha, samples, smooth, kp, kd, bandwidth,
+            seed: as :class:`~replearn.controllers.neural.NeuralLearning`; ``bandwidth`` is
+            also the teacher's task-space w, rad/s.
+    """
+
+    name = "neural-force"
+    summary = (
+        "neural learning force control: task-space teacher (9.16), then PD, P force "
+        "feedback and an MLP feedforward with the force as input (figs. 9.2-9.3)"
+    )
+    plants = ("contact",)
+
+    def __init__(
+        self,
+        hidden: Sequence[int] | int = THESIS_HIDDEN,
+        method: str = "modified",
+        epochs: int = 20,
+        teacher_epochs: int = 60,
+        alpha: float = 0.3,
+        samples: int = 1000,
+        smooth: float = 10.0,
+        kp: Gain = None,
+        kd: Gain = None,
+        kf: float | None = None,
+        bandwidth: float = DEFAULT_BANDWIDTH,
+        teacher_kf: float | None = None,
+        seed: int = 0,
+    ) -> None:
+        super().__init__(
+            hidden=hidden, method=method, epochs=epochs, teacher_epochs=teacher_epochs,
+            alpha=alpha, samples=samples, smooth=smooth, kp=kp, kd=kd, bandwidth=bandwidth,
+            seed=seed,
+        )  # fmt: skip
+        if kf is not None and not 0 <= kf < np.inf:
+            raise ReplearnError(f"kf = {kf!r} must be a finite force gain >= 0 (N per N).")
+        self._kf = kf
+        self.teacher = TaskSpaceTeacher(bandwidth=self.bandwidth, kf=teacher_kf)
+
+    def reset(self, task: Task) -> None:
+        """As the ch. 8 law, with the force input, the force gain and the task-space teacher."""
+        if task.force is None or "wall" not in task.info:
+            raise ReplearnError(
+                f"controller '{self.name}' needs a surface and a desired force: run it on a "
+                "contact plant (--wall ... [--force N])."
+            )
+        super().reset(task)
+        tr, model, n = task.trajectory, task.model, task.model.dof
+        self.wall = task.info["wall"]
+        self.frame = str(task.info.get("frame") or model.ee_frame)
+        self.force_desired = np.asarray(task.force, float)[:, :1]
+        self.network = Network((3 * n + 1, *self.hidden, n), seed=self.seed)
+        self.desired_inputs = np.hstack([self.desired_inputs, self.force_desired[:-1]])
+        self.force_scale = max(float(np.max(np.abs(self.force_desired))), FORCE_SCALE_FLOOR)
+        if self._kf is not None:
+            self.kf = float(self._kf)
+        else:
+            # The damping the joint PD gives along the normal: n^T J^-T kd J^-1 n.
+            Jn = self.wall.normal @ model.frame_jacobian(tr.q[0], self.frame)[:3]
+            Jn_pinv = np.linalg.pinv(Jn[None, :])[:, 0]
+            self.kf = force_gain(float(Jn_pinv @ (self.kd * Jn_pinv)), self.wall.stiffness, tr.dt)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """Teacher trial: (9.16). Afterwards PD and P force feedback, network feedforward."""
+        if self.teaching:
+            return self.teacher.command(i, y)
+        fb, ff = super().command(i, y)
+        if self.kf and y.force is not None:
+            Jn = self.wall.normal @ self.task.model.frame_jacobian(y.q, self.frame)[:3]
+            fb = fb + Jn * (self.kf * (self.force_desired[i, 0] - float(y.force[0])))
+        return fb, ff
+
+    def learn(self, trial: Trial) -> None:
+        """Retrain as the ch. 8 law; the force input keeps a scale of at least max |F_d|."""
+        if not self.trained:
+            X, Y = self.training_data(trial)
+            self.network.fit_scaling(X, Y)
+            self.network.x_scale[-1] = max(self.network.x_scale[-1], self.force_scale)
+        super().learn(trial)
+
+    def training_data(self, trial: Trial) -> tuple[np.ndarray, np.ndarray]:
+        """The ch. 8 inputs and the measured force beside them; targets u (fig. 9.3)."""
+        X, Y = super().training_data(trial)
+        if trial.force is None:
+            raise ReplearnError(
+                f"trial {trial.index} measured no force: '{self.name}' needs a contact plant."
+            )
+        steps = trial.u.shape[0]
+        force = trial.force[:steps, :1]
+        if self.smooth:
+            force = low_pass(force, self.smooth, trial.desired.dt)
+        stride = max(1, math.ceil(steps / self.samples))
+        return np.hstack([X, force[::stride]]), Y
+
+    def record(self) -> dict[str, Any]:
+        """The ch. 8 summary and the force gain used."""
+        out = super().record()
+        out.setdefault("summary", {})["force_gain"] = self.teacher.kf if self.teaching else self.kf
+        return out

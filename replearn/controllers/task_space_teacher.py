@@ -1,0 +1,156 @@
+"""Task-space inverse dynamics with force feedback on the nominal model: the ch. 9 teacher.
+
+With X = f(q) the frame's position (9.8), X' = J q' (9.9), X'' = J q'' + J' q' (9.10), the
+robot M q'' + h = u - J^T F_e (9.6)-(9.7) reads in task space (9.11)-(9.14)
+
+    D(X) X'' + H(X, X') = F - F_e,   D = J^-T M J^-1,   H = J^-T h - D J' q',
+
+and F = F_e + D f + H (9.16) turns it into X'' = f (9.15), with f the PD acceleration of
+(8.5): f = X_d'' + kv (X_d' - X') + kp (X_d - X). Readings and choices:
+
+- (9.14) prints H = J^-T h - D (J^T)^-1 J' X'; from (9.12) the term is D J' q' (the drift of
+  (9.10); J' q' = J' J^-1 X'), which is what is used.
+- The contact term. (9.16) compensates the contact force F_e itself (F_c in the print). A
+  measured F_e cancels the wall in the closed loop, which then holds the force by position
+  alone: a model error that moves the frame by delta along the normal changes the force by
+  K_e delta, large on a stiff wall. We write the term as F_d + kf (F_d - F) along the wall's
+  normal: the desired force, plus a P force feedback on the measured force F (the
+  "force feedback" of the ch. 9 scheme, fig. 9.2). kf = -1 is (9.16) as printed.
+- X_d is the frame's position along the desired joint motion, which a contact setup
+  (:mod:`replearn.plants.contact`) places F_d / K_e inside the wall, so the position and
+  force loops agree at the desired state.
+- Task coordinates are the world directions the frame's position can move in at the start
+  (x and z for the thesis's planar arm, whose plane is world x-z; all three for a spatial
+  arm), so J is square on the thesis arm and (9.14)-(9.16) apply as printed. On a redundant
+  robot D = (J M^-1 J^T)^-1, J^-T becomes the dynamically consistent J^+T = D J M^-1, and the
+  joints' null space gets the joint-space computed torque N^T M (q_d'' + kv e' + kp e),
+  N^T = I - J^T J^+T (our extension; it vanishes when J is square).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from replearn.controllers.base import Controller, Task
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.plants.base import Measurement
+from replearn.plants.contact import normal_mass
+from replearn.robot import Robot
+
+
+def task_directions(model: Robot, frame: str, q: np.ndarray) -> np.ndarray:
+    """Orthonormal world directions (3, m) the frame's position can move in at q."""
+    U, s, _ = np.linalg.svd(model.frame_jacobian(q, frame)[:3])
+    return U[:, : int(np.sum(s > 1e-6 * max(s[0], 1e-12)))]
+
+
+def force_gain(damping: float, stiffness: float, dt: float) -> float:
+    """A P force gain (N/N) that keeps a sampled force loop on a wall damped: at most 1.
+
+    A force feedback computed at t_i and held over the step acts on average dt/2 late; on a
+    wall of stiffness K_e this adds -kf K_e dt / 2 of damping (N s/m) along the normal. We
+    take kf = min(1, c / (K_e dt)) with c the damping the position loop gives along the
+    normal (N s/m), which spends half of it (our choice). On a soft wall this is 1; on a
+    stiff one the force is held by the position loop and the wall more than by kf.
+    """
+    return float(min(1.0, damping / (stiffness * dt)))
+
+
+class TaskSpaceTeacher(Controller):
+    """u = J^T (D f + H + n (F_d + kf (F_d - F))) (9.16), on the nominal model.
+
+    The feedforward part is the law at the desired acceleration and force (f = X_d'',
+    F = F_d); the feedback part is the PD of f and the force feedback.
+
+    Args:
+        kp: task-space position gain, 1/s^2 (acceleration per m); default w^2.
+        kv: task-space velocity gain, 1/s; default 2 w (critically damped, (8.7)).
+        kf: force feedback gain (N per N of error) along the wall's normal; -1 compensates
+            the measured force as (9.16) prints; default :func:`force_gain` (at most 1).
+        bandwidth: w, rad/s.
+    """
+
+    name = "task-space"
+    summary = "task-space inverse dynamics with force feedback, nominal model (9.8)-(9.16)"
+    plants = ("contact", "rigid")
+
+    def __init__(
+        self,
+        kp: float | None = None,
+        kv: float | None = None,
+        kf: float | None = None,
+        bandwidth: float = 10.0,
+    ) -> None:
+        if not 0 < bandwidth < np.inf:
+            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
+        if kf is not None and not -1 <= kf < np.inf:
+            raise ReplearnError(
+                f"kf must be >= -1 (-1 compensates the measured force, (9.16)); got {kf}."
+            )
+        self._kp, self._kv, self._kf, self.bandwidth = kp, kv, kf, float(bandwidth)
+
+    def reset(self, task: Task) -> None:
+        """Task directions, gains, and the desired X, X', X'' and force along the motion."""
+        super().reset(task)
+        model, tr = task.model, task.trajectory
+        w = self.bandwidth
+        self.kp = float(per_joint(w**2 if self._kp is None else self._kp, 1, "kp")[0])
+        self.kv = float(per_joint(2 * w if self._kv is None else self._kv, 1, "kv")[0])
+        self.frame = str(task.info.get("frame") or model.ee_frame)
+        self.E = task_directions(model, self.frame, tr.q[0])
+        m = self.E.shape[1]
+        wall = task.info.get("wall")
+        self.normal = np.zeros(m) if wall is None else self.E.T @ wall.normal
+        if wall is not None and np.linalg.norm(self.normal) < 0.5:
+            raise ReplearnError(
+                f"{model.name}: the frame '{self.frame}' cannot move along the wall's normal "
+                f"{np.round(wall.normal, 3).tolist()} (it moves in "
+                f"{np.round(self.E.T, 3).tolist()}); put the wall across its motion."
+            )
+        if self._kf is not None:
+            self.kf = float(self._kf)
+        elif wall is None:
+            self.kf = 0.0
+        else:
+            damping = normal_mass(model, self.frame, tr.q[0], wall.normal) * self.kv
+            self.kf = force_gain(damping, wall.stiffness, task.dt)
+        steps = tr.steps + 1
+        self.force_desired = (
+            np.zeros(steps) if task.force is None else np.asarray(task.force, float)[:, 0]
+        )
+        self.X = np.empty((steps, m))
+        self.Xv = np.empty((steps, m))
+        self.Xa = np.empty((steps, m))
+        for i in range(steps):
+            J = self.E.T @ model.frame_jacobian(tr.q[i], self.frame)[:3]
+            self.X[i] = self.E.T @ model.frame_position(tr.q[i], self.frame)
+            self.Xv[i] = J @ tr.v[i]
+            drift = self.E.T @ model.frame_drift(tr.q[i], tr.v[i], self.frame)[:3]
+            self.Xa[i] = J @ tr.a[i] + drift
+        self._joint_kp = np.full(model.dof, self.kp)
+        self._joint_kv = np.full(model.dof, self.kv)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(9.16) split into feedback (PD of f, force feedback) and feedforward (the rest)."""
+        model, tr, E = self.task.model, self.task.trajectory, self.E
+        q, v = y.q, y.v
+        M = model.mass_matrix(q)
+        h = model.nonlinear_effects(q, v)
+        J = E.T @ model.frame_jacobian(q, self.frame)[:3]
+        drift = E.T @ model.frame_drift(q, v, self.frame)[:3]
+        X = E.T @ model.frame_position(q, self.frame)
+        Minv = np.linalg.inv(M)
+        D = np.linalg.inv(J @ Minv @ J.T)  # (9.14); = J^-T M J^-1 for a square J
+        f_fb = self.kv * (self.Xv[i] - J @ v) + self.kp * (self.X[i] - X)
+        fd = self.force_desired[i]
+        measured = 0.0 if y.force is None else float(y.force[0])
+        ff = J.T @ (D @ (self.Xa[i] - drift) + self.normal * fd) + h
+        fb = J.T @ (D @ f_fb + self.normal * (self.kf * (fd - measured)))
+        if J.shape[0] < model.dof:
+            # Null space of the task on a redundant robot (our extension, see the module).
+            Nt = np.eye(model.dof) - J.T @ (D @ J @ Minv)
+            ff = ff + Nt @ (M @ tr.a[i])
+            e, ev = q - tr.q[i], v - tr.v[i]
+            fb = fb + Nt @ (M @ (-self._joint_kv * ev - self._joint_kp * e))
+        return fb, ff
