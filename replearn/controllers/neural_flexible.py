@@ -1,0 +1,260 @@
+"""Neural learning control of flexible-joint robots, thesis chapter 10 (figs. 10.1-10.2).
+
+The ch. 8 scheme (:class:`replearn.controllers.neural.NeuralLearning`) on a flexible-joint
+robot (10.1), M(q1) q1'' + C q1' + g + K (q1 - q2) = 0, J q2'' - K (q1 - q2) = u, with q1 the
+link and q2 the motor angles (``Measurement.q`` and ``.motor_q``):
+
+- trial 1 is the teacher trial, (10.2)-(10.3): the rigid computed torque on the nominal model
+  with the motor inertia added to its diagonal, plus Kv (q1' - q2'), which damps the springs
+  (:class:`FlexibleTeacher`);
+- after each trial the network is retrained on that trial's (measured link q, link q', motor
+  q', desired q'') -> u (fig. 10.2): 8 inputs on a two-link arm, the thesis's N_{8,20,40,2};
+- in the next trial u = N(q_d, q_d', q2_d', q_d'') - kp e - kd e' + Kv (e' - e2'), with
+  e = q1 - q_d and e2 = q2 - q2_d: the network's output along the desired motion, computed
+  before the trial, beside the link PD of fig. 10.1 and the teacher's spring damping.
+
+Readings and choices (the thesis does not say):
+
+- (10.3) prints u_r = (M~(q) + J) v' + C~(q, q') v + g~(q). We read it as the rigid computed
+  torque (8.3)-(8.5) of the rigid limit of (10.1) (links and motors locked together, inertia
+  M + J): v' is the commanded acceleration q_d'' + kd (q_d' - q1') + kp (q_d - q1) and C~ v is
+  C~(q1, q1') q1'. Substituting (10.2) into the motor equation gives (10.4),
+  J e'' + Kv e' + K e = u_r - J q1'' with e = q2 - q1, as the thesis derives.
+- Kv = 2 sqrt(K J) per joint: it damps the fast subsystem (10.4) critically (its (10.6) only
+  asks Kv ~ 1 / eps when K ~ 1 / eps^2; ours satisfies it), capped at 0.5 J / dt on very
+  stiff joints, where the sampled damping loop would be unstable (:func:`spring_damping`).
+  The spring damping stays in the feedback of the learning trials: the link PD alone acts
+  on the far side of the spring and leaves the joint's oscillation undamped (on the ch. 10
+  arm the first learning trial diverged without it). There it acts on the departure of the
+  deflection rate q1' - q2' from its desired value q_d' - q2_d', so that the whole feedback
+  is 0 on the desired motion; with Kv (q1' - q2') as in (10.2) the feedback is not 0 there,
+  the network keeps learning it, and on the ch. 10 arm the error stalled at 45 % of the
+  teacher's instead of about 15 %.
+- The PD of the learning trials is kp = w^2 (M~_ii + J_i), kd = 2 w (M~_ii + J_i) (the ch. 8
+  gains on the inertia the motor moves, M + J, as (10.3) does): on the Panda's wrist, where J
+  is ten times the link's inertia, the link-only gains left joint 7 worse after 8 trials than
+  under the teacher.
+- The training data are low-pass filtered at ``smooth`` = 5 Hz (the ch. 8 law's filter,
+  lower). This is the Q-filter of the learning: on the network's data the update is close to
+  "next feedforward = this trial's command", an iterative learning law whose error shrinks at
+  a frequency only where the closed loop's sensitivity |S| < 1. With the spring between
+  motor and link the loop has relative degree 3, and Bode's integral forces |S| > 1 in some
+  band: 3.8-7.8 Hz for the ch. 10 arm with J = 0.1 kg m^2 (peak 1.22 at 5.6 Hz). Content
+  there grows from trial to trial unless filtered out; content filtered out is not learnt.
+  At 10 Hz the ch. 10 error was 30 % of the teacher's after 8 learning trials, at 5 Hz 19 %,
+  at 2-3 Hz 22-30 %.
+- The desired motor velocity q2_d' (the network's third input at control time; fig. 10.2 does
+  not say what it is) is the motor motion that holds the link on q_d in the model:
+  q2_d = q_d + K^-1 (M~ q_d'' + C~ q_d' + g~) (the link equation of (10.1)), differentiated.
+- K and J are what the plant's datasheet says (``task.info`` ``stiffness`` and
+  ``motor_inertia``, set by ``--flexible`` and the ch. 10 case) unless given as options.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from replearn.controllers.base import Controller, Task
+from replearn.controllers.flexible_nonsingular import joint_knowledge
+from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning, low_pass
+from replearn.controllers.two_mode import inertia_along
+from replearn.errors import ReplearnError
+from replearn.gains import per_joint
+from replearn.nn import Network
+from replearn.plants.base import Measurement
+from replearn.robot import Robot
+from replearn.trajectory import Trajectory
+from replearn.trial import Trial
+
+Gain = float | Sequence[float] | None
+
+#: hidden layer widths of the thesis's network N_{8,20,40,2} (section 10.4).
+THESIS_HIDDEN = (20, 40)
+
+
+#: the largest Kv dt / J of the default spring damping (our choice): a velocity feedback
+#: held over a sample is unstable beyond Kv dt / J = 2; half of the ch. 6 laws' margin.
+SAMPLED_DAMPING = 0.5
+
+
+def spring_damping(stiffness: np.ndarray, motor_inertia: np.ndarray, dt: float) -> np.ndarray:
+    """Kv per joint, N m s/rad: 2 sqrt(K J), critical damping of (10.4), at most 0.5 J / dt.
+
+    Our choice. The cap only acts on very stiff joints (sqrt(K / J) dt > 0.25), where a
+    critically damping Kv held over the sample time dt (s) would make the motor loop unstable.
+    """
+    return np.minimum(
+        2.0 * np.sqrt(stiffness * motor_inertia), SAMPLED_DAMPING * motor_inertia / dt
+    )
+
+
+class FlexibleTeacher(Controller):
+    """u = (M~(q1) + J) v' + C~(q1, q1') q1' + g~(q1) + Kv (q1' - q2') (10.2)-(10.3).
+
+    v' = q_d'' + kd (q_d' - q1') + kp (q_d - q1) (8.5) with (8.7)'s gains. Feedforward is the
+    computed torque at v' = q_d''; feedback is the PD part and the spring damping. Used by
+    :class:`NeuralFlexible` for its first trial (it has no ``--controller`` name of its own).
+
+    Args:
+        stiffness: K per joint, N m/rad.
+        motor_inertia: J per joint, kg m^2.
+        kv: Kv per joint, N m s/rad; default :func:`spring_damping` at the task's dt.
+        bandwidth: w of kp = w^2, kd = 2 w (8.7), rad/s.
+    """
+
+    plants = ("flexible",)
+
+    def __init__(
+        self,
+        stiffness: np.ndarray,
+        motor_inertia: np.ndarray,
+        kv: Gain = None,
+        bandwidth: float = DEFAULT_BANDWIDTH,
+    ) -> None:
+        self.stiffness = np.asarray(stiffness, float)
+        self.motor_inertia = np.asarray(motor_inertia, float)
+        self._kv, self.bandwidth = kv, float(bandwidth)
+
+    def reset(self, task: Task) -> None:
+        """Gains per joint."""
+        super().reset(task)
+        n, w = task.model.dof, self.bandwidth
+        self.kp = np.full(n, w * w)
+        self.kd = np.full(n, 2.0 * w)
+        self.kv = (
+            spring_damping(self.stiffness, self.motor_inertia, task.dt)
+            if self._kv is None
+            else per_joint(self._kv, n, "kv", allow_zero=True)
+        )
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(10.2)-(10.3) split into feedback and feedforward."""
+        if y.motor_v is None:
+            raise ReplearnError("the flexible-joint teacher needs the motor velocities.")
+        tr, model = self.task.trajectory, self.task.model
+        M = model.mass_matrix(y.q)
+        M[np.diag_indices_from(M)] += self.motor_inertia
+        pd = -self.kp * (y.q - tr.q[i]) - self.kd * (y.v - tr.v[i])
+        fb = M @ pd + self.kv * (y.v - y.motor_v)
+        ff = M @ tr.a[i] + model.nonlinear_effects(y.q, y.v)
+        return fb, ff
+
+
+class NeuralFlexible(NeuralLearning):
+    """u_k = N_{k-1}(q_d, q_d', q2_d', q_d'') - kp e - kd e' + Kv (q1' - q2') (fig. 10.1).
+
+    Trial 1 is the teacher (10.2)-(10.3). See the module docstring for our choices.
+
+    Args:
+        hidden: widths of the hidden layers; the network is (4 dof, *hidden, dof), the thesis's
+            8-20-40-2 on a two-link arm.
+        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
+        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+        kv: Kv of (10.2) per joint, N m s/rad, in every trial; default :func:`spring_damping`.
+        kp, kd: PD gains of the learning trials per joint (N m/rad, N m s/rad); default
+            w^2 (M~_ii + J_i) and 2 w (M~_ii + J_i), M~_ii the largest along the motion.
+        smooth: cutoff (Hz) of the training data's low-pass filter (5 Hz here, see the module
+            docstring); 0 trains on the raw measurements.
+        method, epochs, teacher_epochs, alpha, samples, bandwidth, seed: as
+            :class:`~replearn.controllers.neural.NeuralLearning` (``bandwidth`` is also the
+            teacher's w).
+    """
+
+    name = "neural-flexible"
+    summary = (
+        "neural learning control of flexible joints: teacher (10.2)-(10.3), then link PD, "
+        "spring damping and an MLP feedforward with the motor velocity as input (fig. 10.1)"
+    )
+    plants = ("flexible",)
+
+    def __init__(
+        self,
+        hidden: Sequence[int] | int = THESIS_HIDDEN,
+        method: str = "modified",
+        epochs: int = 20,
+        teacher_epochs: int = 60,
+        alpha: float = 0.3,
+        samples: int = 1000,
+        smooth: float = 5.0,
+        kp: Gain = None,
+        kd: Gain = None,
+        kv: Gain = None,
+        bandwidth: float = DEFAULT_BANDWIDTH,
+        stiffness: Gain = None,
+        motor_inertia: Gain = None,
+        seed: int = 0,
+    ) -> None:
+        super().__init__(
+            hidden=hidden, method=method, epochs=epochs, teacher_epochs=teacher_epochs,
+            alpha=alpha, samples=samples, smooth=smooth, kp=kp, kd=kd, bandwidth=bandwidth,
+            seed=seed,
+        )  # fmt: skip
+        self._kv, self._stiffness, self._motor_inertia = kv, stiffness, motor_inertia
+
+    def reset(self, task: Task) -> None:
+        """As the ch. 8 law, with the motor velocity input, the spring damping and (10.2)."""
+        stiffness, motor_inertia = joint_knowledge(
+            task, self._stiffness, self._motor_inertia, self.name
+        )
+        self.teacher = FlexibleTeacher(stiffness, motor_inertia, self._kv, self.bandwidth)
+        super().reset(task)
+        tr, model, n = task.trajectory, task.model, task.model.dof
+        self.stiffness, self.motor_inertia = stiffness, motor_inertia
+        self.kv = self.teacher.kv
+        # The PD sees the links and the motors together (the rigid limit M + J), as (10.3).
+        w, inertia = self.bandwidth, inertia_along(model, tr.q) + motor_inertia
+        self.kp = w * w * inertia if self._kp is None else self.kp
+        self.kd = 2 * w * inertia if self._kd is None else self.kd
+        self.network = Network((4 * n, *self.hidden, n), seed=self.seed)
+        self.motor_velocity_desired = desired_motor_velocity(model, tr, stiffness)
+        # q_d' - q2_d': the spring damping acts on the deflection rate's departure from it.
+        self.deflection_rate = tr.v - self.motor_velocity_desired
+        self.desired_inputs = network_inputs(
+            tr.q[:-1], tr.v[:-1], self.motor_velocity_desired[:-1], tr.a[:-1]
+        )
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """Teacher trial: (10.2). Afterwards link PD and spring damping, network feedforward."""
+        if self.teaching:
+            return self.teacher.command(i, y)
+        if y.motor_v is None:
+            raise ReplearnError(f"'{self.name}' needs the motor velocities: a flexible plant.")
+        fb, ff = super().command(i, y)
+        return fb + self.kv * (y.v - y.motor_v - self.deflection_rate[i]), ff
+
+    def training_data(self, trial: Trial) -> tuple[np.ndarray, np.ndarray]:
+        """Inputs (measured link q, q', motor q', desired q'') and targets u (fig. 10.2)."""
+        if trial.motor_v is None:
+            raise ReplearnError(
+                f"trial {trial.index} measured no motor velocity: '{self.name}' needs a "
+                "flexible plant."
+            )
+        X, Y = super().training_data(trial)
+        n = self.task.model.dof
+        steps = trial.u.shape[0]
+        motor_v = trial.motor_v[:steps]
+        if self.smooth:
+            motor_v = low_pass(motor_v, self.smooth, trial.desired.dt)
+        stride = max(1, math.ceil(steps / self.samples))
+        return network_inputs(X[:, :n], X[:, n : 2 * n], motor_v[::stride], X[:, 2 * n :]), Y
+
+
+def network_inputs(q: np.ndarray, v: np.ndarray, motor_v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """The network's input rows [link q, link q', motor q', q''], (samples, 4 dof)."""
+    return np.hstack([q, v, motor_v, a])
+
+
+def desired_motor_velocity(
+    model: Robot, trajectory: Trajectory, stiffness: np.ndarray
+) -> np.ndarray:
+    """q2_d' = d/dt [q_d + K^-1 (M~ q_d'' + C~ q_d' + g~)], rad/s, (steps + 1, dof).
+
+    The motor motion that holds the link on q_d according to the link equation of (10.1) on
+    the model; the time derivative is a second-order central difference.
+    """
+    tr = trajectory
+    tau = np.array([model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(len(tr.t))])
+    return tr.v + np.gradient(tau, tr.dt, axis=0, edge_order=2) / stiffness
