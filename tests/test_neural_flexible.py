@@ -170,6 +170,18 @@ def test_ch10_claims_and_json(case):
     sweep = next(c for c in case.claims if c.claim.startswith("(ours)"))
     ratios = list(sweep.measured.values())
     assert ratios[0] < ratios[-1]  # the lightest motor leaves less error than the heaviest
+    start = next(c for c in case.claims if "preloaded" in str(c.measured))
+    assert start.holds, start  # bending the springs for q_d''(0) removes part of the error
     out = case.to_dict()
     assert set(out) >= {"case", "runs", "claims"}
     assert out["runs"]["thesis"]["plant"] == "flexible"
+
+
+def test_preloaded_start_gives_the_link_its_start_acceleration(arm, traj):
+    plant = ch10.PreloadedStart(arm, 1000.0 * np.ones(2), 0.1 * np.ones(2), traj.a[0])
+    x = plant.initial_state(traj.q[0], traj.v[0])
+    np.testing.assert_allclose(plant.derivative(x, np.zeros(2))[4:6], traj.a[0], atol=1e-9)
+    np.testing.assert_allclose(x[:2], traj.q[0])
+    moved = plant.with_robot(arm.with_payload(0.1))
+    assert isinstance(moved, ch10.PreloadedStart)
+    np.testing.assert_allclose(moved.acceleration, traj.a[0])
