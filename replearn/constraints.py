@@ -39,6 +39,15 @@ from replearn.robot import Robot
 ON_SURFACE = 1e-6
 
 Vector = Sequence[float] | np.ndarray
+LWA = pin.LOCAL_WORLD_ALIGNED
+
+
+def position_jacobian(robot: Robot, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+    """The linear rows of a frame's Jacobian, (3, dof), m/rad.
+
+    (Pinocchio hands a one-joint robot's Jacobian over as a vector; this is always 3 x dof.)
+    """
+    return robot.frame_jacobian(q, frame).reshape(6, -1)[:3]
 
 
 def _unit(v: Vector, what: str) -> np.ndarray:
@@ -46,6 +55,11 @@ def _unit(v: Vector, what: str) -> np.ndarray:
     if v.shape != (3,) or not np.all(np.isfinite(v)) or np.linalg.norm(v) < 1e-12:
         raise ReplearnError(f"{what} must be three finite numbers, not all zero; got {v}.")
     return v / np.linalg.norm(v)
+
+
+def _show(v: np.ndarray) -> list[float]:
+    """A vector for a message: 4 decimals, no negative zeros."""
+    return (np.round(v, 4) + 0.0).tolist()
 
 
 def _point(v: Vector, what: str) -> np.ndarray:
@@ -122,8 +136,7 @@ class Plane(Surface):
         return self if self.value(p)[0] >= 0 else Plane(self.point, -self.normal)
 
     def __str__(self) -> str:
-        point, normal = np.round(self.point, 4).tolist(), np.round(self.normal, 4).tolist()
-        return f"plane through {point} normal {normal}"
+        return f"plane through {_show(self.point)} normal {_show(self.normal)}"
 
 
 @dataclass(frozen=True)
@@ -165,7 +178,7 @@ class Sphere(Surface):
 
     def __str__(self) -> str:
         side = "outside" if self.sign > 0 else "inside"
-        return f"sphere centre {np.round(self.centre, 4).tolist()} radius {self.radius:g} ({side})"
+        return f"sphere centre {_show(self.centre)} radius {self.radius:g} ({side})"
 
 
 @dataclass(frozen=True)
@@ -217,8 +230,8 @@ class Circle(Surface):
     def __str__(self) -> str:
         side = "outside" if self.sign > 0 else "inside"
         return (
-            f"circle centre {np.round(self.centre, 4).tolist()} radius {self.radius:g} normal "
-            f"{np.round(self.normal, 4).tolist()} ({side})"
+            f"circle centre {_show(self.centre)} radius {self.radius:g} normal "
+            f"{_show(self.normal)} ({side})"
         )
 
 
@@ -359,7 +372,7 @@ class FrameConstraint(Constraint):
             for q in postures:
                 p = robot.frame_position(q, self.frame)
                 g = self.surface.gradient(p)[k]
-                Jp = robot.frame_jacobian(q, self.frame)[:3]
+                Jp = position_jacobian(robot, q, self.frame)
                 if np.linalg.norm(g @ Jp) > 1e-9:
                     moves = True
                     break
@@ -393,7 +406,7 @@ class FrameConstraint(Constraint):
         pin.computeJointJacobians(model, data, cfg)
         pin.updateFramePlacement(model, data, self._fid)
         p = data.oMf[self._fid].translation.copy()
-        Jp = pin.getFrameJacobian(model, data, self._fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        Jp = pin.getFrameJacobian(model, data, self._fid, LWA).reshape(6, -1)[:3]
         if v is None:
             return p, Jp
         acc = pin.getFrameClassicalAcceleration(model, data, self._fid, pin.LOCAL_WORLD_ALIGNED)
@@ -421,8 +434,8 @@ class FrameConstraint(Constraint):
         pin.computeJointJacobiansTimeVariation(model, data, cfg, v)
         pin.updateFramePlacement(model, data, self._fid)
         p = data.oMf[self._fid].translation.copy()
-        Jp = pin.getFrameJacobian(model, data, self._fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-        dJp = pin.getFrameJacobianTimeVariation(model, data, self._fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        Jp = pin.getFrameJacobian(model, data, self._fid, LWA).reshape(6, -1)[:3]
+        dJp = pin.getFrameJacobianTimeVariation(model, data, self._fid, LWA).reshape(6, -1)[:3]
         pdot = Jp @ v
         surface = self._active
         return (surface.hessian(p) @ pdot) @ Jp + surface.gradient(p) @ dJp

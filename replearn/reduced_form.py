@@ -127,6 +127,12 @@ class ReducedForm:
     ) -> None:
         self.constraint = constraint
         self.n, self.m = constraint.dof, constraint.m
+        if self.m >= self.n:
+            raise ReplearnError(
+                f"the constraint ({constraint.describe()}) has {self.m} equation(s) on "
+                f"{self.n} joint(s): it leaves the robot no motion along the surface. Use a "
+                "robot with more joints or fewer equations."
+            )
         qs = np.atleast_2d(np.asarray(postures, float))
         if constrained is None:
             c = choose_partition(constraint, list(qs))

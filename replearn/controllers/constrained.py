@@ -50,6 +50,10 @@ from replearn.trial import Trial
 
 Gain = float | Sequence[float] | None
 
+#: the default K_L keeps the learning feedback's fastest mode below this / dt (our choice:
+#: a first-order mode under a sample-and-hold is lost beyond 2 / dt).
+MAX_MODE_DT = 0.5
+
 
 class ConstrainedLearning(Controller):
     """Reduced-form motion and force control with parameter learning, (5.29)-(5.38).
@@ -59,10 +63,10 @@ class ConstrainedLearning(Controller):
 
     Args:
         kd: K_D per joint (the thesis's "kp"), N m s/rad. Default 2 w a_j on a free joint,
-            with a_j the largest reduced inertia diag A it sees in the model along the
-            motion: r then settles at 2 w. On a constrained joint, where r = -Lambda_2 e_f,
-            K_D sets the force loop: its default makes K_D Lambda_2 / (1 + Lambda_2 a_j) =
-            ``force_bandwidth``.
+            with a_j its mean effective inertia in the model along the motion
+            (:meth:`_along_motion`): r then settles at about 2 w. On a constrained joint,
+            where r = -Lambda_2 e_f, K_D sets the force loop: its default makes
+            K_D Lambda_2 / (1 + Lambda_2 a_j) = ``force_bandwidth``.
         lambda1: Lambda_1 per joint, 1/s. Default w / 2: with the default K_D the motion
             error has the PD (w^2 a, 2 w a), critically damped (our choice).
         lambda2: Lambda_2 per joint, 1/(kg m^2) (r in rad/s per N m s of e_f). Default
@@ -71,7 +75,9 @@ class ConstrainedLearning(Controller):
             carried by joint j: ``learning`` K_D,j / mean_t sum_p Y_jp^2 over its 10
             parameters p along the motion, so that the learning feedback Y K_L Y^T of
             joint j's own body is ``learning`` times K_D,j on any robot (our choice; a single
-            K_L for all parameters over-drives the light wrist joints of a 7-dof arm).
+            K_L for all parameters over-drives the light wrist joints of a 7-dof arm),
+            scaled down if need be so that the learning feedback's fastest mode on the free
+            joints stays below 0.5 / dt.
         bandwidth: w of the defaults, rad/s.
         force_gain: Lambda_2 a_j of the default Lambda_2, in (0, 1): the gain of the
             one-sample force loop (module docstring); 0.5 is our choice.
@@ -171,32 +177,57 @@ class ConstrainedLearning(Controller):
             # Per body b: its own joint's learning feedback sum_p K_L,p Y_bp^2 = learning K_D,b.
             own = np.maximum(own, 1e-2 * float(np.max(own)))
             self.kl = np.repeat(self.learning * self.kd[self._body_joint] / own, 10)
+            # The learning feedback Y K_L Y^T r acts within the sample-and-hold loop: its
+            # fastest mode on the free joints, max eig A_ff^-1 (Y K_L Y^T)_ff along the
+            # motion, is kept below MAX_MODE_DT / dt (our choice).
+            fastest = self._fastest_learning_mode()
+            if fastest * task.dt > MAX_MODE_DT:
+                self.kl *= MAX_MODE_DT / (fastest * task.dt)
         else:
             self.kl = per_joint(self._kl, p, "kl", allow_zero=True)
         self.theta0 = model.parameters.copy()
         self.memory = np.tile(self.theta0, (N, 1))
-        self._c = c
 
     def _along_motion(self, samples: int = 21) -> tuple[np.ndarray, np.ndarray]:
-        """The largest diag A per joint, and per body the mean of its own joint's sum Y^2.
+        """Mean effective inertia per joint, and per body the mean of its own joint's sum Y^2.
 
-        Along the desired motion; for body b, carried by joint j(b): sum_p Y_{j(b) p}^2 over
-        its 10 parameters p.
+        Along the desired motion. The effective inertia of joint j is 1 / (A^-1)_jj: the
+        inertia it moves when the other joints are free, over the free block A_ff of A for a
+        free joint (the others on the surface move with it) and over the whole A for a
+        constrained one (the force loop's gain, ``force_gain``, is Lambda_2 times it). Gains
+        scaled by it (rather than by diag A) keep every mode of A^-1 K_D within n times the
+        intended rate: a wrist near its singular posture (the xArm7's reference) has two
+        joints whose difference moves almost no inertia. For body b, carried by joint j(b):
+        sum_p Y_{j(b) p}^2 over its 10 parameters p.
         """
         model, tr = self.task.model, self.task.trajectory
         # Body b (model.inertias[b + 1]) is carried by joint b + 1 of Pinocchio, whose
         # coordinate is idx_v (one per joint: replearn robots are chains of 1-dof joints).
         self._body_joint = np.array([j.idx_v for j in model.model.joints[1:]], dtype=int)
         rows = np.linspace(0, tr.steps, min(samples, tr.steps + 1)).round().astype(int)
-        diag, own = [], []
+        f, c = self.rf.free, self.rf.constrained
+        inertia, own = [], []
+        self._samples: list[tuple[np.ndarray, np.ndarray]] = []
         for i in rows:
             st = self.rf.to_reduced(tr.q[i], tr.v[i])
             A, _, _ = self.rf.dynamics(model, st)
-            diag.append(np.diag(A))
+            a = np.empty(model.dof)
+            a[f] = 1.0 / np.diag(np.linalg.inv(A[np.ix_(f, f)]))
+            a[c] = 1.0 / np.diag(np.linalg.inv(A))[c]
+            inertia.append(a)
             Y = self.rf.regressor(model, st, self.xd_ddot[i], self.xd_dot[i])
+            self._samples.append((A, Y))
             blocks = (Y * Y).reshape(model.dof, -1, 10).sum(axis=2)  # (joint, body)
             own.append(blocks[self._body_joint, np.arange(blocks.shape[1])])
-        return np.max(diag, axis=0), np.maximum(np.mean(own, axis=0), 1e-12)
+        return np.mean(inertia, axis=0), np.maximum(np.mean(own, axis=0), 1e-12)
+
+    def _fastest_learning_mode(self) -> float:
+        """max over the motion of |eig A_ff^-1 (Y K_L Y^T)_ff|, 1/s."""
+        f = np.ix_(self.rf.free, self.rf.free)
+        return max(
+            float(np.abs(np.linalg.eigvals(np.linalg.solve(A[f], ((Y * self.kl) @ Y.T)[f]))).max())
+            for A, Y in self._samples
+        )
 
     # -- one trial -------------------------------------------------------------------------
     def start_trial(self, index: int) -> None:

@@ -35,6 +35,7 @@ from replearn.constraints import (
     Constraint,
     FrameConstraint,
     parse_surface,
+    position_jacobian,
 )
 from replearn.errors import ReplearnError
 from replearn.plants.base import Measurement, Plant
@@ -200,14 +201,14 @@ def _motion_rank(robot: Robot, frame: str) -> int:
     hi = np.where(np.isfinite(robot.limits.upper), robot.limits.upper, np.pi)
     ranks = []
     for _ in range(5):
-        s = np.linalg.svd(robot.frame_jacobian(rng.uniform(lo, hi), frame)[:3], compute_uv=False)
+        s = np.linalg.svd(position_jacobian(robot, rng.uniform(lo, hi), frame), compute_uv=False)
         ranks.append(int(np.sum(s > 1e-8 * max(s[0], 1e-12))))
     return max(ranks)
 
 
 def _conditioning(robot: Robot, frame: str, q: np.ndarray, rank: int) -> float:
     """sigma_rank / sigma_1 of the frame's position Jacobian: 0 at a singular posture."""
-    s = np.linalg.svd(robot.frame_jacobian(q, frame)[:3], compute_uv=False)
+    s = np.linalg.svd(position_jacobian(robot, q, frame), compute_uv=False)
     return float(s[rank - 1] / s[0]) if s[0] > 0 else 0.0
 
 
@@ -308,7 +309,7 @@ def trajectory_along(
             x2 = qs[k - 1][f].copy()
         for _ in range(100 if k == 0 else 20):
             q, J, T, _ = rf.transform(x2)
-            Jr = robot.frame_jacobian(q, constraint.frame)[:3] @ T[:, f]
+            Jr = position_jacobian(robot, q, constraint.frame) @ T[:, f]
             step = np.linalg.lstsq(Jr, target - constraint.position(q), rcond=1e-8)[0]
             # At most 0.2 rad at once: the first sample may start far from the path.
             step *= min(1.0, 0.2 / max(float(np.max(np.abs(step))), 1e-300))
@@ -331,6 +332,29 @@ def _ill_conditioned(J: np.ndarray, constrained: np.ndarray, ratio: float = 0.3)
     """Whether d phi / d q_1 is small against the whole J (a partition to swap)."""
     s1 = np.linalg.svd(J[:, constrained], compute_uv=False)[-1]
     return bool(s1 < ratio * np.linalg.svd(J, compute_uv=False)[-1])
+
+
+#: a motion on the surface must stay this well conditioned (sigma_min / sigma_max of the
+#: frame's position Jacobian; our choice), and below this fraction of the velocity limits.
+CONDITIONING_ALONG, SPEED_FRACTION = 0.05, 0.5
+#: rad/s where the URDF gives no velocity limit (our choice).
+DEFAULT_SPEED_LIMIT = 6.0
+
+
+def _check_motion(robot: Robot, frame: str, traj: Trajectory) -> None:
+    """Refuse a motion that passes near a singularity or is too fast for the joints."""
+    limit = np.where(np.isfinite(robot.limits.velocity), robot.limits.velocity, DEFAULT_SPEED_LIMIT)
+    fast = np.abs(traj.v).max(axis=0) > SPEED_FRACTION * limit
+    if np.any(fast):
+        raise ReplearnError(
+            f"the curve needs joint speeds above {SPEED_FRACTION:.0%} of the limits on "
+            f"{[robot.joint_names[j] for j in np.flatnonzero(fast)]} (it passes near a "
+            "singular posture)"
+        )
+    rank = _motion_rank(robot, frame)
+    worst = min(_conditioning(robot, frame, q, rank) for q in traj.q[:: max(1, traj.steps // 100)])
+    if worst < CONDITIONING_ALONG:
+        raise ReplearnError(f"the curve passes near a singular posture (conditioning {worst:.3g})")
 
 
 def rest_to_rest(t: np.ndarray, duration: float) -> np.ndarray:
@@ -373,7 +397,7 @@ def surface_curve(
     p0 = constraint.position(q0)
     rf = ReducedForm(constraint, q0)
     _, _, T, _ = rf.transform(q0[rf.free])
-    Jr = robot.frame_jacobian(q0, constraint.frame)[:3] @ T[:, rf.free]
+    Jr = position_jacobian(robot, q0, constraint.frame) @ T[:, rf.free]
     U, s, _ = np.linalg.svd(Jr)
     e1 = U[:, 0]
     e2 = U[:, 1] if s.size > 1 and s[1] > 0.05 * s[0] else np.zeros(3)
@@ -392,6 +416,7 @@ def surface_curve(
 
         try:
             traj = trajectory_along(constraint, q0, path, duration, dt, "surface-curve")
+            _check_motion(robot, constraint.frame, traj)
         except ReplearnError as exc:
             last = exc
             continue
