@@ -191,7 +191,7 @@ def reproduce(
             f"dt = {runs['thesis'].dt:g} s.",
             "trial 1 is the teacher's ((10.2)-(10.3)); after 2 and 8 learning steps "
             "(figs. 10.6-10.7) are our trials 3 and 9.",
-            f"fastest joint mode of the thesis plant: {plant.fastest_frequency():.0f} rad/s.",
+            f"fastest joint mode of the main run's plant: {plant.fastest_frequency():.0f} rad/s.",
             _best_note(runs["thesis"]),
         ]
     )

@@ -23,10 +23,12 @@ What the thesis leaves out, and our choice:
 
 Runs (``neural-force`` in each): ``thesis`` (K_e = 1e4); the stiffness sweep ``K_e=...``
 from 1e3 to 3e6 N/m; ``kf=1 K_e=...``, the force gain held at 1 instead of the default
-rule (:func:`replearn.controllers.task_space_teacher.force_gain`); and ``panda``, the Panda
-pressing 10 N on a table 10 cm under its hand's reference position (K_e = 1e4), moving along
-it, its model off by 20 % (``robot.nominal(0.2)``). With ``robot`` another robot than the
-thesis arm takes the thesis arm's place (on a table if it is not a planar two-link arm).
+rule (:func:`replearn.controllers.task_space_teacher.force_gain`), on walls 3 times softer
+and stiffer than where that loop is predicted to lose its damping (:func:`bounce_stiffness`);
+and ``panda``, the Panda pressing 10 N on a table 10 cm under its hand's reference
+position (K_e = 1e4), moving along it, its model off by 20 % (``robot.nominal(0.2)``). With
+``robot`` another robot takes the thesis arm's place (on a table if it is not a planar
+two-link arm).
 
 Where the method stops working, and why (what the runs measure). The force on a wall is
 held by the torque along its normal (the wall takes up any position error); per trial, a
@@ -69,8 +71,9 @@ DURATION, DT = 2.0, 1e-3
 TRIALS = 8
 #: the stiffness sweep, N/m.
 SWEEP = (1e3, 1e4, 1e5, 3e5, 1e6, 3e6)
-#: the sweep with the force gain held at 1.
-FIXED_GAIN_SWEEP = (3e4, 1e5)
+#: the walls of the sweep with the force gain held at 1, as multiples of the predicted
+#: stiffness where the sampled force loop loses its damping (:func:`bounce_stiffness`).
+FIXED_GAIN_SWEEP = (1 / 3, 3.0)
 #: the method works at a K_e if the last trial's mean force error is at most this fraction
 #: of the teacher trial's (our bar: the learning removes at least half of the error).
 WORKS = 0.5
@@ -172,14 +175,16 @@ def reproduce(
     for k in SWEEP:
         name = "thesis" if k == STIFFNESS else f"K_e={k:g}"
         runs[name] = run_case(case_setup(true, k), model, n, progress=progress)
-    for k in FIXED_GAIN_SWEEP:
+    predicted = bounce_stiffness(case_setup(true, STIFFNESS), model)
+    for factor in FIXED_GAIN_SWEEP:
+        k = float(f"{factor * predicted:.2g}")
         runs[f"kf=1 K_e={k:g}"] = run_case(
             case_setup(true, k), model, n, {"kf": 1.0, "teacher_kf": 1.0}, progress
         )
     if robot is None:
         panda = load_robot("panda")
         runs["panda"] = run_case(table_setup(panda), panda.nominal(0.2), n, progress=progress)
-    result = ForceCaseResult("ch9", runs, claims(runs))
+    result = ForceCaseResult("ch9", runs, claims(runs, predicted))
     main = runs["thesis"]
     result.notes.extend(
         [
@@ -210,8 +215,34 @@ def _thesis_trials(series: list[float]) -> dict[str, float]:
     return out
 
 
-def claims(runs: dict[str, History]) -> list[Claim]:
-    """The thesis's and the issue's claims, each beside its measurement."""
+def bounce_stiffness(setup: Setup, model: Robot) -> float:
+    """K_e (N/m) above which the teacher's force loop at kf = 1 loses its damping.
+
+    The position loop damps the frame's motion along the normal with c = m_n kv (N s/m,
+    m_n the mass the frame feels along the normal, kv the teacher's velocity gain); the
+    force loop held over dt takes kf K_e dt / 2 of it away
+    (:func:`replearn.controllers.task_space_teacher.force_gain`): at kf = 1 nothing is left
+    from K_e = 2 c / dt.
+    """
+    from replearn.controllers.base import Task
+    from replearn.controllers.neural import DEFAULT_BANDWIDTH
+    from replearn.controllers.task_space_teacher import TaskSpaceTeacher
+    from replearn.plants.contact import normal_mass
+
+    teacher = TaskSpaceTeacher(bandwidth=DEFAULT_BANDWIDTH)
+    teacher.reset(Task(setup.trajectory, model, setup.force, setup.info))
+    wall = setup.info["wall"]
+    m = normal_mass(model, teacher.frame, setup.trajectory.q[0], wall.normal)
+    return 2.0 * m * teacher.kv / setup.trajectory.dt
+
+
+def claims(runs: dict[str, History], predicted: float | None = None) -> list[Claim]:
+    """The thesis's and the issue's claims, each beside its measurement.
+
+    Args:
+        runs: the case's runs by name.
+        predicted: :func:`bounce_stiffness` of the main robot (N/m), for the fixed-gain claim.
+    """
     main = runs["thesis"]
     f = main.series(FORCE_KEY)
     shown = _thesis_trials(f)
@@ -254,11 +285,16 @@ def claims(runs: dict[str, History]) -> list[Claim]:
         lost = {name: round(max(h.series("max_abs_force_error")), 2) for name, h in fixed.items()}
         stiffest = max(fixed, key=lambda s: float(s.split("=")[-1]))
         softest = min(fixed, key=lambda s: float(s.split("=")[-1]))
+        measured: dict[str, float] = {}
+        if predicted is not None:
+            measured["predicted K_e"] = float(f"{predicted:.3g}")
+        measured.update(lost)
         out.append(
             Claim(
-                "(ours) with the force gain held at 1 the sampled force loop bounces off a "
-                f"stiff wall: largest |f - f_d| over the trials (N; {FORCE:g} = contact lost)",
-                lost,
+                "(ours) with the force gain held at 1 the sampled force loop keeps contact on a "
+                "wall softer than predicted (2 c / dt) and bounces off one stiffer: largest "
+                f"|f - f_d| over the trials (N; {FORCE:g} = contact lost)",
+                measured,
                 bool(lost[stiffest] >= FORCE * 0.99 and lost[softest] < FORCE * 0.5),
             )
         )
