@@ -87,6 +87,7 @@ class Robot:
                 f"{name}: no frame named '{self.ee_frame}'. Frames: {', '.join(names)}."
             )
         self.ee_frame_id = _find_frame(model, self.ee_frame)
+        self._frame_ids: dict[str, int] = {}
         self.limits = _limits(model, self._continuous)
         self.reference = (
             np.asarray(reference, dtype=float)
@@ -165,9 +166,12 @@ class Robot:
     def _frame_id(self, frame: str | None) -> int:
         if frame is None:
             return self.ee_frame_id
-        if not self.model.existFrame(frame):
-            raise ReplearnError(f"{self.name}: no frame named '{frame}'.")
-        return _find_frame(self.model, frame)
+        fid = self._frame_ids.get(frame)
+        if fid is None:  # looked up once: frame functions sit in controllers' hot loops
+            if not self.model.existFrame(frame):
+                raise ReplearnError(f"{self.name}: no frame named '{frame}'.")
+            fid = self._frame_ids[frame] = _find_frame(self.model, frame)
+        return fid
 
     def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         """World position of a frame (the end effector by default), m."""
