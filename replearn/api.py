@@ -99,7 +99,7 @@ def run(
     plant = (
         setup.plant.with_robot(setup.plant.robot.with_payload(payload)) if payload else setup.plant
     )
-    law = make_controller(controller, **(gains or {}))
+    law = make_controller(controller, setup.plant.kind, **(gains or {}))
     if noise is True:
         noise = MeasurementNoise()
     settings = TrialSettings(

@@ -52,6 +52,9 @@ class Controller(ABC):
     summary: ClassVar[str]
     #: plant kinds this law can drive.
     plants: ClassVar[tuple[str, ...]] = ("rigid",)
+    #: plant kind -> name of the controller that does this law's job on that kind of plant
+    #: (``neural`` on a flexible robot is ``neural-flexible``).
+    variants: ClassVar[dict[str, str]] = {}
 
     task: Task
 

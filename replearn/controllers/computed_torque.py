@@ -23,6 +23,7 @@ class ComputedTorque(Controller):
     """
 
     name = "computed-torque"
+    plants = ("rigid", "contact")
     summary = "computed torque on the nominal model, no learning (8.8)"
 
     def __init__(

@@ -97,6 +97,7 @@ class NeuralLearning(Controller):
     """
 
     name = "neural"
+    variants = {"flexible": "neural-flexible", "contact": "neural-force"}
     summary = (
         "neural learning control: computed-torque teacher (8.8), then PD plus an MLP "
         "inverse-dynamics feedforward retrained after each trial (figs. 8.1-8.2, ch. 7)"

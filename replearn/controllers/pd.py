@@ -21,6 +21,7 @@ class PD(Controller):
     """
 
     name = "pd"
+    plants = ("rigid", "contact")
     summary = "PD feedback only, no learning (reference)"
 
     def __init__(

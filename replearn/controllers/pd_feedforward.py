@@ -27,6 +27,7 @@ class PDFeedforward(Controller):
     """
 
     name = "pd-feedforward"
+    plants = ("rigid", "contact")
     summary = "PD plus learned feedforward H_{i+1} = H_i + beta T_i (2.16)-(2.20)"
 
     def __init__(

@@ -34,8 +34,11 @@ def controller_classes() -> dict[str, type[Controller]]:
     return dict(sorted(found.items()))
 
 
-def make_controller(name: str, **options: Any) -> Controller:
+def make_controller(name: str, plant: str | None = None, **options: Any) -> Controller:
     """A controller by its ``--controller`` name, with gains and options by keyword.
+
+    Given the ``plant`` kind, a law that has a variant for that kind of plant
+    (:attr:`Controller.variants`) gives the variant.
 
     Raises:
         ReplearnError: unknown name (with the known ones), or an option it does not take.
@@ -48,6 +51,8 @@ def make_controller(name: str, **options: Any) -> Controller:
         hint = f" Did you mean {', '.join(close)}?" if close else ""
         raise ReplearnError(f"unknown controller '{name}'.{hint} Known: {', '.join(classes)}.")
     cls = classes[name]
+    if plant is not None and plant not in cls.plants and plant in cls.variants:
+        cls = classes[cls.variants[plant]]
     params = inspect.signature(cls.__init__).parameters
     unknown = [k for k in options if k not in params]
     if unknown:

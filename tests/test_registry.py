@@ -1,0 +1,45 @@
+"""The controller registry: names, options, and the variant a law has for a kind of plant."""
+
+import pytest
+
+import replearn
+from replearn.controllers import controller_classes, make_controller
+from replearn.errors import ReplearnError
+
+
+def test_every_controller_has_a_name_a_summary_and_plants():
+    for name, cls in controller_classes().items():
+        assert cls.name == name and cls.summary and cls.plants
+        for kind, variant in cls.variants.items():
+            assert kind in controller_classes()[variant].plants
+
+
+@pytest.mark.parametrize(
+    ("plant", "expected"),
+    [("rigid", "neural"), ("flexible", "neural-flexible"), ("contact", "neural-force")],
+)
+def test_neural_gives_its_variant_for_the_plant(plant, expected):
+    assert make_controller("neural", plant).name == expected
+
+
+def test_a_law_that_drives_the_plant_is_itself():
+    assert make_controller("pd", "contact").name == "pd"
+
+
+def test_neural_on_a_flexible_robot_from_run():
+    history = replearn.run(
+        "two_link_ch10", controller="neural", flexible="1000,0.1", trials=2, duration=0.3
+    )
+    assert history.controller == "neural-flexible" and history.info["plant"] == "flexible"
+
+
+def test_a_baseline_on_a_wall_measures_the_force():
+    history = replearn.run(
+        "two_link_ch8", controller="pd", wall="x>0.7", force=10, trials=1, duration=0.3
+    )
+    assert "mean_abs_force_error" in history.to_dict()["trials"][0]
+
+
+def test_unknown_option_names_what_the_law_takes():
+    with pytest.raises(ReplearnError, match="takes: .*beta"):
+        make_controller("pd-feedforward", gamma=1)
