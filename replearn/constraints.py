@@ -353,6 +353,8 @@ class FrameConstraint(Constraint):
         self._fid = robot._frame_id(self.frame)
         self.dof = robot.dof
         rows = self._needed_rows()
+        #: which of the surface's equations are kept (all but those the frame always meets).
+        self.rows = rows
         self.m = len(rows)
         self.pressing = np.asarray(surface.pressing, float)[rows]
         # The equations kept, as a surface of their own (a planar arm's circle is a sphere).

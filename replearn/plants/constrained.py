@@ -481,5 +481,21 @@ def setup_from_option(
         ConstrainedPlant(robot, constraint),
         traj,
         desired_force(constraint, force, traj.t.size),
-        {"constraint": constraint, "surface": constraint.describe()},
+        {
+            "constraint": constraint,
+            "surface": constraint.describe(),
+            "force_axes": force_axes(constraint, traj),
+        },
+    )
+
+
+def force_axes(constraint: FrameConstraint, traj: Trajectory) -> np.ndarray:
+    """World direction of each measured force component along the motion, (N + 1, m, 3).
+
+    The surface's unit normals at the frame on the desired motion: where the constraint
+    force acts, for drawing it (:mod:`replearn.viz`).
+    """
+    robot, frame, rows = constraint.robot, constraint.frame, constraint.rows
+    return np.stack(
+        [constraint.surface.gradient(robot.frame_position(q, frame))[rows] for q in traj.q]
     )
