@@ -123,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_view_options(run)
 
     rep = sub.add_parser("reproduce", help="run a thesis case study and check its claims")
-    rep.add_argument("case", help="ch4, ch5, ch6, ch8, ch9 or ch10")
+    rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
     rep.add_argument("--robot", default=None, help="run the case on another robot")
     rep.add_argument("--trials", type=int, default=None)
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
