@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from replearn.history import History
+from replearn.loading import load_robot
+from replearn.robot import Robot
 
 
 @dataclass(frozen=True)
@@ -89,3 +91,24 @@ def ratio(
     series = history.series(key)
     end = series[-1] if last is None else series[last - 1]
     return float(end / series[first - 1]) if series[first - 1] else float("inf")
+
+
+def is_thesis_arm(robot: Robot) -> bool:
+    """Whether the robot is a planar two-link arm with a 'tip' (the thesis's arms)."""
+    return robot.dof == 2 and robot.model.existFrame("tip")
+
+
+def true_and_model(robot: str | None, thesis: str, thesis_model: str) -> tuple[Robot, Robot]:
+    """A case's true robot and its controller's model.
+
+    ``None`` (or the thesis arm's name) gives the thesis arm ``thesis`` and its model
+    ``thesis_model``; any other robot gets its own ``nominal(0.2)`` as its model.
+
+    Raises:
+        ReplearnError: if a robot cannot be loaded.
+    """
+    if robot is None:
+        return load_robot(thesis), load_robot(thesis_model)
+    true = load_robot(robot)
+    model = load_robot(thesis_model) if true.name == thesis else true.nominal(0.2)
+    return true, model

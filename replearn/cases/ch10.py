@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from replearn.cases.base import CaseResult, Claim, ratio
+from replearn.cases.base import CaseResult, Claim, is_thesis_arm, ratio, true_and_model
 from replearn.history import History
 from replearn.learning import Progress, learn
 from replearn.loading import load_robot
@@ -64,11 +64,6 @@ TRIALS = 9
 #: the issue's bar: the RMS link error after 8 learning trials at most this fraction of the
 #: teacher trial's.
 CONVERGED_FRACTION = 0.10
-
-
-def is_thesis_arm(robot: Robot) -> bool:
-    """Whether the robot is a planar two-link arm with a 'tip' (the thesis's arms)."""
-    return robot.dof == 2 and robot.model.existFrame("tip")
 
 
 def flexible_plant(robot: Robot, motor_inertia: float | None = None) -> FlexiblePlant:
@@ -163,11 +158,7 @@ def reproduce(
         progress: called after each trial of each run with (trial, trials, figures).
     """
     n = TRIALS if trials is None else trials
-    if robot is None:
-        true, model = load_robot(ROBOT), load_robot(MODEL)
-    else:
-        true = load_robot(robot)
-        model = load_robot(MODEL) if true.name == ROBOT else true.nominal(0.2)
+    true, model = true_and_model(robot, ROBOT, MODEL)
     runs: dict[str, History] = {"thesis": run_case(flexible_plant(true), model, n, progress)}
     if is_thesis_arm(true):
         base = flexible_plant(true)

@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from replearn.cases.base import CaseResult, Claim, ratio
+from replearn.cases.base import CaseResult, Claim, is_thesis_arm, ratio, true_and_model
 from replearn.history import History
 from replearn.learning import Progress, learn
 from replearn.loading import load_robot
@@ -91,11 +91,6 @@ class ForceCaseResult(CaseResult):
     def report(self, key: str = FORCE_KEY) -> str:
         """The runs' mean |f - f_d| per trial side by side, then the claims."""
         return super().report(key)
-
-
-def is_thesis_arm(robot: Robot) -> bool:
-    """Whether the robot is a planar two-link arm with a 'tip' (the thesis's arms)."""
-    return robot.dof == 2 and robot.model.existFrame("tip")
 
 
 def thesis_setup(robot: Robot | None = None, stiffness: float = STIFFNESS, dt: float = DT) -> Setup:
@@ -166,11 +161,7 @@ def reproduce(
         progress: called after each trial of each run with (trial, trials, figures).
     """
     n = TRIALS if trials is None else trials
-    if robot is None:
-        true, model = load_robot(ROBOT), load_robot(MODEL)
-    else:
-        true = load_robot(robot)
-        model = load_robot(MODEL) if true.name == ROBOT else true.nominal(0.2)
+    true, model = true_and_model(robot, ROBOT, MODEL)
     runs: dict[str, History] = {}
     for k in SWEEP:
         name = "thesis" if k == STIFFNESS else f"K_e={k:g}"
