@@ -102,6 +102,23 @@ def from_functions(
     )
 
 
+def from_positions(t: np.ndarray, q: np.ndarray, name: str = "sampled") -> Trajectory:
+    """A motion from positions sampled on ``t``, (len(t), dof).
+
+    Velocities and accelerations are second-order central differences of the positions.
+    """
+    dt = float(t[1] - t[0])
+    v = np.gradient(q, dt, axis=0, edge_order=2)
+    a = np.gradient(v, dt, axis=0, edge_order=2)
+    return Trajectory(t, q, v, a, name)
+
+
+def rest_to_rest(t: np.ndarray, duration: float) -> np.ndarray:
+    """The phase s = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T: 0 to 1, at rest at both ends."""
+    tau = np.clip(t / duration, 0.0, 1.0)
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
 def polynomial(
     coefficients: Sequence[Sequence[float]], duration: float, dt: float = 1e-3, name: str = "poly"
 ) -> Trajectory:

@@ -52,12 +52,12 @@ from replearn.plants.contact import (
     Wall,
     check_step,
     path_trajectory,
-    rest_to_rest,
     setup_from_option,
     solve_pose,
 )
 from replearn.robot import Robot
 from replearn.setup import Setup
+from replearn.trajectory import rest_to_rest
 
 ROBOT, MODEL = "two_link_ch8", "two_link_ch9_nominal"
 #: the wall's plane X_e (m) and stiffness K_e (N/m): our choice.

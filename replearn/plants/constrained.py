@@ -42,7 +42,7 @@ from replearn.plants.base import Measurement, Plant
 from replearn.reduced_form import ReducedForm
 from replearn.robot import Robot
 from replearn.setup import Setup
-from replearn.trajectory import Trajectory, time_grid
+from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 #: Baumgarte's w, rad/s (our choice: fast against the motion, slow against 1/dt).
 BAUMGARTE = 50.0
@@ -323,9 +323,7 @@ def trajectory_along(
             f"{robot.name}: the motion on the surface leaves the joint limits; use a "
             "smaller curve or another surface."
         )
-    v = np.gradient(qs, dt, axis=0, edge_order=2)
-    a = np.gradient(v, dt, axis=0, edge_order=2)
-    return Trajectory(t, qs, v, a, name)
+    return from_positions(t, qs, name)
 
 
 def _ill_conditioned(J: np.ndarray, constrained: np.ndarray, ratio: float = 0.3) -> bool:
@@ -355,12 +353,6 @@ def _check_motion(robot: Robot, frame: str, traj: Trajectory) -> None:
     worst = min(_conditioning(robot, frame, q, rank) for q in traj.q[:: max(1, traj.steps // 100)])
     if worst < CONDITIONING_ALONG:
         raise ReplearnError(f"the curve passes near a singular posture (conditioning {worst:.3g})")
-
-
-def rest_to_rest(t: np.ndarray, duration: float) -> np.ndarray:
-    """The phase s = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T: 0 to 1, at rest at both ends."""
-    tau = np.clip(t / duration, 0.0, 1.0)
-    return tau**3 * (10 - 15 * tau + 6 * tau**2)
 
 
 def surface_curve(

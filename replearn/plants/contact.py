@@ -35,7 +35,7 @@ from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
 from replearn.setup import Setup
-from replearn.trajectory import Trajectory, time_grid
+from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 #: K_e when the ``--wall`` text gives none, N/m (our choice: a stiff rubber pad; 10 N
 #: presses it 1 mm). The thesis does not give its K_e.
@@ -423,12 +423,6 @@ def start_on_wall(
     return max(found, key=lambda item: item[:3])[3]
 
 
-def rest_to_rest(t: np.ndarray, duration: float) -> np.ndarray:
-    """s(t) = 10 tau^3 - 15 tau^4 + 6 tau^5 (tau = t / T): from 0 to 1, at rest at both ends."""
-    tau = np.clip(t / duration, 0.0, 1.0)
-    return tau**3 * (10 - 15 * tau + 6 * tau**2)
-
-
 def path_trajectory(
     robot: Robot,
     frame: str,
@@ -457,9 +451,7 @@ def path_trajectory(
     for k, target in enumerate(targets):
         q = solve_pose(robot, frame, target, q, rotation)
         qs[k] = q
-    v = np.gradient(qs, dt, axis=0, edge_order=2)
-    a = np.gradient(v, dt, axis=0, edge_order=2)
-    return Trajectory(t, qs, v, a, name)
+    return from_positions(t, qs, name)
 
 
 def line_along_wall(
