@@ -40,6 +40,7 @@ from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
+from replearn.trajectory import Trajectory
 
 #: |r_eps| below this (rad/s) counts as the r_eps = 0 branch of (6.25).
 ZERO_R = 1e-12
@@ -77,6 +78,46 @@ def joint_knowledge(
             )
         out.append(per_joint(value, n, name))
     return out[0], out[1]
+
+
+def motor_loop_gain(
+    kd: float | Sequence[float] | None, motor_inertia: np.ndarray, dt: float
+) -> np.ndarray:
+    """Kd per joint, N m s/rad: ``kd`` if given, else ``MOTOR_LOOP * J / dt``."""
+    if kd is None:
+        return MOTOR_LOOP * motor_inertia / dt
+    return per_joint(kd, motor_inertia.size, "kd")
+
+
+def check_motor_measured(y: Measurement, law: str) -> None:
+    """Raise a ReplearnError if ``y`` has no motor positions and velocities."""
+    if y.motor_q is None or y.motor_v is None:
+        raise ReplearnError(
+            f"controller '{law}' needs the motor positions and velocities of a "
+            "flexible-joint plant; this plant does not measure them."
+        )
+
+
+def sliding_errors(
+    trajectory: Trajectory,
+    i: int,
+    y: Measurement,
+    lambda1: np.ndarray,
+    lambda2: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """v1, v1', r1 = q' - v1 of the link (6.3) and v2', r2 = theta' - v2 of the motor (6.4).
+
+    v1 = q_d' - lambda1 (q - q_d), v2 = q_d' - lambda2 (theta - q_d), at sample i (rad/s,
+    rad/s^2); ``y`` must hold the motor's theta, theta' (:func:`check_motor_measured`).
+    """
+    qd, vd, ad = trajectory.q[i], trajectory.v[i], trajectory.a[i]
+    v1 = vd - lambda1 * (y.q - qd)
+    a1 = ad - lambda1 * (y.v - vd)
+    r1 = y.v - v1
+    v2 = vd - lambda2 * (y.motor_q - qd)
+    a2 = ad - lambda2 * (y.motor_v - vd)
+    r2 = y.motor_v - v2
+    return v1, a1, r1, a2, r2
 
 
 def link_torque(
@@ -181,11 +222,7 @@ class FlexibleNonsingular(Controller):
         self.stiffness, self.motor_inertia = joint_knowledge(
             task, self._stiffness, self._motor_inertia, self.name
         )
-        self.kd = (
-            MOTOR_LOOP * self.motor_inertia / dt
-            if self._kd is None
-            else per_joint(self._kd, n, "kd")
-        )
+        self.kd = motor_loop_gain(self._kd, self.motor_inertia, dt)
         self.lambda1 = per_joint(self._lambda1, n, "lambda1")
         self.lambda2 = per_joint(self._lambda2, n, "lambda2", allow_zero=True)
         self.alpha = per_joint(self._alpha, n, "alpha")
@@ -198,20 +235,8 @@ class FlexibleNonsingular(Controller):
 
     def signals(self, i: int, y: Measurement) -> Signals:
         """r1, v1, v1', r_eps and v_eps' at sample i, (6.3)-(6.4), (6.16)-(6.23)."""
-        if y.motor_q is None or y.motor_v is None:
-            raise ReplearnError(
-                f"controller '{self.name}' needs the motor positions and velocities of a "
-                "flexible-joint plant; this plant does not measure them."
-            )
-        tr = self._traj
-        qd, vd, ad = tr.q[i], tr.v[i], tr.a[i]
-        lam1, lam2 = self.lambda1, self.lambda2
-        v1 = vd - lam1 * (y.q - qd)
-        a1 = ad - lam1 * (y.v - vd)
-        r1 = y.v - v1
-        v2 = vd - lam2 * (y.motor_q - qd)
-        a2 = ad - lam2 * (y.motor_v - vd)
-        r2 = y.motor_v - v2
+        check_motor_measured(y, self.name)
+        v1, a1, r1, a2, r2 = sliding_errors(self._traj, i, y, self.lambda1, self.lambda2)
         integral, rate = self._window.push(np.abs(r1))
         sign = np.where(r2 >= 0, 1.0, -1.0)  # (6.21)
         eps = self.alpha * sign * integral

@@ -20,8 +20,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.flexible_nonsingular import MOTOR_LOOP, joint_knowledge, link_torque
-from replearn.errors import ReplearnError
+from replearn.controllers.flexible_nonsingular import (
+    check_motor_measured,
+    joint_knowledge,
+    link_torque,
+    motor_loop_gain,
+    sliding_errors,
+)
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
 
@@ -58,28 +63,14 @@ class FlexibleSingular(Controller):
         self.stiffness, self.motor_inertia = joint_knowledge(
             task, self._stiffness, self._motor_inertia, self.name
         )
-        self.kd = (
-            MOTOR_LOOP * self.motor_inertia / task.dt
-            if self._kd is None
-            else per_joint(self._kd, n, "kd")
-        )
+        self.kd = motor_loop_gain(self._kd, self.motor_inertia, task.dt)
         self.lam = per_joint(self._lambda, n, "lambda1")
         self._traj = task.trajectory
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """(6.13): feedback -Kd r2 + du, feedforward J v2'."""
-        if y.motor_q is None or y.motor_v is None:
-            raise ReplearnError(
-                f"controller '{self.name}' needs the motor positions and velocities of a "
-                "flexible-joint plant; this plant does not measure them."
-            )
-        tr, lam = self._traj, self.lam
-        qd, vd, ad = tr.q[i], tr.v[i], tr.a[i]
-        v1 = vd - lam * (y.q - qd)
-        a1 = ad - lam * (y.v - vd)
-        r1 = y.v - v1
-        a2 = ad - lam * (y.motor_v - vd)
-        r2 = y.motor_v - (vd - lam * (y.motor_q - qd))
+        check_motor_measured(y, self.name)
+        v1, a1, r1, a2, r2 = sliding_errors(self._traj, i, y, self.lam, self.lam)
         qbar, qbar_v = y.q - y.motor_q, y.v - y.motor_v
         s = r1 @ link_torque(self.task.model, y.q, y.v, v1, a1) + qbar_v @ (
             self.stiffness * (qbar - qbar_v)
