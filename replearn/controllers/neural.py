@@ -190,13 +190,27 @@ class NeuralLearning(Controller):
 
         Sample i pairs the state measured at t_i with the command held over [t_i, t_{i+1}).
         """
+        q, v, u = (
+            self.measured_signal(x, trial) for x in (trial.q_measured, trial.v_measured, trial.u)
+        )
         steps = trial.u.shape[0]
-        q, v, u = trial.q_measured[:steps], trial.v_measured[:steps], trial.u
+        return network_inputs(q, v, trial.desired.a[:steps][:: self.stride(steps)]), u
+
+    def measured_signal(self, x: np.ndarray, trial: Trial) -> np.ndarray:
+        """A signal measured over ``trial`` as the network trains on it.
+
+        Its samples at the trial's steps (one per command), low-pass filtered at ``smooth``
+        (none if 0) and strided to at most ``samples`` rows (:meth:`stride`).
+        """
+        steps = trial.u.shape[0]
+        x = x[:steps]
         if self.smooth:
-            q, v, u = (low_pass(x, self.smooth, trial.desired.dt) for x in (q, v, u))
-        X = network_inputs(q, v, trial.desired.a[:steps])
-        stride = max(1, math.ceil(steps / self.samples))
-        return X[::stride], u[::stride]
+            x = low_pass(x, self.smooth, trial.desired.dt)
+        return x[:: self.stride(steps)]
+
+    def stride(self, steps: int) -> int:
+        """Every how many samples of a trial of ``steps`` the training data keep one."""
+        return max(1, math.ceil(steps / self.samples))
 
     def record(self) -> dict[str, Any]:
         """Per trial: where the feedforward came from and how well its network fits."""

@@ -52,14 +52,13 @@ Readings and choices (the thesis does not say):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.flexible_nonsingular import joint_knowledge
-from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning, low_pass
+from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning
 from replearn.controllers.two_mode import inertia_along
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
@@ -234,12 +233,8 @@ class NeuralFlexible(NeuralLearning):
             )
         X, Y = super().training_data(trial)
         n = self.task.model.dof
-        steps = trial.u.shape[0]
-        motor_v = trial.motor_v[:steps]
-        if self.smooth:
-            motor_v = low_pass(motor_v, self.smooth, trial.desired.dt)
-        stride = max(1, math.ceil(steps / self.samples))
-        return network_inputs(X[:, :n], X[:, n : 2 * n], motor_v[::stride], X[:, 2 * n :]), Y
+        motor_v = self.measured_signal(trial.motor_v, trial)
+        return network_inputs(X[:, :n], X[:, n : 2 * n], motor_v, X[:, 2 * n :]), Y
 
 
 def network_inputs(q: np.ndarray, v: np.ndarray, motor_v: np.ndarray, a: np.ndarray) -> np.ndarray:

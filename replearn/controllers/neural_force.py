@@ -22,7 +22,6 @@ the other training data (see :mod:`replearn.controllers.neural`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,7 +32,6 @@ from replearn.controllers.neural import (
     DEFAULT_BANDWIDTH,
     THESIS_HIDDEN,
     NeuralLearning,
-    low_pass,
 )
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
 from replearn.errors import ReplearnError
@@ -142,12 +140,7 @@ class NeuralForce(NeuralLearning):
             raise ReplearnError(
                 f"trial {trial.index} measured no force: '{self.name}' needs a contact plant."
             )
-        steps = trial.u.shape[0]
-        force = trial.force[:steps, :1]
-        if self.smooth:
-            force = low_pass(force, self.smooth, trial.desired.dt)
-        stride = max(1, math.ceil(steps / self.samples))
-        return np.hstack([X, force[::stride]]), Y
+        return np.hstack([X, self.measured_signal(trial.force[:, :1], trial)]), Y
 
     def record(self) -> dict[str, Any]:
         """The ch. 8 summary and the force gain used."""
