@@ -40,11 +40,6 @@ def arm():
     return load_robot("two_link_ch5")
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda")
-
-
 def numeric_jacobian(f, q, h=1e-6):
     return np.stack([(f(q + h * e) - f(q - h * e)) / (2 * h) for e in np.eye(q.size)], axis=1)
 

@@ -26,11 +26,6 @@ def arm():
     return load_robot("two_link_ch8")
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda")
-
-
 def test_force_law_is_9_20():
     wall = Wall([0.7, 0, 0], [1, 0, 0], stiffness=5000.0, damping=20.0)
     assert wall.force(-1e-3) == 0.0  # outside: nothing

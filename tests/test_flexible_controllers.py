@@ -32,11 +32,6 @@ from replearn.trajectory import default_motion, thesis_trajectory
 
 
 @pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda")
-
-
-@pytest.fixture(scope="module")
 def arm():
     return load_robot("two_link_ch10")
 

@@ -21,11 +21,6 @@ def two_link():
     return load_robot("two_link_ch4")
 
 
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot("panda")
-
-
 class Commands(Controller):
     """A fixed command sequence u[i] (as feedforward) that records what it was shown."""
 
