@@ -80,13 +80,7 @@ def plot_errors(history: Any, ax: Axes) -> Axes:
         values = [m[key] for m in metrics]
         (line,) = ax.plot(trials, values, style, label=label, markersize=4)
         line.set_gid(key)
-    ax.set_yscale("log")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("error (rad)")
-    ax.set_title("tracking error per trial")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
-    _integer_ticks(ax)
+    _per_trial_log_axes(ax, "error (rad)", "tracking error per trial")
     return ax
 
 
@@ -101,13 +95,7 @@ def plot_force_errors(history: Any, ax: Axes) -> Axes:
         if key in metrics[0]:
             (line,) = ax.plot(trials, [m[key] for m in metrics], style, label=label, ms=4)
             line.set_gid(key)
-    ax.set_yscale("log")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("force error (N)")
-    ax.set_title("force error per trial")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
-    _integer_ticks(ax)
+    _per_trial_log_axes(ax, "force error (N)", "force error per trial")
     return ax
 
 
@@ -299,14 +287,7 @@ def plot_runs(
             raise ReplearnError(f"run '{name}' has no per-trial figure '{key}'.") from exc
         (line,) = ax.plot([t.index for t in history.trials], values, "o-", ms=4, label=name)
         line.set_gid(f"{key}:{name}")
-    ax.set_yscale("log")
-    ax.set_xlabel("trial")
-    ax.set_ylabel(key.replace("_", " "))
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
-    _integer_ticks(ax)
-    if title:
-        ax.set_title(title)
+    _per_trial_log_axes(ax, key.replace("_", " "), title)
     if path is not None:
         save_figure(fig, path, dpi)
     return fig
@@ -320,6 +301,18 @@ def _trial_color(k: int, n: int) -> tuple[float, float, float, float]:
     from matplotlib import colormaps
 
     return colormaps["plasma"](0.1 + 0.7 * (k / max(n - 1, 1)))
+
+
+def _per_trial_log_axes(ax: Axes, ylabel: str, title: str | None) -> None:
+    """A per-trial panel on a log scale: trial numbers on x, a light grid, the legend."""
+    ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    _integer_ticks(ax)
 
 
 def _integer_ticks(ax: Axes) -> None:
