@@ -189,3 +189,18 @@ def test_runs_on_any_robot_with_default_gains(robot):
     assert np.all(np.diff(e) < 0), e
     assert e[-1] < 0.3 * e[0], e
     assert h.to_dict()["trials"][0]["rms_learning_step"] > 0
+
+
+def test_default_bandwidth_is_lowered_where_the_sampled_loop_needs_it():
+    import warnings
+
+    from replearn import ReplearnWarning
+
+    with pytest.warns(ReplearnWarning, match="bandwidth lowered from 15 to 7.68"):
+        xarm = run("xarm7", controller="two-mode", trials=5)
+    rms = xarm.series("rms_error")  # at 15 rad/s it vibrated at 1.2 rad/s RMS and saturated
+    assert all(b < a for a, b in zip(rms[:-1], rms[1:], strict=True)) and rms[-1] < 0.7 * rms[0]
+    assert max(xarm.series("rms_velocity_error")) < 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReplearnWarning)
+        run("panda", controller="two-mode", trials=1, duration=0.2)

@@ -23,16 +23,18 @@ lower S_hat, hence the minus sign.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.gains import joint_inertia, per_joint
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
+from replearn.trajectory import Trajectory
 from replearn.trial import Trial
 
 Gain = float | Sequence[float] | None
@@ -60,6 +62,53 @@ def inertia_along(model: Robot, q: np.ndarray, samples: int = 21) -> np.ndarray:
     """
     rows = np.linspace(0, len(q) - 1, min(samples, len(q))).round().astype(int)
     return np.max([joint_inertia(model, q[i]) for i in rows], axis=0)
+
+
+#: the gain margin the default gains keep in the sampled loop (our choice).
+GAIN_MARGIN = 1.5
+
+
+def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: float) -> float:
+    """The default bandwidth, lowered until the sampled loop keeps a gain margin of 1.5.
+
+    Gains scaled by diag M give a pair of coupled joints whose combined inertia is small (the
+    xArm7's coaxial joints 1 and 3 when it stands upright) a mode much faster than w. With
+    the command held over each sample, that mode can be unstable at 1 ms. The loop
+    M e'' = -(kp + K_L)(e' + lambda e) is checked on the nominal model along the motion
+    (:func:`replearn.controllers.high_gain.sampled_loop_radius`) with its gains times
+    :data:`GAIN_MARGIN`; w is lowered by 20 % steps until the spectral radius is below 1,
+    and a ReplearnWarning says so. On the arms we tried (thesis arms, Panda, UR5/10, Kinova,
+    Z1, Talos arm, SO-101) w = 15 rad/s passes as it is; the xArm7 gets 7.7 rad/s.
+    """
+    from replearn.controllers.high_gain import sampled_loop_radius
+
+    rows = np.linspace(0, len(trajectory.q) - 1, 50).round().astype(int)
+    M = np.array([model.mass_matrix(trajectory.q[i]) for i in rows])
+    chosen = w
+    while chosen > 1.0:
+        kv = 2 * chosen * m
+        if (
+            sampled_loop_radius(
+                M,
+                GAIN_MARGIN * kv * chosen / 2,
+                GAIN_MARGIN * kv,
+                None,
+                trajectory.dt,
+                samples=len(rows),
+            )
+            < 1.0
+        ):
+            break
+        chosen *= 0.8
+    if chosen < w:
+        warnings.warn(
+            f"two-mode: default bandwidth lowered from {w:g} to {chosen:.3g} rad/s so that the "
+            f"sampled loop on {model.name} keeps a gain margin of {GAIN_MARGIN:g} at dt = "
+            f"{trajectory.dt:g} s; give kp, kl and lam to override.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
+    return chosen
 
 
 class TwoMode(Controller):
@@ -125,8 +174,12 @@ class TwoMode(Controller):
         """Resolve the gains against the model and set S_hat_0."""
         super().reset(task)
         tr, model = task.trajectory, task.model
-        n, w = model.dof, self.bandwidth
+        n = model.dof
         m = inertia_along(model, tr.q)
+        w = self.bandwidth
+        if self._kp is None and self._kl is None and self._lam is None:
+            w = sampled_bandwidth(model, tr, m, w)
+        self.bandwidth_used = w
         self.kp = w * m if self._kp is None else per_joint(self._kp, n, "kp")
         self.kl = w * m if self._kl is None else per_joint(self._kl, n, "kl")
         self.lam = np.full(n, w / 2) if self._lam is None else per_joint(self._lam, n, "lam")
