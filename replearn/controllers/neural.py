@@ -56,6 +56,7 @@ from replearn.controllers.two_mode import inertia_along
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
+from replearn.nn.training import check_positive
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
 
@@ -126,9 +127,9 @@ class NeuralLearning(Controller):
         self.epochs = _count("epochs", epochs)
         self.teacher_epochs = _count("teacher_epochs", teacher_epochs)
         self.samples = _count("samples", samples, minimum=10)
-        self.alpha = _number("alpha", alpha, allow_zero=True)
-        self.smooth = _number("smooth", smooth, allow_zero=True)
-        self.bandwidth = _number("bandwidth", bandwidth)
+        self.alpha = check_positive("alpha", alpha, allow_zero=True)
+        self.smooth = check_positive("smooth", smooth, allow_zero=True)
+        self.bandwidth = check_positive("bandwidth", bandwidth)
         self.seed = _count("seed", seed, minimum=0)
         self._kp, self._kd = kp, kd
         self.teacher = ComputedTorque(bandwidth=self.bandwidth)
@@ -269,14 +270,3 @@ def _count(name: str, value: Any, minimum: int = 1) -> int:
     if not ok or not math.isfinite(value) or value != int(value) or value < minimum:
         raise ReplearnError(f"{name} = {value!r} must be a whole number >= {minimum}")
     return int(value)
-
-
-def _number(name: str, value: Any, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        v = math.nan
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        need = ">= 0" if allow_zero else "> 0"
-        raise ReplearnError(f"{name} = {value!r} must be a finite number {need}")
-    return v

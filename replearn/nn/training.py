@@ -59,8 +59,8 @@ def check_positive(name: str, value: float, *, allow_zero: bool = False) -> floa
     """Return ``value`` as float if it is finite and > 0 (>= 0 with ``allow_zero``)."""
     try:
         v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ReplearnError(f"{name} = {value!r} must be a number") from exc
+    except (TypeError, ValueError):
+        v = math.nan  # refused below, with the range it must be in
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         need = ">= 0" if allow_zero else "> 0"
         raise ReplearnError(f"{name} = {value!r} must be a finite number {need}")
