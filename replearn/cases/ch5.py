@@ -57,7 +57,7 @@ from replearn.plants.constrained import (
 )
 from replearn.robot import Robot
 from replearn.setup import Setup
-from replearn.trajectory import from_functions
+from replearn.trajectory import Trajectory, from_functions
 
 ROBOT = "two_link_ch5"
 #: the relative error of the controller's model (the thesis's "estimates"; our choice).
@@ -82,6 +82,16 @@ PANDA_TABLE = "plane:z=0.30"
 THESIS, OFFSET, PANDA = "thesis-circle", "offset-circle", "panda-table"
 
 
+def circle_setup(constraint: FrameConstraint, traj: Trajectory) -> Setup:
+    """The constrained plant, ``traj`` and :data:`FORCE` N of a case on a circle."""
+    return Setup(
+        ConstrainedPlant(constraint.robot, constraint),
+        traj,
+        desired_force(constraint, FORCE, traj.t.size),
+        {"constraint": constraint, "surface": constraint.describe()},
+    )
+
+
 def thesis_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Setup:
     """Case 5.4: the tip on a circle about joint 1 (q2 = pi/2), q1 sweeping 90 degrees."""
     length = float(np.linalg.norm(robot.frame_position(np.zeros(2)))) / 2
@@ -98,12 +108,7 @@ def thesis_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Se
         dt,
         "circle-about-joint-1",
     )
-    return Setup(
-        ConstrainedPlant(robot, constraint),
-        traj,
-        desired_force(constraint, FORCE, traj.t.size),
-        {"constraint": constraint, "surface": constraint.describe()},
-    )
+    return circle_setup(constraint, traj)
 
 
 def offset_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Setup:
@@ -122,12 +127,7 @@ def offset_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Se
     # Elbow up: the Gauss-Newton start from a bent posture near the first point.
     q0 = constraint.solve(np.array([-1.1, 2.1]))
     traj = trajectory_along(constraint, q0, path, duration, dt, "offset-circle-arc")
-    return Setup(
-        ConstrainedPlant(robot, constraint),
-        traj,
-        desired_force(constraint, FORCE, traj.t.size),
-        {"constraint": constraint, "surface": constraint.describe()},
-    )
+    return circle_setup(constraint, traj)
 
 
 def run_case(
