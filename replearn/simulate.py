@@ -92,7 +92,7 @@ def run_trial(
             f"{initial_error.size} values."
         )
     q0 = trajectory.q[0] + initial_error
-    x = plant.initial_state(q0, trajectory.v[0].copy())
+    x = plant.initial_state(q0, trajectory.v[0].copy(), trajectory.a[0].copy())
     limits = plant.robot.limits
     effort = limits.effort if settings.saturate and limits.has_effort else None
     least = None if effort is None else -effort

@@ -150,14 +150,15 @@ def case():
 def test_ch10_error_after_8_learning_trials(case):
     """The issue's bar: RMS link error after 8 learning trials <= 10 % of the teacher's.
 
-    On the thesis arm with our J = 0.1 kg m^2 it is not met (about 19 %; the case's notes and
-    the controller's docstring say why); with a lighter motor it is, and on the Panda.
+    Met on the thesis arm with our J = 0.1 kg m^2 (9.9 %, narrowly: the controller's
+    docstring says what limits it), with a lighter motor, and on the Panda.
     """
     e = case.runs["thesis"].series("rms_error")
     assert len(e) == ch10.TRIALS == 9
     assert max(e[1:]) < 0.5 * e[0]  # the learning steps all beat the teacher, by 2x
     bar = next(c for c in case.claims if c.claim.startswith("(issue) RMS link error"))
     assert bar.measured == pytest.approx(e[-1] / e[0])
+    assert bar.holds and e[-1] <= ch10.CONVERGED_FRACTION * e[0]
     light = case.runs["J=0.02"].series("rms_error")
     assert light[-1] <= ch10.CONVERGED_FRACTION * light[0]
     panda = case.runs["panda"].series("rms_error")
@@ -170,18 +171,21 @@ def test_ch10_claims_and_json(case):
     sweep = next(c for c in case.claims if c.claim.startswith("(ours)"))
     ratios = list(sweep.measured.values())
     assert ratios[0] < ratios[-1]  # the lightest motor leaves less error than the heaviest
-    start = next(c for c in case.claims if "preloaded" in str(c.measured))
-    assert start.holds, start  # bending the springs for q_d''(0) removes part of the error
+    start = next(c for c in case.claims if "rest start" in str(c.measured))
+    assert start.holds, start  # starting on q_d''(0), motors included, removes part of it
     out = case.to_dict()
     assert set(out) >= {"case", "runs", "claims"}
     assert out["runs"]["thesis"]["plant"] == "flexible"
 
 
-def test_preloaded_start_gives_the_link_its_start_acceleration(arm, traj):
-    plant = ch10.PreloadedStart(arm, 1000.0 * np.ones(2), 0.1 * np.ones(2), traj.a[0])
-    x = plant.initial_state(traj.q[0], traj.v[0])
+def test_the_plant_starts_on_the_desired_motion_motors_included(arm, traj):
+    plant = FlexiblePlant(arm, 1000.0 * np.ones(2), 0.1 * np.ones(2))
+    x = plant.initial_state(traj.q[0], traj.v[0], traj.a[0])
     np.testing.assert_allclose(plant.derivative(x, np.zeros(2))[4:6], traj.a[0], atol=1e-9)
     np.testing.assert_allclose(x[:2], traj.q[0])
     moved = plant.with_robot(arm.with_payload(0.1))
-    assert isinstance(moved, ch10.PreloadedStart)
-    np.testing.assert_allclose(moved.acceleration, traj.a[0])
+    assert moved.start == "desired"
+    rest = FlexiblePlant(arm, 1000.0 * np.ones(2), 0.1 * np.ones(2), start="rest")
+    x = rest.initial_state(traj.q[0], traj.v[0], traj.a[0])
+    np.testing.assert_allclose(rest.derivative(x, np.zeros(2))[4:6], 0.0, atol=1e-9)
+    assert rest.with_robot(arm).start == "rest"

@@ -62,7 +62,7 @@ class DoubleIntegrator(Plant):
     def __init__(self, robot):
         self.robot = robot
 
-    def initial_state(self, q0, v0):
+    def initial_state(self, q0, v0, a0=None):
         return np.concatenate([q0, v0]).astype(float)
 
     def derivative(self, x, u):
@@ -324,7 +324,7 @@ class NaNAfter(DoubleIntegrator):
         super().__init__(robot)
         self.entry, self.motors = entry, motors
 
-    def initial_state(self, q0, v0):
+    def initial_state(self, q0, v0, a0=None):
         x = super().initial_state(q0, v0)
         if self.motors:  # (q, theta, q', theta') as a flexible-joint plant lays it out
             n = self.dof

@@ -12,24 +12,26 @@ What the thesis leaves out, and our choice:
 - the motor inertia J: 0.1 kg m^2 on both joints (a small geared motor; the same choice as
   the ch. 6 case for this arm), known to the controller with K (the datasheet's values,
   ``Task.info``);
-- dt = 1 ms; the plant's own start (link at rest on q_d(0), motor turned ahead by the static
-  deflection g / K). (10.9) starts with q_d''(0) = (6, 9) rad/s^2, which a spring cannot
-  give the link at once, so part of the first tenth of a second's error is there in every
-  trial;
+- dt = 1 ms; every trial starts on the desired motion, motors included (the ILC reset
+  x_k(0) = x_d(0)): (10.9) starts with q_d''(0) = (6, 9) rad/s^2, so the motors start turned
+  ahead by K^-1 (M q_d''(0) + g) (:class:`replearn.plants.flexible.FlexiblePlant`). Started
+  with the springs bent only for gravity (``start="rest"``, the run ``thesis, rest start``),
+  the link cannot take that acceleration at once and part of the first tenth of a second's
+  error is there in every trial;
 - the gains and the training effort: the controller's defaults
   (:class:`replearn.controllers.neural_flexible.NeuralFlexible`);
 - trial numbering: our trial 1 is the teacher's (fig. 10.3); after 2 and 8 learning steps are
   our trials 3 and 9; 9 trials in all.
 
-Runs (``neural-flexible`` in each): ``thesis``; ``thesis, preloaded start``, the same with
-the springs bent at the start for q_d''(0) (:class:`PreloadedStart`); ``J=...``, the same
+Runs (``neural-flexible`` in each): ``thesis``; ``thesis, rest start``, the same with
+the springs bent at the start for gravity only; ``J=...``, the same
 with lighter and heavier motors (0.02-0.3 kg m^2); ``panda``, the Panda with harmonic-drive
 joints (as the ch. 6 case: K = 1e4 N m/rad on joints 1-4 and 5e3 on 5-7, J = 0.3 and
 0.1 kg m^2) on its default motion, its model off by 20 % (``robot.nominal(0.2)``). With
 ``robot`` another robot takes the thesis arm's place (K = 1000, J = 0.1 on a planar
 two-link arm, the Panda's joints on any other; the model ``nominal(0.2)``).
 
-Why the error does not fall further: (1) the start, above; (2) (see
+Why the error does not fall further (see
 :mod:`replearn.controllers.neural_flexible`) the learning acts like "next feedforward = this
 command", which can only shrink the error where the closed loop's sensitivity is below 1;
 with a spring between motor and link it exceeds 1 in a band (3.8-7.8 Hz on this arm with
@@ -66,59 +68,20 @@ TRIALS = 9
 CONVERGED_FRACTION = 0.10
 
 
-def flexible_plant(robot: Robot, motor_inertia: float | None = None) -> FlexiblePlant:
-    """The case's flexible joints on ``robot``.
+def flexible_plant(
+    robot: Robot, motor_inertia: float | None = None, start: str = "desired"
+) -> FlexiblePlant:
+    """The case's flexible joints on ``robot``, starting as ``start`` says (FlexiblePlant).
 
     The thesis's K with our J (or ``motor_inertia``) on a planar two-link arm, the Panda's
     harmonic drives on any other robot of 7 joints, else K = 1e4 N m/rad, J = 0.3 kg m^2.
     """
     if is_thesis_arm(robot):
-        return FlexiblePlant(
-            robot, STIFFNESS, MOTOR_INERTIA if motor_inertia is None else motor_inertia
-        )
+        J = MOTOR_INERTIA if motor_inertia is None else motor_inertia
+        return FlexiblePlant(robot, STIFFNESS, J, start=start)
     if robot.dof == len(PANDA_STIFFNESS):
-        return FlexiblePlant(robot, PANDA_STIFFNESS, PANDA_INERTIA)
-    return FlexiblePlant(robot, 1e4, 0.3)
-
-
-class PreloadedStart(FlexiblePlant):
-    """The flexible plant started with its springs already bent for the motion's start.
-
-    :meth:`FlexiblePlant.initial_state` turns the motor ahead by the static deflection, so
-    the link starts with q'' = 0; (10.9) starts with q_d''(0) = (6, 9) rad/s^2, which a
-    spring cannot give the link at once. This start turns the motors ahead by
-    K^-1 (M q_d''(0) + C q_d'(0) + g) (the link equation of (10.1), true robot), so the whole
-    state starts on the desired motion: the ILC reset x_k(0) = x_d(0) including the motors.
-
-    Args:
-        acceleration: the desired link acceleration at the start, rad/s^2 (and as
-            :class:`FlexiblePlant`).
-    """
-
-    def __init__(
-        self,
-        robot: Robot,
-        stiffness: np.ndarray,
-        motor_inertia: np.ndarray,
-        acceleration: np.ndarray,
-        motor_damping: np.ndarray | float = 0.0,
-    ) -> None:
-        super().__init__(robot, stiffness, motor_inertia, motor_damping)
-        self.acceleration = np.asarray(acceleration, float)
-
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """Link at (q0, v0), springs bent for the start acceleration, motors at the link speed."""
-        x = super().initial_state(q0, v0)
-        n = self.robot.dof
-        torque = self.robot.inverse_dynamics(np.asarray(q0, float), v0, self.acceleration)
-        x[n : 2 * n] = np.asarray(q0, float) + torque / self.stiffness
-        return x
-
-    def with_robot(self, robot: Robot) -> PreloadedStart:
-        """The same joints and start around another robot."""
-        return PreloadedStart(
-            robot, self.stiffness, self.motor_inertia, self.acceleration, self.motor_damping
-        )
+        return FlexiblePlant(robot, PANDA_STIFFNESS, PANDA_INERTIA, start=start)
+    return FlexiblePlant(robot, 1e4, 0.3, start=start)
 
 
 def run_case(
@@ -161,10 +124,8 @@ def reproduce(
     true, model = true_and_model(robot, ROBOT, MODEL)
     runs: dict[str, History] = {"thesis": run_case(flexible_plant(true), model, n, progress)}
     if is_thesis_arm(true):
-        base = flexible_plant(true)
-        start = thesis_trajectory("ch10", DURATION, DT).a[0]
-        preloaded = PreloadedStart(true, base.stiffness, base.motor_inertia, start)
-        runs["thesis, preloaded start"] = run_case(preloaded, model, n, progress)
+        rest = flexible_plant(true, start="rest")
+        runs["thesis, rest start"] = run_case(rest, model, n, progress)
         for J in INERTIA_SWEEP:
             if J != MOTOR_INERTIA:
                 runs[f"J={J:g}"] = run_case(flexible_plant(true, J), model, n, progress)
@@ -245,14 +206,15 @@ def claims(runs: dict[str, History]) -> list[Claim]:
                 bool(all(a < b for a, b in zip(values, values[1:], strict=False))),
             )
         )
-    if "thesis, preloaded start" in runs:
-        rs = ratio(runs["thesis, preloaded start"])
+    if "thesis, rest start" in runs:
+        rs = ratio(runs["thesis, rest start"])
         out.append(
             Claim(
-                "(ours) part of what is left is the start: with the springs bent for "
-                "q_d''(0) the RMS error of the last trial / the teacher's is smaller",
-                {"plant's start": r, "preloaded start": rs},
-                bool(rs < r),
+                "(ours) the ILC reset matters: started with the springs bent only for gravity "
+                "(the link at rest, not at q_d''(0)), the RMS error of the last trial / the "
+                "teacher's is larger",
+                {"reset on the desired motion": r, "rest start": rs},
+                bool(rs > r),
             )
         )
     if "panda" in runs:

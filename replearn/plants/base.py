@@ -49,8 +49,15 @@ class Plant(ABC):
         return "rigid"
 
     @abstractmethod
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """The state at rest on the desired motion's start (q0, v0) of the links."""
+    def initial_state(
+        self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The state on the desired motion's start: links at (q0, v0).
+
+        ``a0``, the desired link acceleration at the start, lets a plant whose state holds
+        more than the links (the motors of flexible joints) start on the desired motion
+        too: the ILC reset x_k(0) = x_d(0). A rigid plant has no use for it.
+        """
 
     @abstractmethod
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:

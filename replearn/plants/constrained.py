@@ -141,7 +141,9 @@ class ConstrainedPlant(Plant):
         return Measurement(x[:n].copy(), x[n:].copy(), force=self.contact_force(x, u))
 
     # -- staying on the constraint ---------------------------------------------------------
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+    def initial_state(
+        self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
+    ) -> np.ndarray:
         """X = (q0, q0') checked to be on the constraint and regular there.
 
         Raises:

@@ -166,7 +166,9 @@ class ContactPlant(Plant):
             "force_axes": [self.wall.normal.tolist()],
         }
 
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+    def initial_state(
+        self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
+    ) -> np.ndarray:
         """X = (q0, q0')."""
         return np.concatenate([q0, v0]).astype(float)
 

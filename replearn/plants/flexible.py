@@ -39,6 +39,10 @@ DEFAULT_MOTOR_INERTIA_FRACTION = 0.5
 _RK4_LIMIT = 2.5
 
 
+#: how a trial starts (see :class:`FlexiblePlant`).
+STARTS = ("desired", "rest")
+
+
 class FlexiblePlant(Plant):
     """A rigid robot whose joints are springs between motor and link, (6.1)-(6.2).
 
@@ -51,6 +55,9 @@ class FlexiblePlant(Plant):
         stiffness: K per joint, N m/rad (N/m for a prismatic joint), > 0.
         motor_inertia: J per joint, reflected to the link side, kg m^2 (kg), > 0.
         motor_damping: D per joint, N m s/rad, >= 0 (our addition; 0 in the thesis).
+        start: 'desired' (default): each trial starts on the desired motion, motors
+            included (the ILC reset x_k(0) = x_d(0)); 'rest': the motors turned ahead only
+            for gravity and speed, so the link starts with q'' = 0 whatever q_d''(0) is.
     """
 
     def __init__(
@@ -59,7 +66,11 @@ class FlexiblePlant(Plant):
         stiffness: float | Sequence[float] | np.ndarray,
         motor_inertia: float | Sequence[float] | np.ndarray,
         motor_damping: float | Sequence[float] | np.ndarray = 0.0,
+        start: str = "desired",
     ) -> None:
+        if start not in STARTS:
+            raise ReplearnError(f"start must be one of {', '.join(STARTS)}; got '{start}'.")
+        self.start = start
         n = robot.dof
         self.robot = robot
         self.stiffness = per_joint(stiffness, n, "stiffness K")
@@ -94,15 +105,21 @@ class FlexiblePlant(Plant):
             "motor_inertia": self.motor_inertia.tolist(),
         }
 
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """Link at (q0, v0), the motor turned ahead so that the spring holds the link still.
+    def initial_state(
+        self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Link at (q0, v0), the motor turned ahead by the spring deflection the link needs.
 
-        theta0 = q0 + K^-1 (C(q0, v0) v0 + g(q0)): the link starts with q'' = 0, at rest on
-        the desired start when v0 = 0 (theta0 = q0 + K^-1 g(q0)); theta0' = v0.
+        From the link equation of (6.1): theta0 = q0 + K^-1 (M(q0) a0 + C(q0, v0) v0 + g(q0)),
+        so the link starts with the desired acceleration a0 (start 'desired'; a0 = 0 when
+        not given, and always with start 'rest'): at rest on the desired start,
+        theta0 = q0 + K^-1 g(q0). theta0' = v0 (the deflection's rate at the start, K^-1
+        times the torque's rate, is left out).
         """
         q0 = np.asarray(q0, dtype=float)
         v0 = np.asarray(v0, dtype=float)
-        deflection = self.robot.nonlinear_effects(q0, v0) / self.stiffness
+        a = np.zeros_like(q0) if a0 is None or self.start == "rest" else np.asarray(a0, float)
+        deflection = self.robot.inverse_dynamics(q0, v0, a) / self.stiffness
         return np.concatenate([q0, q0 + deflection, v0, v0])
 
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -131,7 +148,9 @@ class FlexiblePlant(Plant):
 
     def with_robot(self, robot: Robot) -> FlexiblePlant:
         """The same joints (K, J, D) around another rigid robot."""
-        return FlexiblePlant(robot, self.stiffness, self.motor_inertia, self.motor_damping)
+        return FlexiblePlant(
+            robot, self.stiffness, self.motor_inertia, self.motor_damping, self.start
+        )
 
     def spring_torque(self, x: np.ndarray) -> np.ndarray:
         """K (theta - q), the torque the gears pass to the links, N m."""

@@ -20,7 +20,9 @@ class RigidPlant(Plant):
         # Our coordinates are Pinocchio's unless a continuous joint is stored as (cos, sin).
         self._cfg = robot.configuration if robot.model.nq != robot.dof else None
 
-    def initial_state(self, q0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+    def initial_state(
+        self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
+    ) -> np.ndarray:
         """X = (q, q')."""
         return np.concatenate([q0, v0]).astype(float)
 
