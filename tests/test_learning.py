@@ -139,7 +139,7 @@ def test_bad_loop_input(arm, traj):
     class NotRigid(RigidPlant):
         kind = "flexible"
 
-    with pytest.raises(ReplearnError, match="drives rigid plants, not a flexible one"):
+    with pytest.raises(ReplearnError, match="drives rigid, contact plants, not a flexible one"):
         learn(NotRigid(arm), PD(), traj, arm)
 
 
