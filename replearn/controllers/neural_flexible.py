@@ -29,7 +29,8 @@ Readings and choices (the thesis does not say):
   deflection rate q1' - q2' from its desired value q_d' - q2_d', so that the whole feedback
   is 0 on the desired motion; with Kv (q1' - q2') as in (10.2) the feedback is not 0 there,
   the network keeps learning it, and on the ch. 10 arm the error stalled at 45 % of the
-  teacher's instead of about 15 %.
+  teacher's instead of about 15 % (measured with the springs bent only for gravity at the
+  start, before trials started on the desired motion; the 9.9 % of the case now).
 - The PD of the learning trials is kp = w^2 (M~_ii + J_i), kd = 2 w (M~_ii + J_i) (the ch. 8
   gains on the inertia the motor moves, M + J, as (10.3) does): on the Panda's wrist, where J
   is ten times the link's inertia, the link-only gains left joint 7 worse after 8 trials than
@@ -42,7 +43,8 @@ Readings and choices (the thesis does not say):
   band: 3.8-7.8 Hz for the ch. 10 arm with J = 0.1 kg m^2 (peak 1.22 at 5.6 Hz). Content
   there grows from trial to trial unless filtered out; content filtered out is not learnt.
   At 10 Hz the ch. 10 error was 30 % of the teacher's after 8 learning trials, at 5 Hz 19 %,
-  at 2-3 Hz 22-30 %.
+  at 2-3 Hz 22-30 % (with the springs bent only for gravity at the start; with the ILC reset
+  of the motors, at 5 Hz, 9.9 %).
 - The desired motor velocity q2_d' (the network's third input at control time; fig. 10.2 does
   not say what it is) is the motor motion that holds the link on q_d in the model:
   q2_d = q_d + K^-1 (M~ q_d'' + C~ q_d' + g~) (the link equation of (10.1)), differentiated.
