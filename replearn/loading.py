@@ -33,7 +33,6 @@ ARMS = (
     "double_pendulum",
     "double_pendulum_continuous",
     "bravo7_no_ee",
-    "baxter",
     "finger_edu",
     "asr_twodof",
 )
