@@ -52,6 +52,7 @@ from replearn.loading import load_robot
 from replearn.plants.constrained import (
     ConstrainedPlant,
     desired_force,
+    force_axes,
     setup_from_option,
     trajectory_along,
 )
@@ -88,7 +89,11 @@ def circle_setup(constraint: FrameConstraint, traj: Trajectory) -> Setup:
         ConstrainedPlant(constraint.robot, constraint),
         traj,
         desired_force(constraint, FORCE, traj.t.size),
-        {"constraint": constraint, "surface": constraint.describe()},
+        {
+            "constraint": constraint,
+            "surface": constraint.describe(),
+            "force_axes": force_axes(constraint, traj),
+        },
     )
 
 
