@@ -11,6 +11,7 @@ from replearn.cases import case
 from replearn.cases.ch6 import (
     ADAPTIVE,
     BOUND_FACTOR,
+    DEFLECTED,
     KNOWN,
     PRECISION,
     SINGULAR,
@@ -22,6 +23,8 @@ from replearn.cases.ch6 import (
     reproduce,
 )
 from replearn.cli import main
+from replearn.controllers.flexible_adaptive import FlexibleAdaptive
+from replearn.errors import ReplearnError
 from replearn.loading import load_robot
 
 
@@ -44,10 +47,11 @@ def test_runs_and_json_shape(result):
         KNOWN,
         SINGULAR,
         TRUE_START,
+        DEFLECTED,
         "two_link_ch10 adaptive",
         "panda adaptive",
     }
-    for name in (ADAPTIVE, "two_link_ch10 adaptive", "panda adaptive"):
+    for name in (ADAPTIVE, DEFLECTED, "two_link_ch10 adaptive", "panda adaptive"):
         assert len(result.runs[name]) == 5
     entry = data["runs"][ADAPTIVE]["trials"][0]
     for key in ("estimate_I", "estimate_MgL", "estimate_J", "estimate_K", "max_motor_error"):
@@ -123,11 +127,28 @@ def test_carried_estimates_on_the_ch6_link_are_reported_as_measured(result):
     """On the ch. 6 link the carried estimates drift and the error grows (see the report);
     the claim says so, from the series."""
     e = result.runs[ADAPTIVE].series("rms_error")
-    claim = _claim(result, "falls across trials on the ch. 6 link")
+    claim = _claim(result, "falls across trials on the ch. 6 link (RMS")
     assert claim.measured["RMS e per trial, rad"] == e
     assert claim.holds == (e[-1] < e[0])
     summaries = [t.extras["summary"] for t in result.runs[ADAPTIVE]]
     assert [s["estimates_carried"] for s in summaries] == [False] + [True] * 4
+
+
+def test_the_deflected_motor_target_makes_carried_estimates_lower_the_error(result):
+    """Our fix of the motor loop's target: the issue's "must show" on the ch. 6 link."""
+    thesis = result.runs[ADAPTIVE].series("rms_error")
+    ours = result.runs[DEFLECTED].series("rms_error")
+    assert ours[-1] < 0.5 * ours[0] and thesis[-1] > thesis[0]
+    claim = _claim(result, "falls across trials on the ch. 6 link with the motor loop")
+    assert claim.holds and claim.measured["RMS e per trial, rad"] == ours
+    end = result.runs[DEFLECTED][-1].extras["summary"]
+    assert 45 < end["estimate_K"] < 55  # the true K is 50; the thesis's law drifts to 17
+    assert 0.7 < end["estimate_MgL"] < 0.95  # the true MgL is 0.8
+
+
+def test_motor_reference_is_checked():
+    with pytest.raises(ReplearnError, match="motor_reference must be one of link, deflected"):
+        FlexibleAdaptive(motor_reference="motor")
 
 
 def test_claims_can_fail(result):

@@ -93,11 +93,12 @@ PANDA_J = (0.3, 0.3, 0.3, 0.3, 0.1, 0.1, 0.1)
 #: for --robot: each joint's mode with its link held still at this frequency (our choice).
 MODE_HZ = 15.0
 
-ADAPTIVE, KNOWN, SINGULAR, TRUE_START = (
+ADAPTIVE, KNOWN, SINGULAR, TRUE_START, DEFLECTED = (
     "one_link adaptive",
     "one_link known (6.29)",
     "one_link singular (6.13)",
     "one_link adaptive, true start",
+    "one_link adaptive, deflected motor target",
 )
 
 
@@ -197,6 +198,9 @@ def link_runs(trials: int = TRIALS, progress: Progress | None = None) -> dict[st
     exact = {"stiffness": TRUE["K"], "motor_inertia": TRUE["J"]}
     runs = {
         ADAPTIVE: _run(plant, thesis_adaptive(True), motion, nominal, estimated, trials, progress),
+        DEFLECTED: _run(
+            plant, thesis_adaptive(True, "deflected"), motion, nominal, estimated, trials, progress
+        ),
         KNOWN: _run(plant, FlexibleNonsingular(**_known_gains()), motion, true, exact, 1, progress),
         TRUE_START: _run(plant, thesis_adaptive(False), motion, true, exact, 1, progress),
     }
@@ -211,13 +215,18 @@ def link_runs(trials: int = TRIALS, progress: Progress | None = None) -> dict[st
     return runs
 
 
-def thesis_adaptive(carry: bool) -> FlexibleAdaptive:
-    """The adaptive law with the thesis's gains, estimating (I, MgL) as (Izz, mcx)."""
+def thesis_adaptive(carry: bool, motor_reference: str = "link") -> FlexibleAdaptive:
+    """The adaptive law with the thesis's gains, estimating (I, MgL) as (Izz, mcx).
+
+    ``motor_reference`` 'deflected' is our fix of the motor loop's target
+    (:class:`replearn.controllers.flexible_adaptive.FlexibleAdaptive`).
+    """
     return FlexibleAdaptive(
         **THESIS_GAINS,
         gamma1=[GAMMA1_THESIS[0], GAMMA1_THESIS[1] / G**2],
         parameters="joint1.Izz,joint1.mcx",
         carry_estimates=carry,
+        motor_reference=motor_reference,
     )
 
 
@@ -376,6 +385,12 @@ def link_claims(runs: dict[str, History]) -> list[Claim]:
         )
     )
     out.append(_carry_claim("the ch. 6 link", runs[ADAPTIVE]))
+    out.append(
+        _carry_claim(
+            "the ch. 6 link with the motor loop tracking q_d + K^-1 Y1 theta1 (ours)",
+            runs[DEFLECTED],
+        )
+    )
     return out
 
 

@@ -33,7 +33,11 @@ from typing import Any
 import numpy as np
 
 from replearn.controllers.base import Task
-from replearn.controllers.flexible_nonsingular import FlexibleNonsingular, link_regressor
+from replearn.controllers.flexible_nonsingular import (
+    FlexibleNonsingular,
+    Signals,
+    link_regressor,
+)
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
@@ -133,6 +137,10 @@ def default_gammas(
     return gamma1, gamma2, gamma3
 
 
+#: what the adaptive law's motor loop tracks (see :class:`FlexibleAdaptive`).
+MOTOR_REFERENCES = ("link", "deflected")
+
+
 class FlexibleAdaptive(FlexibleNonsingular):
     """The adaptive law (6.38)-(6.40): estimates theta1 (link), J and K while it runs.
 
@@ -154,6 +162,12 @@ class FlexibleAdaptive(FlexibleNonsingular):
             'joint1.Izz,joint1.mcx' (see :func:`parameter_names`).
         carry_estimates: start trial k + 1 from the estimates at the end of trial k.
         stiffness, motor_inertia: initial estimates of K (N m/rad) and J (kg m^2).
+        motor_reference: what the motor loop (6.4) tracks. 'link' (the thesis's): q_d, so
+            the motor reaches q_d and the link stays short by the spring's deflection (the
+            contradiction the thesis notes after Theorem 6.1). 'deflected' (ours): the
+            motor angle that holds the link on q_d with the estimates the trial starts with,
+            q_d + K^-1 Y1(q_d, q_d', q_d'') theta1 (the link equation of (6.1)), so that
+            better estimates carried over from the last trial track better.
     """
 
     name = "flexible-adaptive"
@@ -175,8 +189,16 @@ class FlexibleAdaptive(FlexibleNonsingular):
         carry_estimates: bool | float | str = False,
         stiffness: float | Sequence[float] | None = None,
         motor_inertia: float | Sequence[float] | None = None,
+        motor_reference: str = "link",
     ) -> None:
         super().__init__(kd, lambda1, lambda2, alpha, delta, stiffness, motor_inertia)
+        if motor_reference not in MOTOR_REFERENCES:
+            raise ReplearnError(
+                f"motor_reference must be one of {', '.join(MOTOR_REFERENCES)}; "
+                f"got '{motor_reference}'."
+            )
+        self.motor_reference = motor_reference
+        self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if not adaptation > 0:
             raise ReplearnError(f"adaptation must be > 0; got {adaptation}.")
         self._gamma1, self._gamma2, self._gamma3 = gamma1, gamma2, gamma3
@@ -211,6 +233,7 @@ class FlexibleAdaptive(FlexibleNonsingular):
         if index == 1 or not self.carry_estimates:
             self.estimates = tuple(x.copy() for x in self.initial)
         self.trial_start = tuple(x.copy() for x in self.estimates)
+        self._target = self.deflection_target() if self.motor_reference == "deflected" else None
         steps = self.task.trajectory.steps
         self._history = (
             np.empty((steps + 1, self.free.size)),
@@ -218,6 +241,37 @@ class FlexibleAdaptive(FlexibleNonsingular):
             np.empty((steps + 1, self.task.model.dof)),
         )
         self._steps = 0
+
+    def deflection_target(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """d = K^-1 Y1(q_d, q_d', q_d'') theta1 along the motion and its first two rates.
+
+        With the estimates at the start of the trial: the spring deflection that holds the
+        link on q_d, in rad, rad/s, rad/s^2, each (steps + 1, dof).
+        """
+        tr, model = self.task.trajectory, self.task.model
+        theta = self.theta1_nominal.copy()
+        theta[self.free] = self.estimates[0]
+        torque = np.array(
+            [
+                link_regressor(model, q, v, v, a) @ theta
+                for q, v, a in zip(tr.q, tr.v, tr.a, strict=True)
+            ]
+        )
+        d = torque / self.estimates[2]
+        rate = np.gradient(d, tr.dt, axis=0)
+        return d, rate, np.gradient(rate, tr.dt, axis=0)
+
+    def signals(self, i: int, y: Measurement) -> Signals:
+        """As (6.3)-(6.23), with the motor measured against q_d + d where the target is deflected.
+
+        Shifting the motor's theta, theta' by d, d' makes (6.4) track q_d + d; v_eps' gains
+        d''; the spring's deflection stays the measured q - theta.
+        """
+        if self._target is None:
+            return super().signals(i, y)
+        d, rate, acc = (x[i] for x in self._target)
+        s = super().signals(i, y._replace(motor_q=y.motor_q - d, motor_v=y.motor_v - rate))
+        return s._replace(a_eps=s.a_eps + acc, deflection=y.q - y.motor_q)
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """(6.38)-(6.39) with the current estimates, then one Euler step of (6.40)."""
