@@ -71,8 +71,10 @@ def test_forward_shapes_and_predict_units():
 
 
 def test_initial_weights_are_determined_by_the_seed():
-    a, b, c = Network((6, 25, 35, 2), seed=3), Network((6, 25, 35, 2), seed=3), Network(
-        (6, 25, 35, 2), seed=4
+    a, b, c = (
+        Network((6, 25, 35, 2), seed=3),
+        Network((6, 25, 35, 2), seed=3),
+        Network((6, 25, 35, 2), seed=4),
     )
     for wa, wb in zip(a.weights, b.weights, strict=True):
         np.testing.assert_array_equal(wa, wb)

@@ -48,8 +48,14 @@ def train(
     """
     eta = check_positive("eta", eta)
     return run_epochs(
-        "backprop", net, X, Y, per_sample_step(eta, 0.0, shuffle, seed),
-        epochs=epochs, target_mse=target_mse, refit_scaling=refit_scaling,
+        "backprop",
+        net,
+        X,
+        Y,
+        per_sample_step(eta, 0.0, shuffle, seed),
+        epochs=epochs,
+        target_mse=target_mse,
+        refit_scaling=refit_scaling,
     )
 
 

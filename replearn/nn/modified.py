@@ -136,8 +136,14 @@ def train(
         return step
 
     return run_epochs(
-        "modified", net, X, Y, make_step,
-        epochs=epochs, target_mse=target_mse, refit_scaling=refit_scaling,
+        "modified",
+        net,
+        X,
+        Y,
+        make_step,
+        epochs=epochs,
+        target_mse=target_mse,
+        refit_scaling=refit_scaling,
     )
 
 

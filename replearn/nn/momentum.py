@@ -47,6 +47,12 @@ def train(
     eta = check_positive("eta", eta)
     alpha = check_positive("alpha", alpha, allow_zero=True)
     return run_epochs(
-        "momentum", net, X, Y, per_sample_step(eta, alpha, shuffle, seed),
-        epochs=epochs, target_mse=target_mse, refit_scaling=refit_scaling,
+        "momentum",
+        net,
+        X,
+        Y,
+        per_sample_step(eta, alpha, shuffle, seed),
+        epochs=epochs,
+        target_mse=target_mse,
+        refit_scaling=refit_scaling,
     )

@@ -42,9 +42,10 @@ class TrainReport:
         return self.history[-1] if self.history else self.initial_mse
 
     def __str__(self) -> str:
-        goal = "" if self.target_mse is None else (
-            f", target {self.target_mse:.1e} {'reached' if self.reached_target else 'not reached'}"
-        )
+        goal = ""
+        if self.target_mse is not None:
+            reached = "reached" if self.reached_target else "not reached"
+            goal = f", target {self.target_mse:.1e} {reached}"
         return (
             f"{self.method}: normalised MSE {self.initial_mse:.3e} -> {self.final_mse:.3e} "
             f"in {self.epochs} epochs, {self.seconds:.2f} s{goal}"
