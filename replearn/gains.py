@@ -57,3 +57,57 @@ def default_pd(
     """(kp, kd) per joint for a closed-loop bandwidth (rad/s) and damping ratio."""
     m = joint_inertia(model, q)
     return bandwidth**2 * m, 2.0 * damping * bandwidth * m
+
+
+def inertia_along(model: Robot, q: np.ndarray, samples: int = 21) -> np.ndarray:
+    """The largest inertia each joint sees along the motion q (steps + 1, dof), diag M.
+
+    Gains are scaled by it (our choice) rather than by the inertia at the start: on an arm
+    whose light joints carry the others (a wrist, the Kinova's first joint) the inertia
+    seen changes several-fold along the motion, and gains set at a light posture leave the
+    joint with a fraction of the intended bandwidth where it is heavy.
+    """
+    rows = np.linspace(0, len(q) - 1, min(samples, len(q))).round().astype(int)
+    return np.max([joint_inertia(model, q[i]) for i in rows], axis=0)
+
+
+def sampled_loop_radius(
+    M: np.ndarray,
+    kp: np.ndarray,
+    kv: np.ndarray,
+    ka: np.ndarray | None,
+    dt: float,
+    samples: int = 50,
+) -> float:
+    """Largest spectral radius of the sampled error loop of a feedback law on the inertia M.
+
+    The loop is M e'' = u, u_k = -kp e_k - kv e'_k - ka (e'_k - e'_{k-1}) / dt held over each
+    step (exact for a held command on a constant inertia), with M = M~(q_d(t)) frozen at
+    ``samples`` times along the motion. Below 1 is necessary for the trial not to blow up;
+    as dt -> 0 the acceleration term alone decides: spectral radius of M^-1 ka below 1.
+
+    Args:
+        M: nominal inertia along the motion, (N, dof, dof).
+        kp: position gain per joint (diagonal), (dof,).
+        kv: velocity gain per joint (diagonal), (dof,).
+        ka: gain on the backward-differenced acceleration, (N, dof, dof), or None.
+        dt: sample time, s.
+        samples: how many times along the motion to test.
+    """
+    n = M.shape[1]
+    eye, zero = np.eye(n), np.zeros((n, n))
+    radius = 0.0
+    for i in np.unique(np.linspace(0, M.shape[0] - 1, samples).astype(int)):
+        Minv = np.linalg.inv(M[i])
+        Ka = zero if ka is None else ka[i] / dt
+        # u = G z with z = (e, e', e'_prev)
+        G = np.hstack([-np.diag(kp), -np.diag(kv) - Ka, Ka])
+        A = np.vstack(
+            [
+                np.hstack([eye, dt * eye, zero]) + 0.5 * dt**2 * Minv @ G,
+                np.hstack([zero, eye, zero]) + dt * Minv @ G,
+                np.hstack([zero, eye, zero]),
+            ]
+        )
+        radius = max(radius, float(np.max(np.abs(np.linalg.eigvals(A)))))
+    return radius

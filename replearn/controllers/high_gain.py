@@ -44,51 +44,9 @@ import numpy as np
 from replearn.controllers.arimoto import Gain, nominal_inertia_along, warn_if_fails
 from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.gains import per_joint, sampled_loop_radius
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
-
-
-def sampled_loop_radius(
-    M: np.ndarray,
-    kp: np.ndarray,
-    kv: np.ndarray,
-    ka: np.ndarray | None,
-    dt: float,
-    samples: int = 50,
-) -> float:
-    """Largest spectral radius of the sampled error loop of a feedback law on the inertia M.
-
-    The loop is M e'' = u, u_k = -kp e_k - kv e'_k - ka (e'_k - e'_{k-1}) / dt held over each
-    step (exact for a held command on a constant inertia), with M = M~(q_d(t)) frozen at
-    ``samples`` times along the motion. Below 1 is necessary for the trial not to blow up;
-    as dt -> 0 the acceleration term alone decides: spectral radius of M^-1 ka below 1.
-
-    Args:
-        M: nominal inertia along the motion, (N, dof, dof).
-        kp: position gain per joint (diagonal), (dof,).
-        kv: velocity gain per joint (diagonal), (dof,).
-        ka: gain on the backward-differenced acceleration, (N, dof, dof), or None.
-        dt: sample time, s.
-        samples: how many times along the motion to test.
-    """
-    n = M.shape[1]
-    eye, zero = np.eye(n), np.zeros((n, n))
-    radius = 0.0
-    for i in np.unique(np.linspace(0, M.shape[0] - 1, samples).astype(int)):
-        Minv = np.linalg.inv(M[i])
-        Ka = zero if ka is None else ka[i] / dt
-        # u = G z with z = (e, e', e'_prev)
-        G = np.hstack([-np.diag(kp), -np.diag(kv) - Ka, Ka])
-        A = np.vstack(
-            [
-                np.hstack([eye, dt * eye, zero]) + 0.5 * dt**2 * Minv @ G,
-                np.hstack([zero, eye, zero]) + dt * Minv @ G,
-                np.hstack([zero, eye, zero]),
-            ]
-        )
-        radius = max(radius, float(np.max(np.abs(np.linalg.eigvals(A)))))
-    return radius
 
 
 class HighGain(Controller):

@@ -17,7 +17,7 @@ What the thesis leaves open, and our choices:
 
 - the PD of the learning trials: kp = w^2 m_i, kd = 2 w m_i with m_i the largest inertia
   joint i sees in the model along the motion
-  (:func:`replearn.controllers.two_mode.inertia_along`; :func:`replearn.gains.default_pd`'s
+  (:func:`replearn.gains.inertia_along`; :func:`replearn.gains.default_pd`'s
   formula), w = 15 rad/s (:data:`DEFAULT_BANDWIDTH`);
 - the teacher's gains: (8.7) with the same w on every joint;
 - the training effort per trial: ``teacher_epochs`` = 60 epochs of the modified algorithm
@@ -52,9 +52,8 @@ from scipy.signal import butter, filtfilt
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.computed_torque import ComputedTorque
-from replearn.controllers.two_mode import inertia_along
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.gains import inertia_along, per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
 from replearn.nn.training import check_positive
 from replearn.plants.base import Measurement

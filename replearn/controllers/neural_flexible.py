@@ -61,9 +61,8 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.flexible_nonsingular import joint_knowledge
 from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning
-from replearn.controllers.two_mode import inertia_along
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.gains import inertia_along, per_joint
 from replearn.nn import Network
 from replearn.plants.base import Measurement
 from replearn.robot import Robot

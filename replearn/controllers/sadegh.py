@@ -42,9 +42,8 @@ from replearn.controllers.arimoto import (
     warn_if_fails,
 )
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.high_gain import sampled_loop_radius
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.gains import per_joint, sampled_loop_radius
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
 

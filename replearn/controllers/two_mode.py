@@ -31,7 +31,7 @@ import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.gains import joint_inertia, per_joint
+from replearn.gains import inertia_along, per_joint, sampled_loop_radius
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
@@ -52,18 +52,6 @@ DEFAULT_BANDWIDTH = 15.0
 ROBUST_ERROR_SCALE = 0.1
 
 
-def inertia_along(model: Robot, q: np.ndarray, samples: int = 21) -> np.ndarray:
-    """The largest inertia each joint sees along the motion q (steps + 1, dof), diag M.
-
-    Gains are scaled by it (our choice) rather than by the inertia at the start: on an arm
-    whose light joints carry the others (a wrist, the Kinova's first joint) the inertia
-    seen changes several-fold along the motion, and gains set at a light posture leave the
-    joint with a fraction of the intended bandwidth where it is heavy.
-    """
-    rows = np.linspace(0, len(q) - 1, min(samples, len(q))).round().astype(int)
-    return np.max([joint_inertia(model, q[i]) for i in rows], axis=0)
-
-
 #: the gain margin the default gains keep in the sampled loop (our choice).
 GAIN_MARGIN = 1.5
 
@@ -75,13 +63,11 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
     xArm7's coaxial joints 1 and 3 when it stands upright) a mode much faster than w. With
     the command held over each sample, that mode can be unstable at 1 ms. The loop
     M e'' = -(kp + K_L)(e' + lambda e) is checked on the nominal model along the motion
-    (:func:`replearn.controllers.high_gain.sampled_loop_radius`) with its gains times
+    (:func:`replearn.gains.sampled_loop_radius`) with its gains times
     :data:`GAIN_MARGIN`; w is lowered by 20 % steps until the spectral radius is below 1,
     and a ReplearnWarning says so. On the arms we tried (thesis arms, Panda, UR5/10, Kinova,
     Z1, Talos arm, SO-101) w = 15 rad/s passes as it is; the xArm7 gets 7.7 rad/s.
     """
-    from replearn.controllers.high_gain import sampled_loop_radius
-
     rows = np.linspace(0, len(trajectory.q) - 1, 50).round().astype(int)
     M = np.array([model.mass_matrix(trajectory.q[i]) for i in rows])
     chosen = w
