@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from replearn.options import Options
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
@@ -55,8 +56,26 @@ class Controller(ABC):
     #: plant kind -> name of the controller that does this law's job on that kind of plant
     #: (``neural`` on a flexible robot is ``neural-flexible``).
     variants: ClassVar[dict[str, str]] = {}
+    #: the thesis equations this law implements, ranges expanded ("(2.16)", "(2.17)", ...).
+    equations: ClassVar[tuple[str, ...]] = ()
+    #: the law's options: a frozen dataclass declared once (units, defaults, checks).
+    Options: ClassVar[type[Options]] = Options
 
+    options: Options
     task: Task
+
+    def __init__(self, options: Options | None = None, **values: Any) -> None:
+        """Take an ``Options`` instance, or the options by keyword (checked by ``Options``)."""
+        if options is not None and values:
+            raise TypeError("give the options as one Options object or by keyword, not both")
+        if options is None:
+            options = type(self).Options.from_mapping(values)
+        elif not isinstance(options, type(self).Options):
+            raise TypeError(
+                f"{type(self).__name__} takes {type(self).Options.__name__}, "
+                f"not {type(options).__name__}"
+            )
+        self.options = options
 
     def reset(self, task: Task) -> None:
         """Forget everything learned and get ready for the first trial of ``task``."""

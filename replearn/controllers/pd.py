@@ -3,39 +3,47 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.gains import default_pd, per_joint
+from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
 
 
-class PD(Controller):
-    """u = -kp e - kd e', with e = q - q_d; nothing is learned.
+@dataclass(frozen=True)
+class PDOptions(Options):
+    """The PD loop's gains (every law with a current-trial PD takes these three)."""
 
-    Args:
-        kp: position gain per joint (N m/rad); default w^2 diag M(q_d(0)) of the model.
-        kd: velocity gain per joint (N m s/rad); default 2 w diag M(q_d(0)).
-        bandwidth: w of the default gains, rad/s.
-    """
+    owner = "controller 'pd'"
+
+    kp: Gain | None = joints(
+        None, unit="N m/rad", help="position gain", auto="bandwidth^2 diag M~(q_d(0))"
+    )
+    kd: Gain | None = joints(
+        None, unit="N m s/rad", help="velocity gain", auto="2 bandwidth diag M~(q_d(0))"
+    )
+    bandwidth: float = number(
+        10.0, unit="rad/s", help="w of the default kp and kd", low=0.0, low_open=True
+    )
+
+
+class PD(Controller):
+    """u = -kp e - kd e', with e = q - q_d; nothing is learned."""
 
     name = "pd"
     plants = ("rigid", "contact")
     summary = "PD feedback only, no learning (reference)"
-
-    def __init__(
-        self,
-        kp: float | Sequence[float] | None = None,
-        kd: float | Sequence[float] | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        self._kp, self._kd, self.bandwidth = kp, kd, bandwidth
+    Options = PDOptions
+    options: PDOptions
 
     def reset(self, task: Task) -> None:
         """Resolve the gains against the model."""
         super().reset(task)
-        self.kp, self.kd = pd_gains(task, self._kp, self._kd, self.bandwidth)
+        o = self.options
+        self.kp, self.kd = pd_gains(task, o.kp, o.kd, o.bandwidth)
         self._traj = task.trajectory
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
