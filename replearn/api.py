@@ -1,135 +1,174 @@
-"""``replearn.run``: the command line's ``run`` from Python, returning the History."""
+"""``replearn.run``: one :class:`~replearn.config.RunConfig` run, returning its History."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
+from replearn.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.controllers.registry import make_controller
 from replearn.errors import ReplearnError
 from replearn.history import History
-from replearn.learning import Progress, learn
+from replearn.learning import OnTrial, Progress, learn
 from replearn.loading import load_robot
 from replearn.robot import Robot
-from replearn.setup import make_setup
+from replearn.scenarios import make_setup
 from replearn.simulate import MeasurementNoise, TrialSettings
 
-DEFAULT_ROBOT = "two_link_ch4"
-DEFAULT_CONTROLLER = "two-mode"
+__all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
+
+_PLANT_KEYS = ("flexible", "constraint", "wall", "force")
+
+
+def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any) -> RunConfig:
+    """The RunConfig that :func:`run` runs for the same arguments (a Robot gives its name).
+
+    Raises:
+        ReplearnError: an unknown field or a bad value, in one line.
+    """
+    known = {f.name for f in dataclasses.fields(RunConfig)} | set(_PLANT_KEYS)
+    unknown = sorted(set(fields) - known)
+    if unknown:
+        raise ReplearnError(
+            f"replearn.run has no argument {', '.join(unknown)}; it takes "
+            f"{', '.join(sorted(known))}, progress and on_trial."
+        )
+    for name, value in fields.items():
+        _refuse_text_for_numbers(name, value)
+    if isinstance(robot, RunConfig):
+        return robot.with_changes(**fields)
+    if isinstance(robot, Robot):
+        fields["robot"] = robot.name
+    elif robot is not None:
+        if not isinstance(robot, str | Path):
+            raise ReplearnError(
+                f"robot is a name, a URDF path or a Robot; got {type(robot).__name__}."
+            )
+        fields["robot"] = str(robot)
+    if isinstance(fields.get("model"), Robot):
+        fields["model"] = fields["model"].name
+    if isinstance(fields.get("lock"), list):
+        fields["lock"] = tuple(fields["lock"])
+    return RunConfig().with_changes(**fields)
+
+
+def _refuse_text_for_numbers(name: str, value: Any) -> None:
+    """From Python a number is a number: ``trials='3'`` is refused, not read."""
+    kinds = {f.name: f.metadata.get("kind") for f in dataclasses.fields(RunConfig)}
+    if isinstance(value, str) and kinds.get(name) in ("number", "integer", "switch"):
+        what = "on or off (a bool)" if kinds[name] == "switch" else "a number"
+        raise ReplearnError(f"replearn.run: {name} is {what}, not the text {value!r}.")
 
 
 def run(
-    robot: str | Path | Robot = DEFAULT_ROBOT,
+    robot: str | Path | Robot | RunConfig | None = None,
+    /,
     *,
-    controller: str = DEFAULT_CONTROLLER,
-    trajectory: str = "auto",
-    trials: int = 10,
-    duration: float | None = None,
-    dt: float = 1e-3,
-    model_error: float = 0.2,
-    model: str | Path | Robot | None = None,
-    payload: float = 0.0,
-    payload_variation: float = 0.0,
-    noise: bool | MeasurementNoise = False,
-    seed: int = 0,
-    integrator: str = "rk4",
-    saturate: bool = True,
-    initial_error: float = 0.0,
-    stop_rms: float | None = None,
-    gains: dict[str, Any] | None = None,
-    lock: tuple[str, ...] = (),
-    flexible: str | None = None,
-    constraint: str | None = None,
-    wall: str | None = None,
-    force: float | None = None,
     progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    **fields: Any,
 ) -> History:
     """Drive a robot through the same motion trial after trial while a controller learns.
 
     Args:
-        robot: a URDF path, a name in robots/, an example-robot-data name, or a Robot.
-        controller: a name of ``replearn controllers``.
-        trajectory: 'auto', 'default' or a thesis trajectory ('ch4', 'ch6', 'ch8', 'ch10').
-        trials: number of trials.
-        duration: trial length, s (None: the trajectory's own, 2 s for 'default').
-        dt: sample time, s.
-        model_error: relative error of the controller's model (masses and inertias).
-        model: the controller's model as a robot of its own (e.g. ``two_link_ch8_nominal``,
-            the thesis's ch. 8 model); it replaces ``model_error``.
-        payload: kg carried by the true robot at its end effector, unknown to the model.
-        payload_variation: fraction of the last body's mass by which the true payload changes
-            from one trial to the next (ch. 8).
-        noise: True for the thesis's 5 % position / 10 % velocity sensor noise, or a
-            MeasurementNoise.
-        seed: seeds noise and payload draws.
-        integrator: 'rk4' or 'euler'.
-        saturate: clip commands at the URDF's effort limits.
-        initial_error: rad added to every joint's start (0 is the ILC reset assumption).
-        stop_rms: stop once a trial's RMS position error (rad) is below this.
-        gains: controller options by name, e.g. ``{"kp": [100, 50], "beta": 0.5}``.
-        lock: joints to lock.
-        flexible: ``K[,J]``: flexible joints (:func:`replearn.setup.make_setup`).
-        constraint: a surface the end effector stays on, e.g. ``plane:z=0.30``.
-        wall: a compliant surface the end effector presses on (ch. 9).
-        force: desired contact force on the surface, N.
+        robot: a :class:`~replearn.config.RunConfig`, or the robot (a URDF path, a name in
+            the thesis arms, an example-robot-data name, or a Robot) with the config's
+            fields by keyword: ``run("panda", controller="pd-feedforward", trials=10,
+            model_error=0.2, gains={"beta": 0.5})``. ``flexible``, ``constraint``, ``wall``
+            and ``force`` give the plant (:class:`~replearn.config.PlantConfig`); ``model``
+            may also be a Robot. None is the default robot.
         progress: called after each trial with (trial, trials, figures).
+        on_trial: called with the History after each finished trial.
+        **fields: the config's fields (:class:`~replearn.config.RunConfig`).
+
+    Returns:
+        The History, with the config that made it (``history.config``).
     """
-    true_robot = robot if isinstance(robot, Robot) else load_robot(robot, lock=lock)
-    if payload < 0:
-        raise ReplearnError(f"payload must be >= 0 kg; got {payload}.")
+    robot_object = robot if isinstance(robot, Robot) else None
+    model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
+    config = config_of(robot, **fields)
+    return execute(
+        config, robot=robot_object, model=model_object, progress=progress, on_trial=on_trial
+    )
+
+
+def execute(
+    config: RunConfig,
+    *,
+    robot: Robot | None = None,
+    model: Robot | None = None,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+) -> History:
+    """Run a RunConfig (``robot``/``model``: objects that stand for its names)."""
+    true_robot = robot or load_robot(config.robot, lock=config.lock)
+    plant_flags = config.plant.flags()
     setup = make_setup(
         true_robot,
-        trajectory=trajectory,
-        duration=duration,
-        dt=dt,
-        flexible=flexible,
-        constraint=constraint,
-        wall=wall,
-        force=force,
+        trajectory=config.trajectory,
+        duration=config.duration,
+        dt=config.dt,
+        **plant_flags,
     )
-    if model is None:
-        nominal = setup.plant.robot.nominal(model_error)
+    samples = setup.trajectory.t.size
+    if samples > config.max_samples:
+        raise ReplearnError(
+            f"run: the motion has {samples} samples per trial, above the cap of "
+            f"{config.max_samples}; use a larger dt or raise max_samples (--max-samples)."
+        )
+    if config.model is None and model is None:
+        nominal = setup.plant.robot.nominal(config.model_error)
     else:
-        nominal = model if isinstance(model, Robot) else load_robot(model, lock=lock)
+        nominal = model or load_robot(config.model, lock=config.lock)
         if nominal.dof != true_robot.dof:
             raise ReplearnError(
                 f"the model {nominal.name} has {nominal.dof} joints but {true_robot.name} has "
                 f"{true_robot.dof}; give a model of the same robot."
             )
-    plant = (
-        setup.plant.with_robot(setup.plant.robot.with_payload(payload)) if payload else setup.plant
-    )
-    law = make_controller(controller, setup.plant.kind, **(gains or {}))
-    if noise is True:
-        noise = MeasurementNoise()
+    plant = setup.plant
+    if config.payload:
+        plant = plant.with_robot(plant.robot.with_payload(config.payload))
+    law = make_controller(config.controller, setup.plant, **config.gains)
     settings = TrialSettings(
-        integrator=integrator,
-        saturate=saturate,
-        noise=noise or None,
-        initial_error=initial_error,
+        integrator=config.integrator,
+        saturate=config.saturate,
+        noise=MeasurementNoise() if config.noise else None,
+        initial_error=config.initial_error,
     )
+
+    def embed(history: History) -> None:
+        _describe(history, config, nominal, true_robot)
+        if on_trial is not None:
+            on_trial(history)
+
     history = learn(
         plant,
         law,
-        setup.trajectory,
+        setup.reference,
         nominal,
-        trials=trials,
-        stop_rms=stop_rms,
+        trials=config.trials,
+        stop_rms=config.stop_rms,
         settings=settings,
-        seed=seed,
-        payload_variation=payload_variation,
-        force=setup.force,
-        info=setup.info,
+        seed=config.seed,
+        payload_variation=config.payload_variation,
         progress=progress,
+        on_trial=embed,
     )
+    _describe(history, config, nominal, true_robot)
+    return history
+
+
+def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: Robot) -> None:
+    """What the JSON says of the run beside the trials (and the config that made it)."""
+    history.config = config
     history.info.update(
         {
-            "model_error": model_error if model is None else None,
+            "model_error": config.model_error if config.model is None else None,
             "model": nominal.name,
-            "payload": payload,
-            "noise": bool(noise),
-            "integrator": integrator,
+            "payload": config.payload,
+            "noise": config.noise,
+            "integrator": config.integrator,
             "source": true_robot.source,
         }
     )
-    return history

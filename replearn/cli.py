@@ -1,139 +1,241 @@
-"""The command line: ``replearn run``, ``reproduce``, ``robots`` and ``controllers``."""
+"""The command line: ``replearn run``, ``reproduce``, ``robots``, ``controllers``.
+
+A bare ``replearn`` (or ``replearn ROBOT ...``) is ``replearn run``. ``run``'s flags are
+read from :class:`replearn.config.RunConfig`'s fields; a run writes its JSON after every
+finished trial, and an interrupt (Ctrl-C: exit 130, SIGTERM: 143) or a divergence still ends
+with the table and the file of the finished trials.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import os
+import signal
 import sys
+import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from replearn.errors import ReplearnError, ReplearnWarning
 
+#: a trial whose commands sit at the effort limits for more than this share of its steps
+#: is said to be saturated (a warning, and a mark in the table).
+SATURATED_SHARE = 0.1
 
-def _gain(text: str) -> tuple[str, Any]:
-    """``NAME=VALUE`` or ``NAME=V1,V2,...`` (numbers) or ``NAME=word``."""
-    if "=" not in text:
+
+class _Parser(argparse.ArgumentParser):
+    """Argparse with one-line errors: what is wrong and where the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"replearn: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is so that its finished trials are kept."""
+
+
+# -- value types of the flags ----------------------------------------------------------------
+def _field_type(f: dataclasses.Field) -> Any:
+    """An argparse ``type`` that reads a RunConfig field's text and checks it right away."""
+    from replearn.config import RunConfig
+
+    def read(text: str) -> Any:
+        try:
+            value = RunConfig.parse(f.name, text)
+            if f.metadata["kind"] == "integer" and value is not None:
+                if float(value) != int(value):
+                    raise ReplearnError(f"--{f.name.replace('_', '-')} is a whole number")
+                value = int(value)
+            RunConfig(**{f.name: value})
+        except ReplearnError as exc:
+            raise argparse.ArgumentTypeError(str(exc).rstrip(".")) from None
+        return value
+
+    read.__name__ = f.metadata["kind"]
+    return read
+
+
+def _nonempty(what: str) -> Any:
+    def read(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{what} is empty")
+        return text
+
+    read.__name__ = what
+    return read
+
+
+def _gain(text: str) -> tuple[str, str]:
+    """``NAME=VALUE``; the value is read by the law's options (numbers, lists, words)."""
+    name, eq, value = text.partition("=")
+    if not eq or not name.strip():
         raise argparse.ArgumentTypeError(f"--gain takes NAME=VALUE (e.g. kp=100,50); got '{text}'")
-    name, value = text.split("=", 1)
-    parts = value.split(",")
+    if not value.strip():
+        raise argparse.ArgumentTypeError(f"--gain {name.strip()}= needs a value (e.g. kp=100,50)")
+    return name.strip().replace("-", "_"), value.strip()
+
+
+def _positive_int(text: str) -> int:
     try:
-        numbers = [float(p) for p in parts]
+        value = int(text)
     except ValueError:
-        return name.replace("-", "_"), value
-    return name.replace("-", "_"), numbers[0] if len(numbers) == 1 else numbers
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1; got {value}")
+    return value
 
 
+# -- the parser ------------------------------------------------------------------------------
 def _add_view_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", metavar="PATH", help="write the per-trial figures as JSON")
     p.add_argument("--plot", metavar="PATH", help="write figures (PNG or SVG by the suffix)")
     p.add_argument("--html", metavar="PATH", help="write a self-contained MeshCat animation")
-    p.add_argument("--view", action="store_true", help="serve the animation on localhost")
+    p.add_argument("--view", action="store_true", help="serve the animation on 127.0.0.1")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
-    parser = argparse.ArgumentParser(
-        prog="replearn",
-        description="Repetitive learning control of robot manipulators from any URDF.",
-    )
-    sub = parser.add_subparsers(dest="command")
+def _default_text(f: dataclasses.Field) -> str:
+    m = f.metadata
+    if f.default is None:
+        return m.get("auto") or "none"
+    if isinstance(f.default, bool):
+        return "on" if f.default else "off"
+    return f"{f.default:g}" if isinstance(f.default, float) else str(f.default)
 
-    run = sub.add_parser("run", help="learn a motion trial after trial and show the error fall")
+
+def _add_run_options(run: argparse.ArgumentParser) -> None:
+    """Every RunConfig field as a flag (defaults from the config, so --config can be topped)."""
+    from replearn.config import RunConfig
+    from replearn.scenarios.grammar import FLEXIBLE_FORMS, SURFACE_FORMS, WALL_SYNTAX
+
+    S = argparse.SUPPRESS
     run.add_argument(
         "robot",
         nargs="?",
-        default=None,
-        help="URDF path, robots/ name or example-robot-data name "
-        "(default: the thesis ch. 4 two-link arm)",
-    )
-    run.add_argument("--controller", default=None, help="see `replearn controllers`")
-    run.add_argument(
-        "--trajectory", default="auto", help="auto, default, ch4, ch6, ch8 or ch10 (default: auto)"
-    )
-    run.add_argument("--trials", type=int, default=10)
-    run.add_argument("--duration", type=float, default=None, help="s")
-    run.add_argument("--dt", type=float, default=1e-3, help="sample time, s (default 0.001)")
-    run.add_argument(
-        "--model-error",
-        type=float,
-        default=0.2,
-        help="relative error of the controller's model (default 0.2)",
+        default=S,
+        type=_nonempty("the robot"),
+        help="URDF path, thesis arm or example-robot-data name (default: two_link_ch4, the "
+        "thesis ch. 4 two-link arm; `replearn robots` lists them)",
     )
     run.add_argument(
-        "--model",
-        default=None,
-        metavar="ROBOT",
-        help="the controller's model as a robot of its own (e.g. two_link_ch8_nominal); "
-        "replaces --model-error",
+        "--config",
+        metavar="FILE",
+        help="a run description (.toml or .json; a result JSON runs its config again); "
+        "flags given beside it change it",
     )
+    special = {"robot", "noise", "saturate", "lock", "gains", "plant"}
+    for f in dataclasses.fields(RunConfig):
+        if f.name in special or "kind" not in f.metadata:
+            continue
+        m = f.metadata
+        unit = f" ({m['unit']})" if m["unit"] else ""
+        choices = f"; one of {', '.join(m['choices'])}" if m["choices"] else ""
+        run.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            default=S,
+            type=_nonempty(f"--{f.name}") if m["kind"] == "word" else _field_type(f),
+            metavar=f.name.upper(),
+            help=f"{m['help']}{unit}{choices} (default: {_default_text(f)})",
+        )
     run.add_argument(
-        "--payload",
-        type=float,
-        default=0.0,
-        help="kg at the end effector of the true robot, unknown to the model",
+        "--noise",
+        action="store_true",
+        default=S,
+        help="5 %% position and 10 %% velocity sensor noise (ch. 8) (default: off)",
     )
-    run.add_argument(
-        "--payload-variation",
-        type=float,
-        default=0.0,
-        help="trial-to-trial payload change, fraction of the last body's mass",
-    )
-    run.add_argument(
-        "--noise", action="store_true", help="5 %% position and 10 %% velocity sensor noise (ch. 8)"
-    )
-    run.add_argument("--seed", type=int, default=0)
-    run.add_argument("--integrator", default="rk4", choices=["rk4", "euler"])
     run.add_argument(
         "--no-saturation",
-        action="store_true",
-        help="do not clip commands at the URDF's effort limits",
-    )
-    run.add_argument("--initial-error", type=float, default=0.0, help="rad on every joint")
-    run.add_argument(
-        "--stop-rms",
-        type=float,
-        default=None,
-        help="stop once a trial's RMS error is below this (rad)",
+        dest="saturate",
+        action="store_false",
+        default=S,
+        help="do not clip commands at the URDF's effort limits (default: clip)",
     )
     run.add_argument(
         "--gain",
         type=_gain,
         action="append",
-        default=[],
+        default=S,
         metavar="NAME=VALUE",
-        help="a controller option, e.g. --gain kp=100,50 --gain beta=0.5",
+        help="a controller option, e.g. --gain kp=100,50 --gain beta=0.5 "
+        "(`replearn controllers NAME` lists them with units and defaults)",
     )
     run.add_argument(
         "--lock",
         action="append",
-        default=[],
+        default=S,
+        type=_nonempty("--lock"),
         metavar="JOINT",
         help="hold a joint fixed (repeatable)",
     )
+    pct = lambda s: s.replace("%", "%%")  # noqa: E731
     run.add_argument(
-        "--flexible", metavar="K[,J]", help="flexible joints: stiffness, motor inertia"
+        "--flexible",
+        metavar="K[,J[,D]]",
+        default=S,
+        help="flexible joints: " + pct("; ".join(FLEXIBLE_FORMS)),
     )
-    run.add_argument("--constraint", metavar="SURFACE", help="e.g. plane:z=0.30")
-    run.add_argument("--wall", metavar="SURFACE", help="a compliant surface to press on (ch. 9)")
-    run.add_argument("--force", type=float, default=None, help="desired contact force, N")
+    run.add_argument(
+        "--constraint",
+        metavar="SURFACE",
+        default=S,
+        help="the end effector stays on a surface: " + pct("; ".join(SURFACE_FORMS)),
+    )
+    run.add_argument(
+        "--wall",
+        metavar="PLANE",
+        default=S,
+        help="a compliant surface to press on (ch. 9). " + pct(WALL_SYNTAX),
+    )
+    run.add_argument(
+        "--force",
+        type=float,
+        default=S,
+        metavar="N",
+        help="desired contact force with --constraint or --wall, N (default: 0 on a "
+        "constraint, 10 on a wall)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_view_options(run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    from replearn import __version__
+
+    parser = _Parser(
+        prog="replearn",
+        description="Repetitive learning control of robot manipulators from any URDF. "
+        "A bare `replearn` (or `replearn ROBOT ...`) is `replearn run`.",
+    )
+    parser.add_argument("--version", action="version", version=f"replearn {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    run = sub.add_parser(
+        "run", help="learn a motion trial after trial and show the error fall (the default)"
+    )
+    _add_run_options(run)
 
     rep = sub.add_parser("reproduce", help="run a thesis case study and check its claims")
     rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
     rep.add_argument("--robot", default=None, help="run the case on another robot")
-    rep.add_argument("--trials", type=int, default=None)
+    rep.add_argument(
+        "--trials", type=_positive_int, default=None, help="trials (default: the case's)"
+    )
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_view_options(rep)
 
     sub.add_parser("robots", help="list the robots that can be loaded")
-    sub.add_parser("controllers", help="list the controllers")
+    ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
+    ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
+    ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
     return parser
 
 
+# -- progress, output files ------------------------------------------------------------------
 class _ProgressBar:
     def __init__(self, label: str, quiet: bool) -> None:
         self.label, self.quiet = label, quiet
@@ -151,7 +253,41 @@ class _ProgressBar:
         print(line, end=end, file=sys.stderr, flush=True)
 
 
-def _show(history_or_case: Any, args: argparse.Namespace, robot: Any = None) -> None:
+def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) -> Path | None:
+    """An output path made ready before the first trial: its folder made, writable, not a folder.
+
+    Raises:
+        ReplearnError: the path is a folder, its folder cannot be made, or is not writable.
+    """
+    if path is None:
+        return None
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise ReplearnError(f"{flag} {path}: the file name must end in {' or '.join(suffixes)}.")
+    if p.is_dir():
+        raise ReplearnError(f"{flag} {path} is a folder; give a file name in it.")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ReplearnError(f"{flag} {path}: cannot make its folder ({exc.strerror}).") from None
+    if not os.access(p.parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise ReplearnError(f"{flag} {path}: not writable; choose another path.")
+    return p
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _show(history_or_case: Any, args: argparse.Namespace) -> None:
     """--plot, --html, --view for a History (or a CaseResult's runs)."""
     if not (args.plot or args.html or args.view):
         return
@@ -160,43 +296,102 @@ def _show(history_or_case: Any, args: argparse.Namespace, robot: Any = None) -> 
     show(history_or_case, plot=args.plot, html=args.html, view=args.view)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from replearn.api import DEFAULT_CONTROLLER, DEFAULT_ROBOT, run
+# -- run -------------------------------------------------------------------------------------
+def config_from_args(args: argparse.Namespace) -> Any:
+    """The RunConfig of ``replearn run``'s flags (on top of ``--config`` where given)."""
+    from replearn.config import RunConfig, load_config
 
-    robot = args.robot or DEFAULT_ROBOT
-    history = run(
-        robot,
-        controller=args.controller or DEFAULT_CONTROLLER,
-        trajectory=args.trajectory,
-        trials=args.trials,
-        duration=args.duration,
-        dt=args.dt,
-        model_error=args.model_error,
-        model=args.model,
-        payload=args.payload,
-        payload_variation=args.payload_variation,
-        noise=args.noise,
-        seed=args.seed,
-        integrator=args.integrator,
-        saturate=not args.no_saturation,
-        initial_error=args.initial_error,
-        stop_rms=args.stop_rms,
-        gains=dict(args.gain),
-        lock=tuple(args.lock),
-        flexible=args.flexible,
-        constraint=args.constraint,
-        wall=args.wall,
-        force=args.force,
-        progress=_ProgressBar(str(robot), args.quiet),
-    )
-    print(
+    given = {k: v for k, v in vars(args).items() if k not in _NOT_CONFIG}
+    base = load_config(args.config) if args.config else RunConfig()
+    if "gain" in given:
+        gains = dict(base.gains)
+        gains.update(dict(given.pop("gain")))
+        given["gains"] = gains
+    if "lock" in given:
+        given["lock"] = tuple(given["lock"])
+    return base.with_changes(**given)
+
+
+_NOT_CONFIG = {"command", "config", "quiet", "json", "plot", "html", "view"}
+
+
+def _header(history: Any) -> str:
+    robot = history.true_robot
+    line = (
         f"{history.robot} ({history.dof} dof), controller {history.controller}, "
         f"{history.info.get('trajectory')} motion over {history.duration:g} s at dt "
         f"{history.dt:g} s, model {history.info.get('model')}"
     )
+    locked = tuple(getattr(robot, "auto_locked", ()) or ())
+    if locked:
+        line += (
+            f"; locked automatically: {', '.join(locked)} (a gripper's joints; "
+            "keep them with lock_gripper=False from Python)"
+        )
+    return line
+
+
+def _saturation_note(history: Any) -> str | None:
+    steps = round(history.duration / history.dt)
+    hot = [
+        (m["trial"], m["saturated_steps"])
+        for m in history.metrics()
+        if m["saturated_steps"] > SATURATED_SHARE * steps
+    ]
+    if not hot:
+        return None
+    worst = max(hot, key=lambda t: t[1])
+    return (
+        f"{len(hot)} of {len(history)} trials clipped at the effort limits in more than "
+        f"{SATURATED_SHARE:.0%} of their {steps} steps (worst: trial {worst[0]}, {worst[1]} "
+        "steps): the robot cannot follow this motion with these gains; lower the gains or "
+        "slow the motion (--duration)."
+    )
+
+
+def _finish(history: Any, args: argparse.Namespace, json_path: Path | None) -> None:
+    print(_header(history))
     print(history.table())
-    if args.json:
-        Path(args.json).write_text(json.dumps(history.to_dict(), indent=2))
+    note = _saturation_note(history)
+    if note:
+        warnings.warn(note, ReplearnWarning, stacklevel=1)
+    if json_path is not None:
+        write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from replearn.api import execute
+
+    config = config_from_args(args)
+    json_path = _check_output(args.json, "--json")
+    _check_output(args.plot, "--plot", (".png", ".svg"))
+    _check_output(args.html, "--html", (".html", ".htm"))
+
+    def save(history: Any) -> None:
+        if json_path is not None:
+            write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+
+    try:
+        history = execute(config, progress=_ProgressBar(config.robot, args.quiet), on_trial=save)
+    except KeyboardInterrupt as exc:
+        history = getattr(exc, "history", None)
+        code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
+        if history is not None:
+            history.config = history.config or config
+            _finish(history, args, json_path)
+            kept = f"; {len(history)} finished trial(s) kept"
+            kept += f" in {json_path}" if json_path else ""
+        else:
+            kept = ""
+        print(f"replearn: {what}{kept}.", file=sys.stderr)
+        return code
+    except ReplearnError as exc:
+        history = getattr(exc, "history", None)
+        if history is not None and len(history):
+            history.config = history.config or config
+            _finish(history, args, json_path)
+        raise
+    _finish(history, args, json_path)
     _show(history, args)
     return 0
 
@@ -204,15 +399,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from replearn.cases import case
 
+    json_path = _check_output(args.json, "--json")
+    _check_output(args.plot, "--plot", (".png", ".svg"))
+    _check_output(args.html, "--html", (".html", ".htm"))
     kwargs: dict[str, Any] = {"progress": _ProgressBar(args.case, args.quiet)}
-    if args.robot:
+    if args.robot is not None:
+        if not args.robot.strip():
+            raise ReplearnError("--robot is empty; give a robot name or a URDF path.")
         kwargs["robot"] = args.robot
-    if args.trials:
+    if args.trials is not None:
         kwargs["trials"] = args.trials
     result = case(args.case)(**kwargs)
     print(result.report())
-    if args.json:
-        result.write_json(args.json)
+    if json_path is not None:
+        result.write_json(json_path)
     _show(result, args)
     return 0
 
@@ -221,7 +421,7 @@ def _cmd_robots() -> int:
     from replearn.loading import ARMS, shipped_robots
     from replearn.planar_arm import THESIS_ARMS
 
-    print("shipped in robots/ (thesis arms):")
+    print("thesis arms (shipped with replearn):")
     for name in shipped_robots():
         note = THESIS_ARMS[name].note if name in THESIS_ARMS else ""
         print(f"  {name:<24} {note}")
@@ -232,11 +432,35 @@ def _cmd_robots() -> int:
     return 0
 
 
-def _cmd_controllers() -> int:
+def _cmd_controllers(args: argparse.Namespace) -> int:
     from replearn.controllers import controller_classes
+    from replearn.controllers.matrix import plant_matrix
 
-    for name, cls in controller_classes().items():
-        print(f"{name:<22} {cls.summary}")
+    classes = controller_classes()
+    if args.plants:
+        print(plant_matrix())
+        return 0
+    if args.name is None:
+        for name, cls in classes.items():
+            eqs = f"  {' '.join(cls.equations)}" if cls.equations else ""
+            print(f"{name:<22} {cls.summary}{eqs}")
+        return 0
+    from replearn.controllers.registry import controller_class
+
+    cls = controller_class(args.name)
+    print(f"{cls.name}: {cls.summary}")
+    if cls.equations:
+        print(f"equations: {' '.join(cls.equations)}")
+    print(f"plants: {', '.join(p.__name__ for p in cls.plants)}")
+    rows = cls.Options.describe()
+    if not rows:
+        print("options: none")
+        return 0
+    print("options (--gain NAME=VALUE):")
+    for r in rows:
+        unit = f" [{r.unit}]" if r.unit else ""
+        eq = f" {r.equation}" if r.equation else ""
+        print(f"  {r.name:<20} {r.kind:<14} default {r.default}{unit}{eq}  {r.help}")
     return 0
 
 
@@ -245,15 +469,39 @@ _COMMANDS = ("run", "reproduce", "robots", "controllers")
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``replearn`` command; returns the exit status."""
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or (argv[0] not in _COMMANDS and argv[0] not in ("-h", "--help")):
+    if not argv or (argv[0] not in _COMMANDS and argv[0] not in ("-h", "--help", "--version")):
         argv = ["run", *argv]  # `replearn` alone, or `replearn panda ...`, is `replearn run`
-    args = parser.parse_args(argv)
-    command = args.command
-    with warnings.catch_warnings():
-        warnings.showwarning = _show_warning
-        return _dispatch(command, args)
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def terminate(signum: int, frame: Any) -> None:
+        raise Terminated()
+
+    try:
+        signal.signal(signal.SIGTERM, terminate)
+    except ValueError:  # not the main thread (a test calling main): leave SIGTERM alone
+        previous = None
+    try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version, or a bad flag (said in one line)
+            return exc.code if isinstance(exc.code, int) else 2
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return _dispatch(args.command, args)
+    except BrokenPipeError:
+        # `replearn ... | head`: the reader left; end quietly, as a shell tool does.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except KeyboardInterrupt as exc:  # before or after the trials: nothing to keep
+        code = 143 if isinstance(exc, Terminated) else 130
+        print(f"replearn: {'terminated' if code == 143 else 'interrupted'}.", file=sys.stderr)
+        return code
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -272,7 +520,7 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return _cmd_reproduce(args)
         if command == "robots":
             return _cmd_robots()
-        return _cmd_controllers()
+        return _cmd_controllers(args)
     except ReplearnError as exc:
         print(f"replearn: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

@@ -32,7 +32,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, UnreachableError
+from replearn.ik import gauss_newton
 from replearn.robot import Robot
 
 #: |phi| (in phi's units, m for a surface) below which a posture is on the constraint.
@@ -293,36 +294,27 @@ class Constraint(ABC):
             upper: upper joint limits, with ``lower``.
 
         Raises:
-            ReplearnError: phi cannot be brought to zero from q (the surface is out of reach,
+            UnreachableError: phi cannot be brought to zero from q (the surface is out of reach,
                 or the constraint is singular on the way); the message gives the closest
                 |phi| reached.
         """
-        q = np.array(q, dtype=float)
-        best = np.inf
-        for _ in range(iterations):
-            f = self.phi(q)
-            size = float(np.max(np.abs(f)))
-            best = min(best, size)
-            if size < tol:
-                return q
-            J = self.jacobian(q)
-            step = np.linalg.lstsq(J, -f, rcond=1e-10)[0]
-            # Near a singular posture the minimum-norm step is huge: at most 0.3 rad at once.
-            step *= min(1.0, 0.3 / max(float(np.max(np.abs(step))), 1e-300))
-            # A damped step when the full one would not reduce |phi| (far from the surface).
-            for scale in (1.0, 0.5, 0.25, 0.125):
-                trial = q + scale * step
-                if lower is not None:
-                    trial = np.clip(trial, lower, upper)
-                if np.max(np.abs(self.phi(trial))) < size:
-                    break
-            else:
-                break
-            q = trial
-        raise ReplearnError(
+        found = gauss_newton(
+            lambda x: -self.phi(x),
+            self.jacobian,
+            q,
+            tol=tol,
+            iterations=iterations,
+            max_step=0.3,
+            lower=lower,
+            upper=upper,
+            backtrack=True,
+        )
+        if found.converged:
+            return found.q
+        raise UnreachableError(
             f"cannot bring the robot onto the constraint ({self.describe()}): the closest "
-            f"|phi| reached is {best:.3g} (m for a surface) from the guess. The surface is "
-            "probably out of reach (or behind a joint limit); move it closer to the robot."
+            f"|phi| reached is {found.miss:.3g} (m for a surface) from the guess. The surface "
+            "is probably out of reach (or behind a joint limit); move it closer to the robot."
         )
 
     def is_singular(self, q: np.ndarray, tol: float = 1e-8) -> bool:
@@ -601,75 +593,3 @@ class Stacked(Constraint):
         return " and ".join(c.describe() for c in self.parts)
 
 
-# -- the command line's surface text -----------------------------------------------------------
-SURFACE_FORMS = (
-    "plane:z=0.30 (or x=, y=: a plane normal to that world axis)",
-    "plane:p=X,Y,Z:n=NX,NY,NZ",
-    "sphere:c=X,Y,Z:r=R",
-    "circle:c=X,Y,Z:r=R[:n=NX,NY,NZ] (default normal: world y, the thesis arms' plane)",
-    "any of them with :frame=NAME (default: the end-effector frame)",
-)
-
-
-def parse_surface(text: str) -> tuple[Surface, str | None]:
-    """A surface from the ``--constraint`` text, and the frame it names (or None).
-
-    The normal's sign is not yet chosen: :meth:`Surface.facing` turns the surface to the
-    robot's side. Forms: see :data:`SURFACE_FORMS`.
-
-    Raises:
-        ReplearnError: an unknown form or a bad number, with the forms that are understood.
-    """
-    help_text = "; ".join(SURFACE_FORMS)
-    kind, _, rest = text.strip().partition(":")
-    kind = kind.lower()
-    if kind not in ("plane", "sphere", "circle"):
-        raise ReplearnError(f"unknown constraint '{kind}' in '{text}'. Forms: {help_text}.")
-    fields: dict[str, str] = {}
-    for part in filter(None, rest.split(":")):
-        key, eq, value = part.partition("=")
-        if not eq:
-            raise ReplearnError(
-                f"constraint '{text}': '{part}' is not KEY=VALUE. Forms: {help_text}."
-            )
-        fields[key.strip().lower()] = value.strip()
-    frame = fields.pop("frame", None)
-
-    def numbers(key: str, count: int) -> np.ndarray:
-        if key not in fields:
-            raise ReplearnError(f"constraint '{text}': missing '{key}='. Forms: {help_text}.")
-        try:
-            vals = np.array([float(v) for v in fields.pop(key).split(",")])
-        except ValueError:
-            raise ReplearnError(
-                f"constraint '{text}': '{key}=' takes {count} number(s). Forms: {help_text}."
-            ) from None
-        if vals.size != count or not np.all(np.isfinite(vals)):
-            raise ReplearnError(
-                f"constraint '{text}': '{key}=' takes {count} finite number(s); got {vals.size}."
-            )
-        return vals
-
-    if kind == "plane":
-        axes = [a for a in ("x", "y", "z") if a in fields]
-        if axes and ("p" in fields or "n" in fields or len(axes) > 1):
-            raise ReplearnError(f"constraint '{text}': give one of x=, y=, z= or p= and n=.")
-        if axes:
-            axis = "xyz".index(axes[0])
-            point, normal = np.zeros(3), np.zeros(3)
-            point[axis] = numbers(axes[0], 1)[0]
-            normal[axis] = 1.0
-            surface: Surface = Plane(point, normal)
-        else:
-            surface = Plane(numbers("p", 3), numbers("n", 3))
-    elif kind == "sphere":
-        surface = Sphere(numbers("c", 3), float(numbers("r", 1)[0]))
-    else:
-        centre, radius = numbers("c", 3), float(numbers("r", 1)[0])
-        normal = numbers("n", 3) if "n" in fields else np.array([0.0, 1.0, 0.0])
-        surface = Circle(centre, radius, normal)
-    if fields:
-        raise ReplearnError(
-            f"constraint '{text}': unknown field(s) {', '.join(fields)}. Forms: {help_text}."
-        )
-    return surface, frame

@@ -10,3 +10,10 @@ class ReplearnError(Exception):
 
 class ReplearnWarning(UserWarning):
     """Something replearn can do but advises against (a convergence condition that fails)."""
+
+
+class UnreachableError(ReplearnError):
+    """A posture, surface or path the robot cannot reach (within its joint limits).
+
+    The retry loops that try a smaller path or another start catch this and nothing else.
+    """

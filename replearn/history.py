@@ -6,6 +6,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from replearn.trial import Trial
 
 TABLE_COLUMNS = (
@@ -40,6 +42,14 @@ class History:
     info: dict[str, Any] = field(default_factory=dict)
     #: the true robot object (for drawing); not part of the JSON.
     true_robot: Any = field(default=None, repr=False, compare=False)
+    #: world direction of each measured force component, (m, 3) or (steps + 1, m, 3), for
+    #: drawing the force (:attr:`replearn.reference.Reference.force_axes`); None without one.
+    force_axes: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: how the run ended: 'complete', 'stopped: ...', 'interrupted', 'diverged: ...'
+    #: ('running' while trials are still to come).
+    status: str = "running"
+    #: the run's description (:class:`replearn.config.RunConfig`) where it came from one.
+    config: Any = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.trials)
@@ -68,6 +78,11 @@ class History:
             "duration": self.duration,
         }
         out.update(self.info)
+        if self.force_axes is not None:
+            out["force_axes"] = np.asarray(self.force_axes, float).tolist()
+        out["status"] = self.status
+        if self.config is not None:
+            out["config"] = self.config.to_dict()
         out["trials"] = [_jsonable(m) for m in self.metrics()]
         extras = [t.extras.get("summary") for t in self.trials]
         if any(e is not None for e in extras):
@@ -98,8 +113,6 @@ class History:
 
 
 def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
-    import numpy as np
-
     out = {}
     for k, v in d.items():
         if isinstance(v, np.ndarray):

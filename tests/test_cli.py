@@ -1,7 +1,7 @@
 """The command line (`replearn run`, `robots`, `controllers`) and replearn.run from Python."""
 
 import argparse
-import inspect
+import dataclasses
 import json
 import shutil
 import subprocess
@@ -225,18 +225,20 @@ def test_console_script_bad_input_exit_2():
 
 # -- replearn.run from Python ----------------------------------------------------------------------
 
-#: CLI option dest -> replearn.run parameter, where the names differ.
-RENAMED = {"no_saturation": "saturate", "gain": "gains", "quiet": "progress"}
-#: CLI options about what to do with the result, not about the run.
-OUTPUT_ONLY = {"json", "plot", "html", "view"}
+#: CLI option dest -> RunConfig field, where the names differ.
+RENAMED = {"gain": "gains"}
+#: CLI options about where the run comes from or what to do with its result.
+NOT_IN_CONFIG = {"config", "quiet", "json", "plot", "html", "view"}
+#: the plant's flags, which make RunConfig.plant.
+PLANT_FLAGS = {"flexible", "constraint", "wall", "force"}
 
 
-def test_run_takes_the_same_options_as_the_command_line():
+def test_every_run_config_field_is_a_flag_and_every_flag_a_field():
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    cli = {a.dest for a in sub.choices["run"]._actions if a.dest != "help"} - OUTPUT_ONLY
-    python = set(inspect.signature(replearn.api.run).parameters)
-    assert {RENAMED.get(d, d) for d in cli} == python
+    cli = {a.dest for a in sub.choices["run"]._actions if a.dest != "help"} - NOT_IN_CONFIG
+    fields = {f.name for f in dataclasses.fields(replearn.RunConfig)} - {"plant"}
+    assert {RENAMED.get(d, d) for d in cli} == fields | PLANT_FLAGS
 
 
 def test_run_returns_a_history():

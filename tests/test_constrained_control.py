@@ -30,8 +30,9 @@ from replearn.errors import ReplearnError
 from replearn.learning import learn
 from replearn.loading import load_robot
 from replearn.plants.base import Measurement
-from replearn.plants.constrained import setup_from_option
 from replearn.plants.rigid import RigidPlant
+from replearn.reference import Reference
+from replearn.scenarios.surface import surface_setup as setup_from_option
 from replearn.simulate import MeasurementNoise, TrialSettings, run_trial
 
 
@@ -53,7 +54,7 @@ def panda_table():
 def reset(setup, model, force=None, **gains):
     law = ConstrainedLearning(**gains)
     force = setup.force if force is None else force
-    law.reset(Task(setup.trajectory, model, force, setup.info))
+    law.reset(Task(Reference(setup.trajectory, force), model, setup.plant.spec))
     law.start_trial(1)
     return law
 
@@ -167,12 +168,12 @@ def test_bad_gains_and_bad_tasks_are_refused(thesis, arm):
     with pytest.raises(ReplearnError, match="constraint"):
         law.reset(Task(thesis.trajectory, arm))
     with pytest.raises(ReplearnError, match="desired force"):
-        law.reset(Task(thesis.trajectory, arm, thesis.force[:10], thesis.info))
+        law.reset(Task(Reference(thesis.trajectory, thesis.force[:10]), arm, thesis.plant.spec))
     off = setup_from_option(arm, "plane:z=0.30", duration=1.0)
     with pytest.raises(ReplearnError, match="leaves the constraint"):
-        law.reset(Task(off.trajectory, arm, None, thesis.info))
+        law.reset(Task(off.trajectory, arm, thesis.plant.spec))
     with pytest.raises(ReplearnError, match="drives constrained plants"):
-        learn(RigidPlant(arm), law, thesis.trajectory, arm, info=thesis.info)
+        learn(RigidPlant(arm), law, thesis.trajectory, arm, knowledge=thesis.plant.spec)
     assert controller_classes()["constrained"] is ConstrainedLearning
 
 
@@ -181,12 +182,10 @@ def test_runs_with_sensor_noise(thesis):
     history = learn(
         thesis.plant,
         ConstrainedLearning(**THESIS_GAINS),
-        thesis.trajectory,
+        thesis.reference,
         thesis.plant.robot.nominal(0.2),
         trials=2,
         settings=settings,
-        force=thesis.force,
-        info=thesis.info,
     )
     assert all(np.isfinite(t.metrics()["mean_abs_force_error"]) for t in history)
 

@@ -18,18 +18,15 @@ from replearn.constraints import (
     Plane,
     Sphere,
     Stacked,
-    parse_surface,
 )
 from replearn.errors import ReplearnError
 from replearn.integrators import rk4
 from replearn.loading import load_robot
-from replearn.plants.constrained import (
-    ConstrainedPlant,
-    setup_from_option,
-    starts_on_surface,
-    surface_curve,
-)
+from replearn.plants.constrained import ConstrainedPlant
 from replearn.reduced_form import ReducedForm, slotine_li_regressor
+from replearn.scenarios.grammar import parse_surface
+from replearn.scenarios.surface import starts_on_surface, surface_curve
+from replearn.scenarios.surface import surface_setup as setup_from_option
 
 G = 9.81
 M1, M2, L = 2.0, 2.5, 0.6  # two_link_ch5
@@ -341,7 +338,7 @@ def test_plant_refuses_a_start_off_the_surface_or_at_a_singular_posture(arm):
 # -- replearn run's --constraint ----------------------------------------------------------------
 def test_setup_from_option_starts_on_the_surface_and_traces_a_curve_on_it(panda):
     setup = setup_from_option(panda, "plane:z=0.30", force=10.0)
-    c, tr = setup.info["constraint"], setup.trajectory
+    c, tr = setup.plant.spec, setup.trajectory
     assert setup.plant.kind == "constrained" and setup.force.shape == (tr.t.size, 1)
     assert np.allclose(setup.force, 10.0)
     assert max(abs(c.phi(q)[0]) for q in tr.q) < 1e-10
@@ -357,11 +354,11 @@ def test_setup_from_option_on_a_planar_arm_and_for_a_sphere(arm, panda):
     setup = setup_from_option(arm, "plane:z=0.30", force=5.0, duration=1.0)
     q0 = setup.trajectory.q[0]
     assert np.isclose(arm.frame_position(q0)[2], 0.30)
-    assert not setup.info["constraint"].is_singular(q0)
+    assert not setup.plant.constraint.is_singular(q0)
     assert np.ptp([arm.frame_position(q)[0] for q in setup.trajectory.q]) > 0.05
     sphere = setup_from_option(panda, "sphere:c=0.45,0,0.35:r=0.15", duration=1.0)
     assert np.allclose(sphere.force, 0.0)  # no --force: slide without pressing
-    c = sphere.info["constraint"]
+    c = sphere.plant.spec
     assert max(abs(c.phi(q)[0]) for q in sphere.trajectory.q) < 1e-10
 
 

@@ -9,16 +9,11 @@ import pytest
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.integrators import rk4
 from replearn.loading import load_robot
-from replearn.plants.contact import (
-    DEFAULT_FORCE,
-    DEFAULT_STIFFNESS,
-    ContactPlant,
-    Wall,
-    normal_mass,
-    parse_wall,
-    setup_from_option,
-)
-from replearn.setup import make_setup
+from replearn.plants.contact import DEFAULT_STIFFNESS, ContactPlant, Wall, normal_mass
+from replearn.scenarios import make_setup
+from replearn.scenarios.grammar import parse_wall
+from replearn.scenarios.wall import DEFAULT_FORCE
+from replearn.scenarios.wall import wall_setup as setup_from_option
 
 
 @pytest.fixture(scope="module")
@@ -159,8 +154,8 @@ def test_setup_starts_pressed_and_moves_along_the_wall(name, text):
     assert np.linalg.norm(travel) > 0.02
     assert abs(travel @ wall.normal) < 1e-8
     np.testing.assert_allclose(traj.v[[0, -1]], 0.0, atol=1e-4)  # rest to rest (to O(dt^2))
-    assert setup.info["wall"] is wall
-    np.testing.assert_allclose(setup.info["force_axes"], [wall.normal])
+    assert setup.plant.spec.wall is wall and setup.plant.spec.frame == robot.ee_frame
+    np.testing.assert_allclose(setup.reference.force_axes, [wall.normal])
 
 
 def test_make_setup_reaches_the_wall_and_takes_the_force(arm):
@@ -207,4 +202,4 @@ def test_a_run_on_a_wall_reports_the_force_error():
     entry = history.to_dict()["trials"][0]
     assert entry["mean_abs_force_error"] > 0
     assert history.info["plant"] == "contact"
-    assert history.info["force_axes"] == [[1.0, 0.0, 0.0]]
+    assert history.to_dict()["force_axes"] == [[1.0, 0.0, 0.0]]

@@ -27,7 +27,7 @@ from replearn.errors import ReplearnError
 from replearn.learning import learn
 from replearn.loading import load_robot
 from replearn.plants.base import Measurement
-from replearn.plants.flexible import FlexiblePlant
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
 from replearn.trajectory import default_motion, thesis_trajectory
 
 
@@ -71,7 +71,7 @@ def test_sliding_window_integrates_the_last_delta():
 
 def _task(robot, K, J, steps_from=None):
     motion = default_motion(robot, 0.2)
-    return Task(motion, robot, info={"stiffness": K, "motor_inertia": J})
+    return Task(motion, robot, FlexibleJoints(np.full(robot.dof, K), np.full(robot.dof, J)))
 
 
 def test_nonsingular_law_makes_V_dot_minus_kd_r_eps_squared(arm):
@@ -144,7 +144,7 @@ def test_singular_law_meets_6_14(arm):
 def test_the_three_laws_are_registered_for_flexible_plants():
     classes = controller_classes()
     for name in ("flexible-singular", "flexible-nonsingular", "flexible-adaptive"):
-        assert classes[name].plants == ("flexible",)
+        assert classes[name].plants == (FlexiblePlant,)
 
 
 def test_joint_knowledge_from_options_then_info(arm):
@@ -182,9 +182,11 @@ def test_default_gammas_are_positive_and_finite(panda):
 def _flexible_arm_run(arm, carry, trials=3):
     plant = FlexiblePlant(arm, 1000.0, 0.1)
     law = FlexibleAdaptive(carry_estimates=carry)
-    info = {"stiffness": 1200.0, "motor_inertia": 0.125}
+    info = FlexibleJoints(np.full(2, 1200.0), np.full(2, 0.125))
     motion = thesis_trajectory("ch10", duration=0.5)
-    return learn(plant, law, motion, load_robot("two_link_ch10_nominal"), trials=trials, info=info)
+    return learn(
+        plant, law, motion, load_robot("two_link_ch10_nominal"), trials=trials, knowledge=info
+    )
 
 
 def test_carried_estimates_start_the_next_trial(arm):

@@ -10,8 +10,10 @@ from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.integrators import rk4, semi_implicit_euler
 from replearn.learning import learn
 from replearn.loading import load_robot
-from replearn.plants.flexible import FlexiblePlant, parse_flexible, plant_from_option
+from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+from replearn.scenarios.flexible import flexible_plant as plant_from_option
+from replearn.scenarios.grammar import parse_flexible
 from replearn.trajectory import default_motion
 
 

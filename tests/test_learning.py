@@ -8,6 +8,7 @@ import pytest
 from replearn import History, MeasurementNoise, ReplearnError, TrialSettings, learn, load_robot
 from replearn.controllers.pd import PD
 from replearn.controllers.pd_feedforward import PDFeedforward
+from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
 from replearn.trajectory import default_motion, thesis_trajectory
 
@@ -136,11 +137,8 @@ def test_bad_loop_input(arm, traj):
         panda = load_robot("panda")
         learn(RigidPlant(panda), PD(), traj, panda)
 
-    class NotRigid(RigidPlant):
-        kind = "flexible"
-
     with pytest.raises(ReplearnError, match="drives rigid, contact plants, not a flexible one"):
-        learn(NotRigid(arm), PD(), traj, arm)
+        learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm)
 
 
 # -- payload variation -----------------------------------------------------------------------

@@ -89,7 +89,7 @@ def test_neural_flexible_inputs_gains_and_feedback(arm, traj):
     plant = FlexiblePlant(arm, 1000.0, 0.1)
     law = make_controller("neural-flexible")
     assert isinstance(law, NeuralFlexible)
-    law.reset(Task(traj, load_robot("two_link_ch10_nominal"), info=plant.info))
+    law.reset(Task(traj, load_robot("two_link_ch10_nominal"), plant.spec))
     assert law.network.sizes == (8, 20, 40, 2)  # the thesis's N_{8,20,40,2}
     kv = spring_damping(plant.stiffness, plant.motor_inertia, traj.dt)
     np.testing.assert_allclose(law.kv, kv)
@@ -127,7 +127,7 @@ def test_neural_flexible_needs_k_and_j_and_a_flexible_plant(arm, traj):
 
 def test_a_flexible_capable_neural_law_is_registered():
     classes = controller_classes()
-    assert "flexible" in classes["neural-flexible"].plants
+    assert FlexiblePlant in classes["neural-flexible"].plants
 
 
 def test_run_neural_flexible_from_the_command_line_api():

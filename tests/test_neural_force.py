@@ -13,8 +13,9 @@ from replearn.errors import ReplearnError
 from replearn.learning import learn
 from replearn.loading import load_robot
 from replearn.plants.base import Measurement
+from replearn.plants.contact import Wall, WallContact
 from replearn.plants.rigid import RigidPlant
-from replearn.setup import make_setup
+from replearn.scenarios import make_setup
 from replearn.simulate import run_trial
 from replearn.trajectory import default_motion
 
@@ -43,7 +44,7 @@ def test_teacher_linearises_exactly_with_the_measured_force(arm, wall_setup):
     errors = {}
     for model in (arm, load_robot("two_link_ch9_nominal")):
         law = TaskSpaceTeacher(kf=-1.0)
-        law.reset(Task(s.trajectory, model, s.force, s.info))
+        law.reset(Task(s.reference, model, s.plant.spec))
         trial = run_trial(s.plant, law, s.trajectory, force_desired=s.force)
         errors[model.name] = _rms(trial.error)
         if model is arm:
@@ -72,7 +73,7 @@ def test_teacher_tracks_a_redundant_robot_in_free_space():
 
 def test_teacher_task_rows_of_a_planar_arm_are_its_plane(arm, wall_setup):
     law = TaskSpaceTeacher()
-    law.reset(Task(wall_setup.trajectory, arm, wall_setup.force, wall_setup.info))
+    law.reset(Task(wall_setup.reference, arm, wall_setup.plant.spec))
     assert law.E.shape == (3, 2)
     np.testing.assert_allclose(np.abs(law.E[1]), 0.0, atol=1e-12)  # world y: out of plane
     assert np.linalg.norm(law.normal) == pytest.approx(1.0)
@@ -80,12 +81,10 @@ def test_teacher_task_rows_of_a_planar_arm_are_its_plane(arm, wall_setup):
 
 def test_teacher_refuses_a_wall_along_which_the_frame_cannot_press(arm):
     setup = make_setup(arm, wall="x=0.7")
-    info = dict(setup.info)
-    from replearn.plants.contact import Wall
-
-    info["wall"] = Wall([0, 0.1, 0], [0, 1, 0])  # world y: out of the arm's plane
+    # world y: out of the arm's plane
+    across = WallContact(Wall([0, 0.1, 0], [0, 1, 0]), setup.plant.frame)
     with pytest.raises(ReplearnError, match="normal"):
-        TaskSpaceTeacher().reset(Task(setup.trajectory, arm, setup.force, info))
+        TaskSpaceTeacher().reset(Task(setup.reference, arm, across))
 
 
 def test_force_feedback_reduces_the_force_error_of_a_wrong_model(arm, wall_setup):
@@ -95,7 +94,7 @@ def test_force_feedback_reduces_the_force_error_of_a_wrong_model(arm, wall_setup
     errors = {}
     for kf in (0.0, 1.0):
         law = TaskSpaceTeacher(kf=kf)
-        law.reset(Task(s.trajectory, model, s.force, s.info))
+        law.reset(Task(s.reference, model, s.plant.spec))
         trial = run_trial(s.plant, law, s.trajectory, force_desired=s.force)
         errors[kf] = float(np.mean(np.abs(trial.force - 10.0)))
     assert errors[1.0] < 0.7 * errors[0.0]
@@ -114,7 +113,7 @@ def test_neural_force_inputs_and_feedback(arm, wall_setup):
     s = wall_setup
     law = make_controller("neural-force")
     assert isinstance(law, NeuralForce)
-    law.reset(Task(s.trajectory, load_robot("two_link_ch9_nominal"), s.force, s.info))
+    law.reset(Task(s.reference, load_robot("two_link_ch9_nominal"), s.plant.spec))
     assert law.network.sizes == (7, 25, 35, 2)  # the thesis's N_{7,25,35,2}
     np.testing.assert_allclose(law.desired_inputs[:, -1], 10.0)
     trial = run_trial(s.plant, law, s.trajectory, force_desired=s.force)

@@ -5,25 +5,28 @@ import pytest
 import replearn
 from replearn.controllers import controller_classes, make_controller
 from replearn.errors import ReplearnError
+from replearn.plants.contact import ContactPlant
+from replearn.plants.flexible import FlexiblePlant
+from replearn.plants.rigid import RigidPlant
 
 
 def test_every_controller_has_a_name_a_summary_and_plants():
     for name, cls in controller_classes().items():
         assert cls.name == name and cls.summary and cls.plants
         for kind, variant in cls.variants.items():
-            assert kind in controller_classes()[variant].plants
+            assert issubclass(kind, controller_classes()[variant].plants)
 
 
 @pytest.mark.parametrize(
     ("plant", "expected"),
-    [("rigid", "neural"), ("flexible", "neural-flexible"), ("contact", "neural-force")],
+    [(RigidPlant, "neural"), (FlexiblePlant, "neural-flexible"), (ContactPlant, "neural-force")],
 )
 def test_neural_gives_its_variant_for_the_plant(plant, expected):
     assert make_controller("neural", plant).name == expected
 
 
 def test_a_law_that_drives_the_plant_is_itself():
-    assert make_controller("pd", "contact").name == "pd"
+    assert make_controller("pd", ContactPlant).name == "pd"
 
 
 def test_neural_on_a_flexible_robot_from_run():

@@ -11,7 +11,7 @@ What the thesis leaves out, and our choice:
 
 - the motor inertia J: 0.1 kg m^2 on both joints (a small geared motor; the same choice as
   the ch. 6 case for this arm), known to the controller with K (the datasheet's values,
-  ``Task.info``);
+  ``Task.plant``);
 - dt = 1 ms; every trial starts on the desired motion, motors included (the ILC reset
   x_k(0) = x_d(0)): (10.9) starts with q_d''(0) = (6, 9) rad/s^2, so the motors start turned
   ahead by K^-1 (M q_d''(0) + g) (:class:`replearn.plants.flexible.FlexiblePlant`). Started
@@ -49,7 +49,7 @@ from replearn.learning import Progress, learn
 from replearn.loading import load_robot
 from replearn.plants.flexible import FlexiblePlant
 from replearn.robot import Robot
-from replearn.setup import trajectory_for
+from replearn.scenarios import trajectory_for
 from replearn.trajectory import thesis_trajectory
 
 ROBOT, MODEL = "two_link_ch10", "two_link_ch10_nominal"
@@ -105,7 +105,6 @@ def run_case(
         traj,
         model,
         trials=trials,
-        info=plant.info,
         progress=progress,
     )
 

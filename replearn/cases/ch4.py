@@ -39,7 +39,7 @@ from replearn.history import History
 from replearn.learning import Progress
 from replearn.loading import load_robot
 from replearn.robot import Robot
-from replearn.setup import make_setup
+from replearn.scenarios import make_setup
 
 #: the thesis's arm, with our link length (0.5 m).
 ROBOT = "two_link_ch4"

@@ -30,7 +30,7 @@ Two cases of ours, with the controller's default gains:
   degrees about its centre, elbow up) and back over 2 s, pressing 10 N on it from outside;
 - ``panda-table``: ``replearn run panda --controller constrained --constraint plane:z=0.30
   --force 10``: the Panda's hand presses 10 N on a table 0.30 m above its base while
-  tracing a circle on it (:func:`replearn.plants.constrained.setup_from_option`).
+  tracing a circle on it (:func:`replearn.scenarios.surface.surface_setup`).
 
 Per trial, in each trial's JSON: ``mean_abs_force_error`` (N, fig. 5.7; the force read at
 t_0, before any command, is left out), ``rms_surface_error`` and
@@ -49,15 +49,16 @@ from replearn.controllers.constrained import ConstrainedLearning
 from replearn.history import History
 from replearn.learning import Progress, learn
 from replearn.loading import load_robot
-from replearn.plants.constrained import (
-    ConstrainedPlant,
+from replearn.plants.constrained import ConstrainedPlant
+from replearn.reference import Reference
+from replearn.robot import Robot
+from replearn.scenarios import Setup
+from replearn.scenarios.surface import (
     desired_force,
     force_axes,
-    setup_from_option,
+    surface_setup,
     trajectory_along,
 )
-from replearn.robot import Robot
-from replearn.setup import Setup
 from replearn.trajectory import Trajectory, from_functions
 
 ROBOT = "two_link_ch5"
@@ -85,16 +86,10 @@ THESIS, OFFSET, PANDA = "thesis-circle", "offset-circle", "panda-table"
 
 def circle_setup(constraint: FrameConstraint, traj: Trajectory) -> Setup:
     """The constrained plant, ``traj`` and :data:`FORCE` N of a case on a circle."""
-    return Setup(
-        ConstrainedPlant(constraint.robot, constraint),
-        traj,
-        desired_force(constraint, FORCE, traj.t.size),
-        {
-            "constraint": constraint,
-            "surface": constraint.describe(),
-            "force_axes": force_axes(constraint, traj),
-        },
+    reference = Reference(
+        traj, desired_force(constraint, FORCE, traj.t.size), force_axes(constraint, traj)
     )
+    return Setup(ConstrainedPlant(constraint.robot, constraint), reference)
 
 
 def thesis_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Setup:
@@ -148,11 +143,9 @@ def run_case(
     history = learn(
         setup.plant,
         ConstrainedLearning(**gains),
-        setup.trajectory,
+        setup.reference,
         robot.nominal(model_error),
         trials=trials,
-        force=setup.force,
-        info=setup.info,
         progress=progress,
     )
     for trial in history:
@@ -163,7 +156,7 @@ def run_case(
     history.info.update(
         {
             "model_error": model_error,
-            "surface": setup.info["surface"],
+            "surface": setup.plant.constraint.describe(),
             "force": FORCE,
             "gains": {k: v for k, v in gains.items()},
         }
@@ -195,7 +188,7 @@ def reproduce(
         ),
         OFFSET: run_case(offset_setup(arm), {}, trials=n, progress=progress),
         PANDA: run_case(
-            setup_from_option(load_robot("panda"), PANDA_TABLE, force=FORCE, duration=DURATION),
+            surface_setup(load_robot("panda"), PANDA_TABLE, force=FORCE, duration=DURATION),
             {},
             trials=n,
             progress=progress,

@@ -52,9 +52,10 @@ from replearn.history import History
 from replearn.learning import Progress, learn
 from replearn.loading import load_robot
 from replearn.planar_arm import planar_arm
-from replearn.plants.flexible import FlexiblePlant, default_motor_inertia
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
 from replearn.robot import Robot
-from replearn.setup import trajectory_for
+from replearn.scenarios import trajectory_for
+from replearn.scenarios.flexible import default_motor_inertia
 from replearn.simulate import DivergenceError
 from replearn.trajectory import Trajectory, time_grid
 
@@ -194,8 +195,8 @@ def link_runs(trials: int = TRIALS, progress: Progress | None = None) -> dict[st
     plant = FlexiblePlant(true, TRUE["K"], TRUE["J"])
     motion = ch6_motion()
     nominal = one_link(ESTIMATE["I"], ESTIMATE["MgL"], f"{LINK}_nominal")
-    estimated = {"stiffness": ESTIMATE["K"], "motor_inertia": ESTIMATE["J"]}
-    exact = {"stiffness": TRUE["K"], "motor_inertia": TRUE["J"]}
+    estimated = FlexibleJoints([ESTIMATE["K"]], [ESTIMATE["J"]])
+    exact = FlexibleJoints([TRUE["K"]], [TRUE["J"]])
     runs = {
         ADAPTIVE: _run(plant, thesis_adaptive(True), motion, nominal, estimated, trials, progress),
         DEFLECTED: _run(
@@ -239,17 +240,23 @@ def _run(
     controller: Controller,
     motion: Trajectory,
     model: Robot,
-    info: dict[str, Any],
+    known: FlexibleJoints,
     trials: int,
     progress: Progress | None,
 ) -> History:
-    history = learn(plant, controller, motion, model, trials=trials, info=info, progress=progress)
+    """``controller`` on the flexible plant, told ``known`` of its joints."""
+    history = learn(
+        plant, controller, motion, model, knowledge=known, trials=trials, progress=progress
+    )
     history.info.update(
         {
             "model": model.name,
             "stiffness": plant.stiffness.tolist(),
             "motor_inertia": plant.motor_inertia.tolist(),
-            "initial_estimates": {k: np.asarray(v).tolist() for k, v in info.items()},
+            "initial_estimates": {
+                "stiffness": known.stiffness.tolist(),
+                "motor_inertia": known.motor_inertia.tolist(),
+            },
         }
     )
     return history
@@ -266,9 +273,9 @@ def _arm_run(
     plant = FlexiblePlant(true, K, J)
     motion = trajectory_for(true, "auto", None, 1e-3)
     model = true.nominal(MODEL_ERROR) if model is None else model
-    info = {"stiffness": K_RATIO * plant.stiffness, "motor_inertia": J_RATIO * plant.motor_inertia}
+    known = FlexibleJoints(K_RATIO * plant.stiffness, J_RATIO * plant.motor_inertia)
     history = _run(
-        plant, FlexibleAdaptive(carry_estimates=True), motion, model, info, trials, progress
+        plant, FlexibleAdaptive(carry_estimates=True), motion, model, known, trials, progress
     )
     _summarise(history, link=False)
     return history

@@ -39,7 +39,7 @@ from replearn.learning import Progress, learn
 from replearn.loading import load_robot
 from replearn.plants.rigid import RigidPlant
 from replearn.robot import Robot
-from replearn.setup import trajectory_for
+from replearn.scenarios import trajectory_for
 from replearn.simulate import MeasurementNoise, TrialSettings, run_trial
 from replearn.trajectory import Trajectory, thesis_trajectory
 

@@ -45,18 +45,14 @@ import numpy as np
 
 from replearn.cases.base import CaseResult, Claim, is_thesis_arm, ratio, true_and_model
 from replearn.history import History
+from replearn.ik import solve_pose
 from replearn.learning import Progress, learn
 from replearn.loading import load_robot
-from replearn.plants.contact import (
-    ContactPlant,
-    Wall,
-    check_step,
-    path_trajectory,
-    setup_from_option,
-    solve_pose,
-)
+from replearn.plants.contact import ContactPlant, Wall
+from replearn.reference import Reference
 from replearn.robot import Robot
-from replearn.setup import Setup
+from replearn.scenarios import Setup
+from replearn.scenarios.wall import check_step, path_trajectory, wall_setup
 from replearn.trajectory import rest_to_rest
 
 ROBOT, MODEL = "two_link_ch8", "two_link_ch9_nominal"
@@ -112,13 +108,13 @@ def thesis_setup(robot: Robot | None = None, stiffness: float = STIFFNESS, dt: f
     traj = path_trajectory(robot, "tip", q0, path, DURATION, dt, "ch9 A-B")
     plant = ContactPlant(robot, wall, "tip")
     check_step(plant, q0, dt)
-    return Setup(plant, traj, np.full((traj.t.size, 1), FORCE), plant.info)
+    return Setup(plant, Reference(traj, np.full((traj.t.size, 1), FORCE), plant.force_axes))
 
 
 def table_setup(robot: Robot, stiffness: float = STIFFNESS, dt: float = DT) -> Setup:
     """A table :data:`TABLE_DROP` under the hand's reference position, pressed with 10 N."""
     z = robot.frame_position(robot.reference)[2] - TABLE_DROP
-    return setup_from_option(
+    return wall_setup(
         robot, f"z<{z:.4f}:k={stiffness:g}", force=FORCE, duration=DURATION, dt=dt
     )
 
@@ -141,11 +137,9 @@ def run_case(
     return learn(
         setup.plant,
         NeuralForce(**(gains or {})),
-        setup.trajectory,
+        setup.reference,
         model,
         trials=trials,
-        force=setup.force,
-        info=setup.info,
         progress=progress,
     )
 
@@ -221,8 +215,8 @@ def bounce_stiffness(setup: Setup, model: Robot) -> float:
     from replearn.plants.contact import normal_mass
 
     teacher = TaskSpaceTeacher(bandwidth=DEFAULT_BANDWIDTH)
-    teacher.reset(Task(setup.trajectory, model, setup.force, setup.info))
-    wall = setup.info["wall"]
+    teacher.reset(Task(setup.reference, model, setup.plant.spec))
+    wall = setup.plant.wall
     m = normal_mass(model, teacher.frame, setup.trajectory.q[0], wall.normal)
     return 2.0 * m * teacher.kv / setup.trajectory.dt
 

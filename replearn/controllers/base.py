@@ -3,16 +3,31 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, Union
 
 import numpy as np
 
+from replearn.errors import ReplearnError
 from replearn.options import Options
-from replearn.plants.base import Measurement
+from replearn.plants.base import Measurement, Plant
+from replearn.plants.rigid import RigidPlant
+from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
+
+if TYPE_CHECKING:
+    from replearn.constraints import Constraint
+    from replearn.plants.contact import WallContact
+    from replearn.plants.flexible import FlexibleJoints
+
+T = TypeVar("T")
+
+
+#: what a plant may tell a controller of itself (``Plant.spec``): its joints' springs and
+#: motors, its constraint, or its wall; None for a rigid robot.
+PlantSpec = Union["FlexibleJoints", "Constraint", "WallContact", None]
 
 
 @dataclass(frozen=True)
@@ -20,22 +35,47 @@ class Task:
     """What a controller is told before the first trial.
 
     Attributes:
-        trajectory: the desired motion, repeated every trial.
+        reference: the desired motion (and force), repeated every trial; a bare
+            Trajectory is taken as a reference without force.
         model: the nominal robot the controller believes in (not the true plant).
-        force: desired contact force per sample (N), (steps + 1, m), or None.
-        info: what the plant lets a controller know of its structure (constraint,
-            motor inertia estimates, ...), by name.
+        plant: what the controller may know of the plant beyond the rigid robot (its
+            ``spec``: FlexibleJoints, a Constraint, a WallContact), or None.
     """
 
-    trajectory: Trajectory
+    reference: Reference
     model: Robot
-    force: np.ndarray | None = None
-    info: dict[str, Any] = field(default_factory=dict)
+    plant: PlantSpec = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.reference, Trajectory):
+            object.__setattr__(self, "reference", Reference(self.reference))
+
+    @property
+    def trajectory(self) -> Trajectory:
+        """The desired motion."""
+        return self.reference.trajectory
+
+    @property
+    def force(self) -> np.ndarray | None:
+        """Desired contact force per sample, N, (steps + 1, m), or None."""
+        return self.reference.force
 
     @property
     def dt(self) -> float:
         """Sample time, s."""
         return self.trajectory.dt
+
+    def plant_spec(self, kind: type[T], law: str, option: str) -> T:
+        """The plant's spec of type ``kind``, or a ReplearnError that says how to run ``law``.
+
+        ``option`` is the command-line flag of that kind of plant (``--constraint``).
+        """
+        if not isinstance(self.plant, kind):
+            raise ReplearnError(
+                f"controller '{law}' needs the plant's {kind.__name__} in its Task "
+                f"(Task(..., plant=...)); run it on such a plant ({option})."
+            )
+        return self.plant
 
 
 class Controller(ABC):
@@ -51,11 +91,11 @@ class Controller(ABC):
     name: ClassVar[str]
     #: one line for ``replearn controllers``: what it is and its thesis equations.
     summary: ClassVar[str]
-    #: plant kinds this law can drive.
-    plants: ClassVar[tuple[str, ...]] = ("rigid",)
-    #: plant kind -> name of the controller that does this law's job on that kind of plant
+    #: the plant types this law can drive.
+    plants: ClassVar[tuple[type[Plant], ...]] = (RigidPlant,)
+    #: plant type -> name of the controller that does this law's job on that type of plant
     #: (``neural`` on a flexible robot is ``neural-flexible``).
-    variants: ClassVar[dict[str, str]] = {}
+    variants: ClassVar[dict[type[Plant], str]] = {}
     #: the thesis equations this law implements, ranges expanded ("(2.16)", "(2.17)", ...).
     equations: ClassVar[tuple[str, ...]] = ()
     #: the law's options: a frozen dataclass declared once (units, defaults, checks).

@@ -9,6 +9,8 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant
+from replearn.plants.rigid import RigidPlant
 
 
 class ComputedTorque(Controller):
@@ -23,7 +25,7 @@ class ComputedTorque(Controller):
     """
 
     name = "computed-torque"
-    plants = ("rigid", "contact")
+    plants = (RigidPlant, ContactPlant)
     summary = "computed torque on the nominal model, no learning (8.8)"
 
     def __init__(

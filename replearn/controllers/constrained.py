@@ -45,6 +45,7 @@ from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+from replearn.plants.constrained import ConstrainedPlant
 from replearn.reduced_form import ReducedForm
 from replearn.trial import Trial
 
@@ -91,7 +92,7 @@ class ConstrainedLearning(Controller):
         "motion and force on a constraint, McClamroch-Wang reduced form, parameters "
         "learned across trials (5.29)-(5.38)"
     )
-    plants = ("constrained",)
+    plants = (ConstrainedPlant,)
 
     def __init__(
         self,
@@ -125,12 +126,7 @@ class ConstrainedLearning(Controller):
     def reset(self, task: Task) -> None:
         """Build the reduced form along the motion, resolve the gains, theta_hat_0 = model's."""
         super().reset(task)
-        constraint = task.info.get("constraint")
-        if not isinstance(constraint, Constraint):
-            raise ReplearnError(
-                "controller 'constrained' needs the plant's constraint in the task's info "
-                "(info={'constraint': ...}); run it on a constrained plant (--constraint)."
-            )
+        constraint = task.plant_spec(Constraint, self.name, "--constraint")
         model, tr = task.model, task.trajectory
         self.constraint = constraint.with_robot(model)
         off = max(

@@ -41,6 +41,7 @@ from replearn.controllers.flexible_nonsingular import (
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+from replearn.plants.flexible import FlexiblePlant
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 
@@ -145,7 +146,7 @@ class FlexibleAdaptive(FlexibleNonsingular):
     """The adaptive law (6.38)-(6.40): estimates theta1 (link), J and K while it runs.
 
     Initial estimates: theta1 from the nominal model (``task.model``), J and K from the
-    options or ``task.info`` (see :func:`joint_knowledge`).
+    options or ``Task.plant`` (see :func:`joint_knowledge`).
 
     Args:
         kd, lambda1, lambda2, alpha, delta: as :class:`FlexibleNonsingular` (the thesis's
@@ -172,7 +173,7 @@ class FlexibleAdaptive(FlexibleNonsingular):
 
     name = "flexible-adaptive"
     summary = "flexible joints, adaptive: estimates link parameters, J and K (6.34)-(6.40)"
-    plants = ("flexible",)
+    plants = (FlexiblePlant,)
 
     def __init__(
         self,

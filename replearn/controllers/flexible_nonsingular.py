@@ -39,6 +39,7 @@ from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 
@@ -59,8 +60,9 @@ def joint_knowledge(
 ) -> tuple[np.ndarray, np.ndarray]:
     """What the law believes K (N m/rad) and J (kg m^2) are, per joint.
 
-    Taken from the constructor options if given, else from ``task.info["stiffness"]`` and
-    ``task.info["motor_inertia"]`` (what the plant's datasheet says; a case sets them).
+    Taken from the constructor options if given, else from the plant's
+    :class:`~replearn.plants.flexible.FlexibleJoints` in ``task.plant`` (what the datasheet
+    says; a case gives its estimates there).
 
     Raises:
         ReplearnError: neither says, with how to give them.
@@ -69,12 +71,13 @@ def joint_knowledge(
     out = []
     for name, value in (("stiffness", stiffness), ("motor_inertia", motor_inertia)):
         if value is None:
-            value = task.info.get(name)
+            known = task.plant if isinstance(task.plant, FlexibleJoints) else None
+            value = getattr(known, name, None)
         if value is None:
             raise ReplearnError(
                 f"controller '{law}' needs a value of {name} (K in N m/rad, J in kg m^2) for "
                 f"the flexible joints: pass --gain {name}=VALUE (one, or one per joint) or put "
-                f"'{name}' in the task info."
+                "give the plant's FlexibleJoints in the Task (Task(..., plant=...))."
             )
         out.append(per_joint(value, n, name))
     return out[0], out[1]
@@ -191,13 +194,13 @@ class FlexibleNonsingular(Controller):
             velocity feedback only, see the thesis's note b).
         alpha: eps gain alpha of (6.19), 1/s (the thesis's 10).
         delta: eps window delta of (6.20), s (the thesis's 80 samples of 1 ms).
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+        stiffness: K per joint, N m/rad; default the plant's (``Task.plant``).
+        motor_inertia: J per joint, kg m^2; default the plant's (``Task.plant``).
     """
 
     name = "flexible-nonsingular"
     summary = "flexible joints, K and J known: non-singular law with eps (6.16)-(6.25), (6.29)"
-    plants = ("flexible",)
+    plants = (FlexiblePlant,)
 
     def __init__(
         self,

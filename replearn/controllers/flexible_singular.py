@@ -29,6 +29,7 @@ from replearn.controllers.flexible_nonsingular import (
 )
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+from replearn.plants.flexible import FlexiblePlant
 
 
 class FlexibleSingular(Controller):
@@ -38,13 +39,13 @@ class FlexibleSingular(Controller):
         kd: motor-loop gain Kd per joint, N m s/rad; default ``MOTOR_LOOP * J / dt``.
         lambda1: lambda = lambda1 = lambda2 of (6.3)-(6.4), 1/s (one value: (6.10) needs
             them equal).
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+        stiffness: K per joint, N m/rad; default the plant's (``Task.plant``).
+        motor_inertia: J per joint, kg m^2; default the plant's (``Task.plant``).
     """
 
     name = "flexible-singular"
     summary = "flexible joints, K and J known: the singular first law (6.13)-(6.14), reference"
-    plants = ("flexible",)
+    plants = (FlexiblePlant,)
 
     def __init__(
         self,

@@ -57,6 +57,8 @@ from replearn.gains import inertia_along, per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
 from replearn.nn.training import check_positive
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant
+from replearn.plants.flexible import FlexiblePlant
 from replearn.trial import Trial
 
 Gain = float | Sequence[float] | None
@@ -97,7 +99,7 @@ class NeuralLearning(Controller):
     """
 
     name = "neural"
-    variants = {"flexible": "neural-flexible", "contact": "neural-force"}
+    variants = {FlexiblePlant: "neural-flexible", ContactPlant: "neural-force"}
     summary = (
         "neural learning control: computed-torque teacher (8.8), then PD plus an MLP "
         "inverse-dynamics feedforward retrained after each trial (figs. 8.1-8.2, ch. 7)"

@@ -48,7 +48,7 @@ Readings and choices (the thesis does not say):
 - The desired motor velocity q2_d' (the network's third input at control time; fig. 10.2 does
   not say what it is) is the motor motion that holds the link on q_d in the model:
   q2_d = q_d + K^-1 (M~ q_d'' + C~ q_d' + g~) (the link equation of (10.1)), differentiated.
-- K and J are what the plant's datasheet says (``task.info`` ``stiffness`` and
+- K and J are what the plant's datasheet says (``Task.plant``'s ``stiffness`` and
   ``motor_inertia``, set by ``--flexible`` and the ch. 10 case) unless given as options.
 """
 
@@ -65,6 +65,7 @@ from replearn.errors import ReplearnError
 from replearn.gains import inertia_along, per_joint
 from replearn.nn import Network
 from replearn.plants.base import Measurement
+from replearn.plants.flexible import FlexiblePlant
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
@@ -105,7 +106,7 @@ class FlexibleTeacher(Controller):
         bandwidth: w of kp = w^2, kd = 2 w (8.7), rad/s.
     """
 
-    plants = ("flexible",)
+    plants = (FlexiblePlant,)
 
     def __init__(
         self,
@@ -151,8 +152,8 @@ class NeuralFlexible(NeuralLearning):
     Args:
         hidden: widths of the hidden layers; the network is (4 dof, *hidden, dof), the thesis's
             8-20-40-2 on a two-link arm.
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+        stiffness: K per joint, N m/rad; default the plant's (``Task.plant``).
+        motor_inertia: J per joint, kg m^2; default the plant's (``Task.plant``).
         kv: Kv of (10.2) per joint, N m s/rad, in every trial; default :func:`spring_damping`.
         kp, kd: PD gains of the learning trials per joint (N m/rad, N m s/rad); default
             w^2 (M~_ii + J_i) and 2 w (M~_ii + J_i), M~_ii the largest along the motion.
@@ -168,7 +169,7 @@ class NeuralFlexible(NeuralLearning):
         "neural learning control of flexible joints: teacher (10.2)-(10.3), then link PD, "
         "spring damping and an MLP feedforward with the motor velocity as input (fig. 10.1)"
     )
-    plants = ("flexible",)
+    plants = (FlexiblePlant,)
 
     def __init__(
         self,

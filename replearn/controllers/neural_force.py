@@ -37,6 +37,7 @@ from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
 from replearn.errors import ReplearnError
 from replearn.nn import Network
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant, WallContact
 from replearn.trial import Trial
 
 Gain = float | Sequence[float] | None
@@ -64,7 +65,7 @@ class NeuralForce(NeuralLearning):
         "neural learning force control: task-space teacher (9.16), then PD, P force "
         "feedback and an MLP feedforward with the force as input (figs. 9.2-9.3)"
     )
-    plants = ("contact",)
+    plants = (ContactPlant,)
 
     def __init__(
         self,
@@ -94,15 +95,14 @@ class NeuralForce(NeuralLearning):
 
     def reset(self, task: Task) -> None:
         """As the ch. 8 law, with the force input, the force gain and the task-space teacher."""
-        if task.force is None or "wall" not in task.info:
+        if task.force is None or not isinstance(task.plant, WallContact):
             raise ReplearnError(
                 f"controller '{self.name}' needs a surface and a desired force: run it on a "
                 "contact plant (--wall ... [--force N])."
             )
         super().reset(task)
         tr, model, n = task.trajectory, task.model, task.model.dof
-        self.wall = task.info["wall"]
-        self.frame = str(task.info.get("frame") or model.ee_frame)
+        self.wall, self.frame = task.plant.wall, task.plant.frame
         self.force_desired = np.asarray(task.force, float)[:, :1]
         self.network = Network((3 * n + 1, *self.hidden, n), seed=self.seed)
         self.desired_inputs = np.hstack([self.desired_inputs, self.force_desired[:-1]])

@@ -11,6 +11,8 @@ from replearn.controllers.base import Controller, Task
 from replearn.gains import default_pd, per_joint
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant
+from replearn.plants.rigid import RigidPlant
 
 
 @dataclass(frozen=True)
@@ -34,7 +36,7 @@ class PD(Controller):
     """u = -kp e - kd e', with e = q - q_d; nothing is learned."""
 
     name = "pd"
-    plants = ("rigid", "contact")
+    plants = (RigidPlant, ContactPlant)
     summary = "PD feedback only, no learning (reference)"
     Options = PDOptions
     options: PDOptions

@@ -10,6 +10,8 @@ from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import pd_gains
 from replearn.errors import ReplearnError
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant
+from replearn.plants.rigid import RigidPlant
 from replearn.trial import Trial
 
 
@@ -27,7 +29,7 @@ class PDFeedforward(Controller):
     """
 
     name = "pd-feedforward"
-    plants = ("rigid", "contact")
+    plants = (RigidPlant, ContactPlant)
     summary = "PD plus learned feedforward H_{i+1} = H_i + beta T_i (2.16)-(2.20)"
 
     def __init__(

@@ -10,6 +10,7 @@ from typing import Any
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
 from replearn.options import Options
+from replearn.plants.base import Plant
 
 _SKIP = {"base", "registry"}
 
@@ -35,14 +36,14 @@ def controller_classes() -> dict[str, type[Controller]]:
     return dict(sorted(found.items()))
 
 
-def make_controller(name: str, plant: str | None = None, **options: Any) -> Controller:
-    """A controller by its ``--controller`` name, with gains and options by keyword.
+def controller_class(name: str, plant: Plant | type[Plant] | None = None) -> type[Controller]:
+    """The class of ``--controller NAME`` (for a ``plant`` it does not drive, its variant).
 
-    Given the ``plant`` kind, a law that has a variant for that kind of plant
-    (:attr:`Controller.variants`) gives the variant.
+    For a ``plant`` (or its type) that the law does not drive itself, the variant that does
+    its job there (:attr:`Controller.variants`).
 
     Raises:
-        ReplearnError: unknown name (with the known ones), or an option it does not take.
+        ReplearnError: unknown name, with the close ones and every known one.
     """
     classes = controller_classes()
     if name not in classes:
@@ -52,8 +53,26 @@ def make_controller(name: str, plant: str | None = None, **options: Any) -> Cont
         hint = f" Did you mean {', '.join(close)}?" if close else ""
         raise ReplearnError(f"unknown controller '{name}'.{hint} Known: {', '.join(classes)}.")
     cls = classes[name]
-    if plant is not None and plant not in cls.plants and plant in cls.variants:
-        cls = classes[cls.variants[plant]]
+    kind = plant if plant is None or isinstance(plant, type) else type(plant)
+    if kind is not None and not issubclass(kind, cls.plants):
+        for plant_type, variant in cls.variants.items():
+            if issubclass(kind, plant_type):
+                return classes[variant]
+    return cls
+
+
+def make_controller(
+    name: str, plant: Plant | type[Plant] | None = None, **options: Any
+) -> Controller:
+    """A controller by its ``--controller`` name, with gains and options by keyword.
+
+    Given the ``plant`` (or its type), a law that has a variant for that type of plant
+    (:attr:`Controller.variants`) gives the variant.
+
+    Raises:
+        ReplearnError: unknown name (with the known ones), or an option it does not take.
+    """
+    cls = controller_class(name, plant)
     if cls.Options is not Options:
         return cls(cls.Options.from_mapping(options))
     # TRANSITIONAL: laws not yet converted to an Options dataclass.

@@ -35,7 +35,8 @@ from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
-from replearn.plants.contact import normal_mass
+from replearn.plants.contact import ContactPlant, WallContact, normal_mass
+from replearn.plants.rigid import RigidPlant
 from replearn.robot import Robot
 
 
@@ -73,7 +74,7 @@ class TaskSpaceTeacher(Controller):
 
     name = "task-space"
     summary = "task-space inverse dynamics with force feedback, nominal model (9.8)-(9.16)"
-    plants = ("contact", "rigid")
+    plants = (ContactPlant, RigidPlant)
 
     def __init__(
         self,
@@ -97,10 +98,11 @@ class TaskSpaceTeacher(Controller):
         w = self.bandwidth
         self.kp = float(per_joint(w**2 if self._kp is None else self._kp, 1, "kp")[0])
         self.kv = float(per_joint(2 * w if self._kv is None else self._kv, 1, "kv")[0])
-        self.frame = str(task.info.get("frame") or model.ee_frame)
+        contact = task.plant if isinstance(task.plant, WallContact) else None
+        self.frame = contact.frame if contact else model.ee_frame
         self.E = task_directions(model, self.frame, tr.q[0])
         m = self.E.shape[1]
-        wall = task.info.get("wall")
+        wall = contact.wall if contact else None
         self.normal = np.zeros(m) if wall is None else self.E.T @ wall.normal
         if wall is not None and np.linalg.norm(self.normal) < 0.5:
             raise ReplearnError(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -43,10 +43,24 @@ class Plant(ABC):
         """Number of commands (torques), one per actuated joint."""
         return self.robot.dof
 
+    #: a word for what this plant is, for messages and the JSON ('rigid', 'flexible',
+    #: 'constrained', 'contact'); laws match plants by type, not by this word.
+    kind: ClassVar[str] = "rigid"
+
     @property
-    def kind(self) -> str:
-        """A word for what this plant is: 'rigid', 'flexible', 'constrained', 'contact'."""
-        return "rigid"
+    def spec(self) -> object | None:
+        """The typed description of what this plant adds to the rigid robot, or None.
+
+        :class:`~replearn.plants.flexible.FlexibleJoints`, a
+        :class:`~replearn.constraints.Constraint`, or a
+        :class:`~replearn.plants.contact.WallContact`: what a controller may know of it.
+        """
+        return None
+
+    @property
+    def force_axes(self) -> np.ndarray | None:
+        """World direction of each measured force component, (m, 3), or None (no force)."""
+        return None
 
     @abstractmethod
     def initial_state(

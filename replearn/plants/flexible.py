@@ -19,24 +19,42 @@ inertia on its diagonal, (M(q) + J) q'' + C q' + g = u (Pinocchio's ``armature``
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
 
-#: motor inertia when ``--flexible K`` gives none, as a fraction of the link inertia the joint
-#: sees at the robot's reference posture (our choice; the ch. 6 link has J / I = 0.13, and a
-#: geared motor's reflected inertia is usually of the order of its link's).
-DEFAULT_MOTOR_INERTIA_FRACTION = 0.5
 
-#: RK4 is stable for oscillations of frequency w while w dt < 2.8; we warn above this.
-_RK4_LIMIT = 2.5
+@dataclass(frozen=True)
+class FlexibleJoints:
+    """The joints' springs and motors, (6.1)-(6.2): a flexible plant's spec.
+
+    What a controller may know of them is one of these too (a datasheet's values, or a
+    case's estimates), with the same units.
+
+    Attributes:
+        stiffness: K per joint, N m/rad (N/m for a prismatic joint), > 0.
+        motor_inertia: J per joint, reflected to the link side, kg m^2 (kg), > 0.
+        damping: D per joint, N m s/rad, >= 0 (our addition; 0 in the thesis).
+    """
+
+    stiffness: np.ndarray
+    motor_inertia: np.ndarray
+    damping: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.stiffness, float).size
+        object.__setattr__(self, "stiffness", per_joint(self.stiffness, n, "stiffness K"))
+        J = per_joint(self.motor_inertia, n, "motor inertia J")
+        object.__setattr__(self, "motor_inertia", J)
+        D = np.zeros(n) if self.damping is None else self.damping
+        object.__setattr__(self, "damping", per_joint(D, n, "motor damping D", allow_zero=True))
 
 
 #: how a trial starts (see :class:`FlexiblePlant`).
@@ -89,21 +107,12 @@ class FlexiblePlant(Plant):
             f"J={self.motor_inertia.tolist()})"
         )
 
-    @property
-    def kind(self) -> str:
-        """'flexible'."""
-        return "flexible"
+    kind = "flexible"
 
     @property
-    def info(self) -> dict[str, list[float]]:
-        """K and J as a controller's ``Task.info`` takes them: what a datasheet would say.
-
-        ``{"stiffness": K (N m/rad), "motor_inertia": J (kg m^2)}``, lists per joint.
-        """
-        return {
-            "stiffness": self.stiffness.tolist(),
-            "motor_inertia": self.motor_inertia.tolist(),
-        }
+    def spec(self) -> FlexibleJoints:
+        """K, J and D: what a datasheet would say (what a controller may know by default)."""
+        return FlexibleJoints(self.stiffness, self.motor_inertia, self.motor_damping)
 
     def initial_state(
         self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
@@ -180,75 +189,3 @@ class FlexiblePlant(Plant):
         spring = np.block([[K, -K], [-K, K]])
         w2 = np.linalg.eigvals(np.linalg.solve(inertia, spring)).real
         return float(np.sqrt(max(w2.max(), 0.0)))
-
-
-def default_motor_inertia(robot: Robot) -> np.ndarray:
-    """J when none is given: :data:`DEFAULT_MOTOR_INERTIA_FRACTION` of diag M(reference).
-
-    Our choice, not the thesis's; kg m^2 per joint.
-    """
-    diag = np.diag(robot.mass_matrix(robot.reference))
-    return DEFAULT_MOTOR_INERTIA_FRACTION * np.maximum(diag, 1e-6)
-
-
-def parse_flexible(text: str, dof: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """Stiffness, motor inertia (None if not given) and damping from ``--flexible`` text.
-
-    Syntax: ``K``, ``K,J`` or ``K,J,D``, each field one number for every joint or one per
-    joint separated by ``:`` (``K1:K2:...,J1:J2:...``). K in N m/rad, J in kg m^2, D in
-    N m s/rad. Examples: ``1000``, ``50,0.004``, ``1e4:1e4:5e3,0.3:0.3:0.1``.
-
-    Raises:
-        ReplearnError: anything else, with an example of what is expected.
-    """
-    example = (
-        "--flexible takes K[,J[,D]]: stiffness N m/rad, motor inertia kg m^2, motor damping "
-        "N m s/rad, each one number or one per joint separated by ':' (e.g. 1000, 50,0.004 "
-        "or 1e4:5e3,0.3:0.1)"
-    )
-    fields = [f.strip() for f in str(text).split(",")]
-    if not 1 <= len(fields) <= 3 or any(not f for f in fields):
-        raise ReplearnError(f"{example}; got '{text}'.")
-    names = ("stiffness K", "motor inertia J", "motor damping D")
-    values = []
-    for name, field in zip(names, fields, strict=False):
-        try:
-            numbers = [float(p) for p in field.split(":")]
-        except ValueError:
-            raise ReplearnError(f"{example}; '{field}' is not a number.") from None
-        if len(numbers) not in (1, dof):
-            raise ReplearnError(
-                f"{example}; {name} has {len(numbers)} values but the robot has {dof} joints."
-            )
-        arr = np.full(dof, numbers[0]) if len(numbers) == 1 else np.array(numbers)
-        damping_field = name.startswith("motor damping")
-        if not np.all(np.isfinite(arr)) or np.any(arr < 0 if damping_field else arr <= 0):
-            sign = ">= 0" if damping_field else "> 0"
-            raise ReplearnError(f"{example}; {name} must be finite and {sign}, got '{field}'.")
-        values.append(arr)
-    stiffness = values[0]
-    inertia = values[1] if len(values) > 1 else None
-    damping = values[2] if len(values) > 2 else np.zeros(dof)
-    return stiffness, inertia, damping
-
-
-def plant_from_option(robot: Robot, text: str) -> FlexiblePlant:
-    """The plant of ``replearn run ROBOT --flexible K[,J[,D]]`` (syntax: :func:`parse_flexible`).
-
-    Without J, each motor gets :func:`default_motor_inertia`. Warns (ReplearnWarning) when the
-    springs are too stiff for RK4 at the default 1 ms step.
-    """
-    stiffness, inertia, damping = parse_flexible(text, robot.dof)
-    if inertia is None:
-        inertia = default_motor_inertia(robot)
-    plant = FlexiblePlant(robot, stiffness, inertia, damping)
-    w = plant.fastest_frequency()
-    if w * 1e-3 > _RK4_LIMIT:
-        warnings.warn(
-            f"the stiffest joint mode of {robot.name} is {w:.0f} rad/s: RK4 at dt = 1 ms is "
-            f"unstable above {_RK4_LIMIT / 1e-3:.0f} rad/s. Use --dt {_RK4_LIMIT / w:.1e} or "
-            "less, a lower K or a larger J.",
-            ReplearnWarning,
-            stacklevel=2,
-        )
-    return plant

@@ -775,13 +775,13 @@ def force_axes(history: Any, trial: Any) -> np.ndarray | None:
     """World directions of the components of ``trial.force``: (m, 3) or (N + 1, m, 3), or None.
 
     A 3-component force is a world-frame vector. Any other force needs its directions from
-    the plant: ``trial.extras["force_axes"]`` or ``history.info["force_axes"]`` (for a
+    the plant: ``trial.extras["force_axes"]`` or ``history.force_axes`` (for a
     1-component normal force, the surface normal as a (1, 3) array).
     """
     if trial.force is None:
         return None
     m = np.asarray(trial.force).shape[1]
-    given = trial.extras.get("force_axes", history.info.get("force_axes"))
+    given = trial.extras.get("force_axes", getattr(history, "force_axes", None))
     if given is not None:
         axes = np.asarray(given, dtype=float)
         if axes.ndim == 1:

@@ -1,17 +1,23 @@
-"""What ``replearn run`` options describe: a plant, its desired motion and force."""
+"""Scenarios: what ``--constraint``, ``--wall`` and ``--flexible`` describe, built on a robot.
+
+The text grammar is :mod:`replearn.scenarios.grammar`; the starts and paths on a surface
+:mod:`~replearn.scenarios.surface`, on a wall :mod:`~replearn.scenarios.wall`; the plants
+themselves (:mod:`replearn.plants`) hold dynamics only.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
-import numpy as np
-
 from replearn.errors import ReplearnError
-from replearn.plants.base import Plant
 from replearn.plants.rigid import RigidPlant
+from replearn.reference import Reference
 from replearn.robot import Robot
+from replearn.scenarios.flexible import flexible_plant
+from replearn.scenarios.setup import Setup
+from replearn.scenarios.surface import surface_setup
+from replearn.scenarios.wall import wall_setup
 from replearn.trajectory import THESIS_TRAJECTORIES, Trajectory, named_trajectory
+
+__all__ = ["ARM_TRAJECTORY", "Setup", "make_setup", "trajectory_for"]
 
 #: the thesis trajectory that goes with each shipped thesis arm (``--trajectory auto``).
 ARM_TRAJECTORY = {
@@ -21,23 +27,6 @@ ARM_TRAJECTORY = {
     "two_link_ch10": "ch10",
     "one_link_ch6": "ch6",
 }
-
-
-@dataclass(frozen=True)
-class Setup:
-    """A plant and what it is asked to do.
-
-    Attributes:
-        plant: the true system.
-        trajectory: the desired motion (of the links).
-        force: desired contact force per sample (N), (steps + 1, m), or None.
-        info: what the plant lets a controller know (handed over in the Task).
-    """
-
-    plant: Plant
-    trajectory: Trajectory
-    force: np.ndarray | None = None
-    info: dict[str, Any] = field(default_factory=dict)
 
 
 def trajectory_for(robot: Robot, name: str, duration: float | None, dt: float) -> Trajectory:
@@ -73,7 +62,7 @@ def make_setup(
         trajectory: see :func:`trajectory_for` (surfaces make their own motion on them).
         duration: s; None for the trajectory's own.
         dt: sample time, s.
-        flexible: ``K[,J]`` for flexible joints (``replearn.plants.flexible``).
+        flexible: flexible joints, ``K[,J[,D]]``.
         constraint: a surface the end effector stays on, e.g. ``plane:z=0.30``.
         wall: a compliant surface the end effector presses on (ch. 9).
         force: desired contact force, N (with ``constraint`` or ``wall``).
@@ -86,18 +75,9 @@ def make_setup(
     if force is not None and not (constraint or wall):
         raise ReplearnError("--force needs a surface to press on: add --constraint or --wall.")
     if constraint:
-        from replearn.plants.constrained import setup_from_option
-
-        return setup_from_option(robot, constraint, force=force, duration=duration, dt=dt)
+        return surface_setup(robot, constraint, force=force, duration=duration, dt=dt)
     if wall:
-        from replearn.plants.contact import setup_from_option
-
-        return setup_from_option(robot, wall, force=force, duration=duration, dt=dt)
+        return wall_setup(robot, wall, force=force, duration=duration, dt=dt)
     traj = trajectory_for(robot, trajectory, duration, dt)
-    if flexible:
-        from replearn.plants.flexible import plant_from_option
-
-        plant = plant_from_option(robot, flexible)
-        # The controller may know the nominal stiffness and motor inertia (ch. 6 estimates).
-        return Setup(plant, traj, info=dict(plant.info))
-    return Setup(RigidPlant(robot), traj)
+    plant = flexible_plant(robot, flexible) if flexible else RigidPlant(robot)
+    return Setup(plant, Reference(traj))

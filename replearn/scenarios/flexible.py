@@ -1,0 +1,53 @@
+"""Flexible joints on any robot (ch. 6): the plant of ``--flexible``, with its defaults."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from replearn.errors import ReplearnWarning
+from replearn.plants.flexible import FlexiblePlant
+from replearn.robot import Robot
+from replearn.scenarios.grammar import parse_flexible
+
+#: motor inertia when ``--flexible K`` gives none, as a fraction of the link inertia the joint
+#: sees at the robot's reference posture (our choice; the ch. 6 link has J / I = 0.13, and a
+#: geared motor's reflected inertia is usually of the order of its link's).
+DEFAULT_MOTOR_INERTIA_FRACTION = 0.5
+
+#: RK4 is stable for oscillations of frequency w while w dt < 2.8; we warn above this.
+_RK4_LIMIT = 2.5
+
+
+def default_motor_inertia(robot: Robot) -> np.ndarray:
+    """J when none is given: :data:`DEFAULT_MOTOR_INERTIA_FRACTION` of diag M(reference).
+
+    Our choice, not the thesis's; kg m^2 per joint.
+    """
+    diag = np.diag(robot.mass_matrix(robot.reference))
+    return DEFAULT_MOTOR_INERTIA_FRACTION * np.maximum(diag, 1e-6)
+
+
+def flexible_plant(robot: Robot, text: str) -> FlexiblePlant:
+    """The plant of ``replearn run ROBOT --flexible K[,J[,D]]``.
+
+    Syntax: :func:`~replearn.scenarios.grammar.parse_flexible`.
+
+    Without J, each motor gets :func:`default_motor_inertia`. Warns (ReplearnWarning) when the
+    springs are too stiff for RK4 at the default 1 ms step.
+    """
+    stiffness, inertia, damping = parse_flexible(text, robot.dof)
+    if inertia is None:
+        inertia = default_motor_inertia(robot)
+    plant = FlexiblePlant(robot, stiffness, inertia, damping)
+    w = plant.fastest_frequency()
+    if w * 1e-3 > _RK4_LIMIT:
+        warnings.warn(
+            f"the stiffest joint mode of {robot.name} is {w:.0f} rad/s: RK4 at dt = 1 ms is "
+            f"unstable above {_RK4_LIMIT / 1e-3:.0f} rad/s. Use --dt {_RK4_LIMIT / w:.1e} or "
+            "less, a lower K or a larger J.",
+            ReplearnWarning,
+            stacklevel=2,
+        )
+    return plant
