@@ -1,8 +1,9 @@
-"""Load a robot from a URDF path, a robot shipped in ``robots/``, or an example-robot-data name."""
+"""Load a robot: a URDF path, an arm in ``replearn/robots/``, or an example-robot-data name."""
 
 from __future__ import annotations
 
 import difflib
+import importlib.resources
 import warnings
 from collections.abc import Sequence
 from os.path import join
@@ -15,7 +16,9 @@ from replearn.errors import ReplearnError
 from replearn.robot import Robot
 from replearn.urdf_check import check_urdf, read_urdf
 
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+#: The thesis arms, package data of replearn (found by importlib.resources, so that a
+#: non-editable install has them too).
+ROBOTS_DIR = Path(str(importlib.resources.files("replearn") / "robots"))
 
 #: example-robot-data names that are serial arms (what `replearn robots` offers). Any other
 #: name of example_robot_data.ROBOTS still loads if it is a fixed-base tree.
@@ -45,7 +48,7 @@ GRIPPER_HINTS = ("finger", "gripper")
 
 
 def shipped_robots() -> list[str]:
-    """Names of the URDFs in ``robots/`` (file names without ``.urdf``)."""
+    """Names of the URDFs in ``replearn/robots/`` (file names without ``.urdf``)."""
     return sorted(p.stem for p in ROBOTS_DIR.glob("*.urdf"))
 
 
@@ -93,8 +96,8 @@ def _resolve(x: str | Path) -> tuple[Path, list[str], Path | None, str]:
     close = difflib.get_close_matches(text, known, n=5, cutoff=0.5)
     hint = f" Did you mean: {', '.join(close)}?" if close else ""
     raise ReplearnError(
-        f"unknown robot '{text}': not a file, not in robots/, not an example-robot-data name."
-        f"{hint} `replearn robots` lists them all."
+        f"unknown robot '{text}': not a file, not in replearn/robots/, not an example-robot-data "
+        f"name.{hint} `replearn robots` lists them all."
     )
 
 
@@ -108,8 +111,8 @@ def load_robot(
     """Load a fixed-base serial robot for simulation and control.
 
     Args:
-        x: a path to a URDF file, the name of a robot in ``robots/`` (``two_link_ch4``, ...),
-            or an example-robot-data name (``panda``, ``ur5``, ``kinova``, ...).
+        x: a path to a URDF file, the name of a robot in ``replearn/robots/``
+            (``two_link_ch4``, ...), or an example-robot-data name (``panda``, ``ur5``, ...).
         lock: names of joints to hold fixed at the robot's reference posture.
         lock_gripper: also lock joints whose names say they move a gripper's fingers.
         ee_frame: the end-effector frame; by default a frame named like one on the last

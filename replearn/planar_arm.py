@@ -33,7 +33,8 @@ class ArmSpec:
     note: str
 
 
-#: The thesis arms shipped in robots/. What the thesis leaves out is our choice, said in `note`.
+#: The thesis arms shipped in replearn/robots/. What the thesis leaves out is our choice, said
+#: in `note`.
 THESIS_ARMS: dict[str, ArmSpec] = {
     "two_link_ch4": ArmSpec(
         (2.5, 2.0), (0.5, 0.5), "ch. 4.4: m1 = 2.5, m2 = 2 kg; l = 0.5 m is our choice"
@@ -189,8 +190,10 @@ def _sphere(radius: float, origin: np.ndarray, material: yourdfpy.Material) -> y
     )
 
 
-if __name__ == "__main__":  # python -m replearn.planar_arm robots/
+if __name__ == "__main__":  # python -m replearn.planar_arm [folder, default replearn/robots/]
     import sys
 
-    for written in write_thesis_arms(sys.argv[1] if len(sys.argv) > 1 else "robots"):
+    from replearn.loading import ROBOTS_DIR
+
+    for written in write_thesis_arms(sys.argv[1] if len(sys.argv) > 1 else ROBOTS_DIR):
         print(written)

@@ -34,7 +34,7 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
     if not is_xml and not Path(text).is_file():
         raise ReplearnError(
             f"{label}: no such file. Give the path to a .urdf file, the name of a robot in "
-            "robots/, or an example-robot-data name (`replearn robots` lists them)."
+            "replearn/robots/, or an example-robot-data name (`replearn robots` lists them)."
         )
     data = text.encode() if is_xml else Path(text).read_bytes()
     _check_xml(data, label)

@@ -1,4 +1,4 @@
-"""The planar-arm generator and the thesis arms shipped in robots/.
+"""The planar-arm generator and the thesis arms shipped in replearn/robots/.
 
 The numbers below are the case studies' (/work/shared/CASES.md), read back from the loaded
 robots, not from the generator's table. Tolerance 1e-12 (Pinocchio against a closed form).
@@ -140,3 +140,21 @@ def test_three_link_arm_gravity_and_tip():
 def test_generator_refuses_bad_arms(masses, lengths, says):
     with pytest.raises(ReplearnError, match=says):
         planar_arm_urdf(masses, lengths)
+
+
+def test_thesis_arms_are_package_data():
+    """A non-editable install keeps them: they live in the package and pyproject ships them."""
+    import fnmatch
+    from pathlib import Path
+
+    import replearn
+
+    tomllib = pytest.importorskip("tomllib")
+
+    package = Path(replearn.__file__).resolve().parent
+    assert ROBOTS_DIR.resolve() == package / "robots"
+    pyproject = tomllib.loads((package.parent / "pyproject.toml").read_text())
+    globs = pyproject["tool"]["setuptools"]["package-data"]["replearn"]
+    for name in shipped_robots():
+        relative = f"robots/{name}.urdf"
+        assert any(fnmatch.fnmatch(relative, g) for g in globs), relative
