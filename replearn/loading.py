@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.robot import Robot
-from replearn.urdf_check import check_urdf, read_urdf
+from replearn.urdf_check import build_model, check_model, check_urdf, element_lines, read_urdf
 
 #: The thesis arms, package data of replearn (found by importlib.resources, so that a
 #: non-editable install has them too).
@@ -128,14 +128,11 @@ def load_robot(
     """
     path, package_dirs, srdf, name = _resolve(x)
     label = str(path)
-    check_urdf(read_urdf(path, label), label)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            model = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:
-        raise ReplearnError(f"{label}: Pinocchio cannot build a model from it ({exc}).") from exc
-    return robot_from_model(
+    urdf = read_urdf(path, label)
+    check_urdf(urdf, label)
+    model = build_model(path, label)
+    check_model(model, urdf, label, path)
+    robot = robot_from_model(
         model,
         name,
         source=label,
@@ -144,6 +141,40 @@ def load_robot(
         lock=lock,
         lock_gripper=lock_gripper,
         ee_frame=ee_frame,
+    )
+    _check_mimic(urdf, robot, label, path)
+    return robot
+
+
+def _check_mimic(urdf, robot: Robot, label: str, path: Path) -> None:
+    """Refuse a <mimic> joint that still moves: Pinocchio cannot simulate one.
+
+    Pinocchio builds mimic joints (``mimic=True``) but its forward dynamics (ABA) and its
+    joint-torque regressor refuse them, so replearn reads the file without mimic. A mimic
+    joint that is locked (a gripper's, by default) is harmless. A gripper's mimic joint kept
+    moving with ``lock_gripper=False`` moves on its own, which is said with a warning.
+    """
+    moving = [j for j in urdf.robot.joints if j.mimic is not None and j.name in robot.joint_names]
+    if not moving:
+        return
+    fingers = [j.name for j in moving if any(h in j.name.lower() for h in GRIPPER_HINTS)]
+    others = [j for j in moving if j.name not in fingers]
+    if others:
+        joint = others[0]
+        line = element_lines(path).get(("joint", joint.name))
+        at = f" line {line}" if line is not None else ""
+        raise ReplearnError(
+            f"{label}{at}: joint '{joint.name}' mimics '{joint.mimic.joint}' (<mimic>), which "
+            f"Pinocchio {pin.__version__} cannot simulate (its forward dynamics, ABA, refuses "
+            f"mimic joints). Make '{joint.name}' fixed, delete its <mimic> to make it an "
+            f"independent joint, or lock it (lock=['{joint.name}'], --lock)."
+        )
+    warnings.warn(
+        f"{label}: gripper joint(s) {', '.join(fingers)} mimic another joint (<mimic>) but "
+        "move on their own here (Pinocchio cannot simulate mimic joints); lock them "
+        "(lock_gripper=True, the default) to hold the gripper closed.",
+        ReplearnWarning,
+        stacklevel=3,
     )
 
 
@@ -186,7 +217,9 @@ def robot_from_model(
         elif lock_gripper and any(h in lowered for h in GRIPPER_HINTS):
             gripper.add(model.names[i])  # grippers are held closed
     # A robot that is all "finger" (finger_edu) is not an arm with a gripper: keep it moving.
+    auto_locked: tuple[str, ...] = ()
     if len(to_lock | gripper) < model.njoints - 1:
+        auto_locked = tuple(sorted(gripper - set(lock)))
         to_lock |= gripper
     locked = None
     if to_lock:
@@ -209,6 +242,7 @@ def robot_from_model(
         reference=None,
         package_dirs=package_dirs,
         locked=locked,
+        auto_locked=auto_locked,
     )
     q_ref = _coordinates(robot, reference)
     inside = np.all((q_ref >= robot.limits.lower) & (q_ref <= robot.limits.upper))

@@ -50,6 +50,13 @@ class Robot:
     Make one with :func:`replearn.load_robot`. A Robot is cheap to copy with other inertial
     parameters (:meth:`nominal`, :meth:`with_payload`), which is how a controller's model is
     made to differ from the true plant.
+
+    Attributes:
+        locked: (names of the joints held fixed, the full-model configuration they are held
+            at), or None.
+        auto_locked: the joints among ``locked`` that load_robot locked on its own because
+            their names say they move a gripper ("finger", "gripper"); empty if none. Keep
+            them moving with ``load_robot(..., lock_gripper=False)``.
     """
 
     def __init__(
@@ -62,6 +69,7 @@ class Robot:
         reference: np.ndarray | None = None,
         package_dirs: Sequence[str] = (),
         locked: tuple[tuple[str, ...], np.ndarray] | None = None,
+        auto_locked: Sequence[str] = (),
     ) -> None:
         self.model = model
         self.data = model.createData()
@@ -71,6 +79,9 @@ class Robot:
         # (names of the joints locked, full-model configuration they were locked at):
         # what the viewer needs to rebuild the same reduced geometry.
         self.locked = locked
+        # Joints locked without being asked for (names with "finger" or "gripper"): the
+        # command line names them; load_robot(..., lock_gripper=False) keeps them moving.
+        self.auto_locked = tuple(auto_locked)
         self.dof = model.nv
         self._continuous = [(j.idx_q, j.idx_v) for j in model.joints[1:] if j.nq == 2 and j.nv == 1]
         # Index maps of configuration(): angles of continuous joints go to (cos, sin), the
@@ -216,6 +227,7 @@ class Robot:
             reference=self.reference,
             package_dirs=self.package_dirs,
             locked=self.locked,
+            auto_locked=self.auto_locked,
         )
 
     def with_payload(self, mass: float, radius: float = 0.03) -> Robot:

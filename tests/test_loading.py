@@ -407,3 +407,151 @@ def test_limits_come_from_the_urdf(tmp_path):
     q = np.array([0.5, 0.1, 2.0])
     np.testing.assert_allclose(r.configuration(q), [0.5, 0.1, np.cos(2.0), np.sin(2.0)])
     np.testing.assert_allclose(r.reference, 0.0)
+
+
+# -- URDF mistakes Pinocchio half reads, or explains poorly: one line, with the file's line ---
+
+
+def inertial(mass='<mass value="1"/>', inertia=None):
+    if inertia is None:
+        inertia = '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>'
+    return f'<inertial><origin xyz="0.1 0 0"/>{mass}{inertia}</inertial>'
+
+
+def one_joint(tmp_path, name, l1=None, j1=None, head='<?xml version="1.0"?>\n'):
+    """base -j1-> l1, written one element per line so that lines can be checked."""
+    l1 = l1 if l1 is not None else link("l1", 1.0)
+    j1 = j1 if j1 is not None else joint("j1", "base", "l1")
+    path = tmp_path / f"{name}.urdf"
+    path.write_text(f'{head}<robot name="t">\n{link("base")}\n{l1}\n{j1}\n</robot>\n')
+    return path
+
+
+def quiet(capfd):
+    """Nothing reached the terminal: Pinocchio's C++ lines were captured."""
+    out, err = capfd.readouterr()
+    assert "Error:" not in err and "urdfdom" not in err and not out, err
+
+
+@pytest.mark.parametrize(
+    "l1, says",
+    [
+        (
+            '<link name="l1">'
+            + inertial(inertia='<inertia ixx="0.01" iyy="0.01" izz="0.01"/>')
+            + "</link>",
+            ["line 4", "link 'l1'", "without ixy, ixz, iyz", "all six terms"],
+        ),
+        (
+            '<link name="l1">' + inertial(mass="") + "</link>",
+            ["line 4", "link 'l1'", '<mass value="...">', "Add the mass"],
+        ),
+        (
+            '<link name="l1">' + inertial(mass='<mass value="1,5"/>') + "</link>",
+            ["line 4", "link 'l1'", '<mass value="1,5">', "not a number", "1.5"],
+        ),
+    ],
+    ids=["inertia_without_off_diagonal", "inertial_without_mass", "decimal_comma"],
+)
+def test_inertial_pinocchio_half_reads_is_refused(tmp_path, capfd, l1, says):
+    path = one_joint(tmp_path, "half", l1=l1)
+    message = refused(path, str(path), *says)
+    assert "\n" not in message
+    quiet(capfd)
+
+
+def test_mass_through_a_dtd_entity_is_refused_with_pinocchios_reason(tmp_path, capfd):
+    """lxml and yourdfpy expand &m;, urdfdom does not: Pinocchio would build a massless link."""
+    l1 = '<link name="l1">' + inertial(mass='<mass value="&m;"/>') + "</link>"
+    head = '<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY m "2.5">]>\n'
+    path = one_joint(tmp_path, "entity", l1=l1, head=head)
+    message = refused(path, str(path), "line 5", "link 'l1'", "mass [&m;] is not a float")
+    assert "no mass or inertia" in message and "\n" not in message
+    quiet(capfd)
+
+
+def test_model_that_disagrees_with_the_file_is_refused(tmp_path):
+    """The comparison behind the parser's messages: every body's inertia, every joint's limits."""
+    from replearn.urdf_check import build_model, check_model, read_urdf
+
+    path = two_links(tmp_path)
+    urdf = read_urdf(path, str(path))
+    model = build_model(path, str(path))
+    check_model(model, urdf, str(path), path)  # as built: agrees
+    wrong = pin.Model(model)
+    wrong.inertias[2] = pin.Inertia.Zero()
+    with pytest.raises(ReplearnError, match=r"line \d+: link 'l2' has mass 1 kg .* built 0 kg"):
+        check_model(wrong, urdf, str(path), path)
+    wrong = pin.Model(model)
+    wrong.upperPositionLimit[0] = 0.5
+    with pytest.raises(ReplearnError, match="joint 'j1' has upper limit 2 in the file, but "):
+        check_model(wrong, urdf, str(path), path)
+
+
+@pytest.mark.parametrize(
+    "j1, says",
+    [
+        (
+            joint("j1", "base", "l1").replace('type="revolute"', 'type="prismatc"'),
+            ["line 5: joint 'j1' has type 'prismatc'", "did you mean 'prismatic'", "use one of"],
+        ),
+        (
+            joint("j1", "base", "l1", "continuous").replace('type="continuous"', 'type="revolute"'),
+            ["line 5", "joint 'j1' is revolute but has no <limit>", "continuous"],
+        ),
+        (
+            joint("j1", "base", "l1").replace("<child ", "<chld "),
+            ["line 5", "joint 'j1' has no <child", "<chld>", "misspelling"],
+        ),
+        (
+            joint("j1", "base", "l1").replace('lower="-2" upper="2"', 'lower="2" upper="-2"'),
+            ["line 5", "joint 'j1' has lower limit 2 above its upper limit -2", "Swap"],
+        ),
+        (
+            joint("j1", "base", "l1").replace(' effort="30"', ""),
+            ["line 5", "joint 'j1'", 'without effort="..."'],
+        ),
+        (
+            joint("j1", "base", "l1").replace('xyz="0 0 1"', 'xyz="0 0 z"'),
+            ["line 5", "joint 'j1'", '<axis xyz="0 0 z">', "not 3 numbers"],
+        ),
+    ],
+    ids=["type_typo", "revolute_without_limit", "chld", "lower_above_upper", "no_effort", "axis"],
+)
+def test_joint_mistakes_are_one_line_with_the_line_of_the_file(tmp_path, capfd, j1, says):
+    path = one_joint(tmp_path, "bad_joint", j1=j1)
+    message = refused(path, str(path), *says)
+    assert "\n" not in message and "NoneType" not in message
+    quiet(capfd)
+
+
+def test_mimic_joint_is_refused_with_the_reason(tmp_path, capfd):
+    """Pinocchio builds mimic joints (mimic=True) but its ABA refuses them: no simulation."""
+    j2 = joint("j2", "l1", "l2", xyz=(0.3, 0, 0)).replace(
+        "</joint>", '<mimic joint="j1" multiplier="2"/></joint>'
+    )
+    path = two_links(tmp_path, name="mimic")
+    path.write_text(path.read_text().replace(joint("j2", "l1", "l2", xyz=(0.3, 0, 0)), j2))
+    refused(path, str(path), "joint 'j2' mimics 'j1'", "ABA", "Make 'j2' fixed", "<mimic>")
+    assert load_robot(path, lock=["j2"]).joint_names == ["j1"]  # the fix it offers works
+    quiet(capfd)
+
+
+def test_zero_velocity_and_effort_read_as_no_limit_said_once(tmp_path):
+    from replearn.errors import ReplearnWarning
+
+    zero = joint("j1", "base", "l1").replace('effort="30" velocity="4"', 'effort="0" velocity="0"')
+    path = one_joint(tmp_path, "zero", j1=zero)
+    with pytest.warns(ReplearnWarning) as record:
+        r = load_robot(path)
+    said = [str(w.message) for w in record if issubclass(w.category, ReplearnWarning)]
+    assert len(said) == 1 and "'j1' (effort and velocity)" in said[0] and "no limit" in said[0]
+    assert np.isinf(r.limits.velocity[0]) and np.isinf(r.limits.effort[0])
+
+
+def test_gripper_joints_locked_automatically_are_recorded():
+    assert set(load_robot("panda").auto_locked) == {"panda_finger_joint1", "panda_finger_joint2"}
+    assert load_robot("panda", lock_gripper=False).auto_locked == ()
+    assert load_robot("ur5", lock=["elbow_joint"]).auto_locked == ()
+    r = load_robot("so100")
+    assert r.auto_locked == ("gripper",) and r.nominal(0.1).auto_locked == ("gripper",)
