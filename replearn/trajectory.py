@@ -30,20 +30,58 @@ class Trajectory:
     name: str = "trajectory"
 
     def __post_init__(self) -> None:
+        who = f"trajectory '{self.name}'"
+        # Plain lists (or integer arrays) are fine once they are float arrays.
+        for label in ("t", "q", "v", "a"):
+            value = getattr(self, label)
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise ReplearnError(
+                    f"{who}: {label} is not an array of numbers ({exc}); give it as a numpy "
+                    "array or a list of equal-length rows of numbers."
+                ) from exc
+            if arr is not value:
+                object.__setattr__(self, label, arr)
         shape = self.q.shape
         if self.q.ndim != 2 or self.v.shape != shape or self.a.shape != shape:
             raise ReplearnError(
-                f"trajectory '{self.name}': q, v, a must all be (steps + 1, dof); got "
-                f"{self.q.shape}, {self.v.shape}, {self.a.shape}."
+                f"{who}: q, v, a must all be (steps + 1, dof); got "
+                f"{self.q.shape}, {self.v.shape}, {self.a.shape}. Give one row per sample "
+                "and one column per joint (q[:, None] for one joint)."
             )
         if self.t.shape != (shape[0],) or shape[0] < 2:
             raise ReplearnError(
-                f"trajectory '{self.name}': t must have one entry per sample (>= 2); got "
-                f"{self.t.shape} for {shape[0]} samples."
+                f"{who}: t must have one entry per sample (>= 2); got "
+                f"{self.t.shape} for {shape[0]} samples. Sample at least two times, one row "
+                "of q, v, a per time."
             )
-        for label, arr in (("q", self.q), ("v", self.v), ("a", self.a)):
+        for label, arr in (("t", self.t), ("q", self.q), ("v", self.v), ("a", self.a)):
             if not np.all(np.isfinite(arr)):
-                raise ReplearnError(f"trajectory '{self.name}': {label} has NaN or inf values.")
+                first = np.argwhere(~np.isfinite(arr))[0]
+                raise ReplearnError(
+                    f"{who}: {label} has NaN or inf values (first at index "
+                    f"{tuple(int(i) for i in first)}). Give finite numbers everywhere."
+                )
+        steps = np.diff(self.t)
+        if np.any(steps <= 0):
+            i = int(np.argmax(steps <= 0))
+            raise ReplearnError(
+                f"{who}: t must increase, but t[{i + 1}] = {self.t[i + 1]:g} s comes after "
+                f"t[{i}] = {self.t[i]:g} s. Sample on an increasing grid (time_grid)."
+            )
+        dt = steps[0]
+        if np.any(np.abs(steps - dt) > 1e-6 * dt):
+            i = int(np.argmax(np.abs(steps - dt) > 1e-6 * dt))
+            raise ReplearnError(
+                f"{who}: t must be uniform (every step dt = {dt:g} s), but step {i} is "
+                f"{steps[i]:g} s. Resample on time_grid(duration, dt)."
+            )
+        if abs(self.t[0]) > 1e-9 * dt:
+            raise ReplearnError(
+                f"{who}: t must start at 0 s (trials are timed from 0), but t[0] = "
+                f"{self.t[0]:g} s. Subtract it: t - t[0]."
+            )
 
     @property
     def dt(self) -> float:

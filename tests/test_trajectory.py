@@ -202,3 +202,63 @@ def test_trajectory_of_the_wrong_size_for_the_robot():
     with pytest.raises(ReplearnError, match="moves 2 joints"):
         named_trajectory("ch4", panda, None, 1e-3)
     assert named_trajectory("default", panda, None, 1e-3).dof == panda.dof
+
+
+def _grid_case(kind):
+    t = np.linspace(0, 1, 11)
+    q = np.zeros((11, 2))
+    if kind == "decreasing":
+        return t[::-1].copy(), q, "must increase"
+    if kind == "non_uniform":
+        return t**2, q, "must be uniform"
+    if kind == "offset":
+        return t + 0.5, q, "must start at 0 s"
+    if kind == "nan_in_t":
+        bad = t.copy()
+        bad[4] = np.nan
+        return bad, q, r"t has NaN or inf values \(first at index \(4,\)\)"
+    if kind == "one_sample":
+        return t[:1], q[:1], "one entry per sample"
+    if kind == "mismatched_t":
+        return t[:-2], q, "one entry per sample"
+    if kind == "q_one_dimensional":
+        return t, q[:, 0], "must all be"
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "decreasing",
+        "non_uniform",
+        "offset",
+        "nan_in_t",
+        "one_sample",
+        "mismatched_t",
+        "q_one_dimensional",
+    ],
+)
+def test_trajectory_refuses_a_bad_grid_or_shape_in_one_line(kind):
+    t, q, says = _grid_case(kind)
+    with pytest.raises(ReplearnError, match=says) as info:
+        Trajectory(t, q, np.zeros_like(q), np.zeros_like(q), name="bad")
+    message = str(info.value)
+    assert "\n" not in message and message.startswith("trajectory 'bad': ")
+
+
+def test_trajectory_from_plain_lists_is_converted_to_float_arrays():
+    traj = Trajectory([0, 1, 2], [[0, 1], [1, 2], [2, 3]], [[0, 0]] * 3, [[0, 0]] * 3)
+    for arr in (traj.t, traj.q, traj.v, traj.a):
+        assert isinstance(arr, np.ndarray) and arr.dtype == float
+    assert (traj.dt, traj.steps, traj.dof, traj.duration) == (1.0, 2, 2, 2.0)
+
+
+def test_trajectory_of_ragged_lists_is_refused():
+    with pytest.raises(ReplearnError, match="q is not an array of numbers"):
+        Trajectory([0.0, 1.0], [[0.0, 1.0], [1.0]], [[0.0, 0.0]] * 2, [[0.0, 0.0]] * 2)
+
+
+def test_linspace_grid_is_uniform_enough():
+    t = np.linspace(0, 2, 2001)  # steps differ by rounding only
+    q = np.zeros((2001, 1))
+    assert Trajectory(t, q, q, q).steps == 2000
