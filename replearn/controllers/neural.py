@@ -213,7 +213,12 @@ class NeuralLearning(Controller):
         return max(1, math.ceil(steps / self.samples))
 
     def record(self) -> dict[str, Any]:
-        """Per trial: where the feedforward came from and how well its network fits."""
+        """Per trial: where the feedforward came from and how well its network fits.
+
+        The wall-clock training time is not recorded (two runs of the same seed must give the
+        same bytes): it stays in ``self.last_report.seconds`` (:class:`TrainReport`), which
+        is never serialised.
+        """
         if self.teaching:
             return {"summary": {"feedforward": "teacher"}}
         rep = self.last_report
@@ -223,7 +228,6 @@ class NeuralLearning(Controller):
                 "feedforward": "network",
                 "train_nmse": rep.final_mse,
                 "train_epochs": rep.epochs,
-                "train_seconds": rep.seconds,
             }
         }
 

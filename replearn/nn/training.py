@@ -23,7 +23,9 @@ class TrainReport:
             data); dimensionless, 1.0 is as good as predicting the mean.
         initial_mse: normalised MSE before the first epoch of this call.
         epochs: epochs run (0 if ``initial_mse`` already met the target).
-        seconds: wall-clock time of the call, s.
+        seconds: wall-clock time of the call, s. Kept here only, out of a trial's recorded
+            results (it differs from run to run; the neural laws keep it in
+            ``last_report``).
         target_mse: the requested stopping level, or None.
         reached_target: whether the last normalised MSE is at or below ``target_mse``.
     """
