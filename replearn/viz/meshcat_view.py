@@ -511,8 +511,15 @@ def serve(history: Any, *, wait: bool = False, **kwargs: Any) -> LiveView:
     import meshcat
 
     recorder = build_scene(history, **kwargs).window
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; we print ours
-        live = meshcat.Visualizer()
+    proc, zmq_url = _start_local_server()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL; we print ours
+            live = meshcat.Visualizer(zmq_url=zmq_url)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+    live.window.server_proc = proc  # LiveView.close() stops it
     recorder.replay(live.window)
     view = LiveView(live.url(), live)
     if not re.match(r"^https?://127\.0\.0\.1:\d+/", view.url):
@@ -525,6 +532,43 @@ def serve(history: Any, *, wait: bool = False, **kwargs: Any) -> LiveView:
 
 
 # -- helpers --------------------------------------------------------------------------------
+# meshcat 0.3's server binds its ZeroMQ socket to 127.0.0.1 but its web server (tornado's
+# Application.listen without an address) to every interface, 0.0.0.0 and ::, and has no
+# option to change that: the server is started with listen's address set to 127.0.0.1.
+_LOCAL_SERVER = (
+    "import tornado.web\n"
+    "_listen = tornado.web.Application.listen\n"
+    "def _local(self, port, address='127.0.0.1', **kwargs):\n"
+    "    return _listen(self, port, address=address, **kwargs)\n"
+    "tornado.web.Application.listen = _local\n"
+    "from meshcat.servers.zmqserver import main\n"
+    "main()\n"
+)
+
+
+def _start_local_server() -> tuple[Any, str]:
+    """Start meshcat's server listening on 127.0.0.1 only; (its process, its ZeroMQ url)."""
+    import atexit
+    import subprocess
+
+    proc = subprocess.Popen(
+        [sys.executable, "-u", "-c", _LOCAL_SERVER],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,  # a Ctrl-C in a notebook does not take it down
+    )
+    atexit.register(lambda: proc.poll() is None and (proc.kill(), proc.wait()))
+    line = ""
+    while not line.startswith("zmq_url="):
+        raw = proc.stdout.readline() if proc.stdout is not None else b""
+        if not raw and proc.poll() is not None:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            last = err.strip().splitlines()[-1] if err.strip() else f"exit code {proc.returncode}"
+            raise ReplearnError(f"the MeshCat server did not start ({last}).")
+        line = raw.decode(errors="replace").strip()
+    return proc, line.split("=", 1)[1]
+
+
 def _chosen_trials(history: Any, trials: Iterable[int] | None) -> list[Any]:
     if len(history) == 0:
         raise ReplearnError("the History has no trials to animate.")
