@@ -123,8 +123,13 @@ def load_robot(
         not read: they are for display only (:mod:`replearn.viz`).
 
     Raises:
-        ReplearnError: the file does not exist or parse, a mass or inertia is impossible,
-            nothing moves, a locked joint does not exist, or a joint moves no inertia.
+        ReplearnError: the file does not exist or parse, an element is malformed (named with
+            its line), Pinocchio's reader reported an error or built something other than the
+            file says, a mass or inertia is impossible, a moving joint has a <mimic>, nothing
+            moves, a locked joint does not exist, or a joint moves no inertia.
+
+    Warns:
+        ReplearnWarning: a joint's effort or velocity limit of 0 is read as no limit.
     """
     path, package_dirs, srdf, name = _resolve(x)
     label = str(path)
