@@ -1,8 +1,9 @@
-"""Load a robot from a URDF path, a robot shipped in ``robots/``, or an example-robot-data name."""
+"""Load a robot: a URDF path, an arm in ``replearn/robots/``, or an example-robot-data name."""
 
 from __future__ import annotations
 
 import difflib
+import importlib.resources
 import warnings
 from collections.abc import Sequence
 from os.path import join
@@ -11,11 +12,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.robot import Robot
-from replearn.urdf_check import check_urdf, read_urdf
+from replearn.urdf_check import build_model, check_model, check_urdf, element_lines, read_urdf
 
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+#: The thesis arms, package data of replearn (found by importlib.resources, so that a
+#: non-editable install has them too).
+ROBOTS_DIR = Path(str(importlib.resources.files("replearn") / "robots"))
 
 #: example-robot-data names that are serial arms (what `replearn robots` offers). Any other
 #: name of example_robot_data.ROBOTS still loads if it is a fixed-base tree.
@@ -45,7 +48,7 @@ GRIPPER_HINTS = ("finger", "gripper")
 
 
 def shipped_robots() -> list[str]:
-    """Names of the URDFs in ``robots/`` (file names without ``.urdf``)."""
+    """Names of the URDFs in ``replearn/robots/`` (file names without ``.urdf``)."""
     return sorted(p.stem for p in ROBOTS_DIR.glob("*.urdf"))
 
 
@@ -93,8 +96,8 @@ def _resolve(x: str | Path) -> tuple[Path, list[str], Path | None, str]:
     close = difflib.get_close_matches(text, known, n=5, cutoff=0.5)
     hint = f" Did you mean: {', '.join(close)}?" if close else ""
     raise ReplearnError(
-        f"unknown robot '{text}': not a file, not in robots/, not an example-robot-data name."
-        f"{hint} `replearn robots` lists them all."
+        f"unknown robot '{text}': not a file, not in replearn/robots/, not an example-robot-data "
+        f"name.{hint} `replearn robots` lists them all."
     )
 
 
@@ -108,8 +111,8 @@ def load_robot(
     """Load a fixed-base serial robot for simulation and control.
 
     Args:
-        x: a path to a URDF file, the name of a robot in ``robots/`` (``two_link_ch4``, ...),
-            or an example-robot-data name (``panda``, ``ur5``, ``kinova``, ...).
+        x: a path to a URDF file, the name of a robot in ``replearn/robots/``
+            (``two_link_ch4``, ...), or an example-robot-data name (``panda``, ``ur5``, ...).
         lock: names of joints to hold fixed at the robot's reference posture.
         lock_gripper: also lock joints whose names say they move a gripper's fingers.
         ee_frame: the end-effector frame; by default a frame named like one on the last
@@ -120,19 +123,21 @@ def load_robot(
         not read: they are for display only (:mod:`replearn.viz`).
 
     Raises:
-        ReplearnError: the file does not exist or parse, a mass or inertia is impossible,
-            nothing moves, a locked joint does not exist, or a joint moves no inertia.
+        ReplearnError: the file does not exist or parse, an element is malformed (named with
+            its line), Pinocchio's reader reported an error or built something other than the
+            file says, a mass or inertia is impossible, a moving joint has a <mimic>, nothing
+            moves, a locked joint does not exist, or a joint moves no inertia.
+
+    Warns:
+        ReplearnWarning: a joint's effort or velocity limit of 0 is read as no limit.
     """
     path, package_dirs, srdf, name = _resolve(x)
     label = str(path)
-    check_urdf(read_urdf(path, label), label)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            model = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:
-        raise ReplearnError(f"{label}: Pinocchio cannot build a model from it ({exc}).") from exc
-    return robot_from_model(
+    urdf = read_urdf(path, label)
+    check_urdf(urdf, label)
+    model = build_model(path, label)
+    check_model(model, urdf, label, path)
+    robot = robot_from_model(
         model,
         name,
         source=label,
@@ -141,6 +146,40 @@ def load_robot(
         lock=lock,
         lock_gripper=lock_gripper,
         ee_frame=ee_frame,
+    )
+    _check_mimic(urdf, robot, label, path)
+    return robot
+
+
+def _check_mimic(urdf, robot: Robot, label: str, path: Path) -> None:
+    """Refuse a <mimic> joint that still moves: Pinocchio cannot simulate one.
+
+    Pinocchio builds mimic joints (``mimic=True``) but its forward dynamics (ABA) and its
+    joint-torque regressor refuse them, so replearn reads the file without mimic. A mimic
+    joint that is locked (a gripper's, by default) is harmless. A gripper's mimic joint kept
+    moving with ``lock_gripper=False`` moves on its own, which is said with a warning.
+    """
+    moving = [j for j in urdf.robot.joints if j.mimic is not None and j.name in robot.joint_names]
+    if not moving:
+        return
+    fingers = [j.name for j in moving if any(h in j.name.lower() for h in GRIPPER_HINTS)]
+    others = [j for j in moving if j.name not in fingers]
+    if others:
+        joint = others[0]
+        line = element_lines(path).get(("joint", joint.name))
+        at = f" line {line}" if line is not None else ""
+        raise ReplearnError(
+            f"{label}{at}: joint '{joint.name}' mimics '{joint.mimic.joint}' (<mimic>), which "
+            f"Pinocchio {pin.__version__} cannot simulate (its forward dynamics, ABA, refuses "
+            f"mimic joints). Make '{joint.name}' fixed, delete its <mimic> to make it an "
+            f"independent joint, or lock it (lock=['{joint.name}'], --lock)."
+        )
+    warnings.warn(
+        f"{label}: gripper joint(s) {', '.join(fingers)} mimic another joint (<mimic>) but "
+        "move on their own here (Pinocchio cannot simulate mimic joints); lock them "
+        "(lock_gripper=True, the default) to hold the gripper closed.",
+        ReplearnWarning,
+        stacklevel=3,
     )
 
 
@@ -183,7 +222,9 @@ def robot_from_model(
         elif lock_gripper and any(h in lowered for h in GRIPPER_HINTS):
             gripper.add(model.names[i])  # grippers are held closed
     # A robot that is all "finger" (finger_edu) is not an arm with a gripper: keep it moving.
+    auto_locked: tuple[str, ...] = ()
     if len(to_lock | gripper) < model.njoints - 1:
+        auto_locked = tuple(sorted(gripper - set(lock)))
         to_lock |= gripper
     locked = None
     if to_lock:
@@ -206,6 +247,7 @@ def robot_from_model(
         reference=None,
         package_dirs=package_dirs,
         locked=locked,
+        auto_locked=auto_locked,
     )
     q_ref = _coordinates(robot, reference)
     inside = np.all((q_ref >= robot.limits.lower) & (q_ref <= robot.limits.upper))
