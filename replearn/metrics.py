@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from replearn.trial import Trial
+if TYPE_CHECKING:
+    from replearn.trial import Trial
 
 
 def rms(x: np.ndarray) -> float:
