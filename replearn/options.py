@@ -1,7 +1,7 @@
 """Options declared once: a frozen dataclass per law (or per part), with units, defaults, checks.
 
-A field is made by one of :func:`number`, :func:`integer`, :func:`joints`, :func:`switch`
-or :func:`word`; each records its unit, its help text, the thesis equation it belongs to and
+A field is made by one of :func:`number`, :func:`integer`, :func:`integers`, :func:`joints`,
+:func:`switch` or :func:`word`; each records its unit, its help text, the thesis equation it belongs to and
 its bounds in the field's metadata. :class:`Options` checks every field in ``__post_init__``
 (so a bad value is refused where it is made, from Python or from ``--gain``), reads
 command-line text by the field's kind (:meth:`Options.parse`) and describes itself for
@@ -128,6 +128,19 @@ def joints(
         low_open=low_open,
         auto=auto,
     )
+
+
+def integers(
+    default: tuple[int, ...],
+    *,
+    unit: str = "",
+    help: str = "",
+    equation: str = "",
+    low: int | None = None,
+    high: int | None = None,
+) -> Any:
+    """One or more whole numbers (e.g. layer widths "25,35"), kept as a tuple of ints."""
+    return _field("integers", default, unit=unit, help=help, equation=equation, low=low, high=high)
 
 
 def switch(default: bool, *, help: str = "", equation: str = "") -> Any:
@@ -258,6 +271,8 @@ class Options:
                 kind = "|".join(m["choices"])
             elif kind == "joints":
                 kind = "per joint"
+            elif kind == "integers":
+                kind = "whole numbers"
             rows.append(OptionDoc(f.name, kind, default, m["unit"], m["equation"], m["help"]))
         return rows
 
@@ -319,6 +334,20 @@ def _checked(owner: str, f: dataclasses.Field, value: Any) -> Any:
         if not _in_range(value, m):
             raise bad(f"must be {_range_text(m)}{unit}")
         return value
+    if kind == "integers":
+        items = [value] if isinstance(value, int | float) and not isinstance(value, bool) else value
+        try:
+            numbers = [float(x) for x in items]
+        except (TypeError, ValueError):
+            raise bad("is one or more whole numbers (e.g. 25,35)") from None
+        if not numbers or isinstance(value, bool):
+            raise bad("is one or more whole numbers (e.g. 25,35)")
+        for x in numbers:
+            if not math.isfinite(x) or x != int(x):
+                raise bad("is one or more whole numbers (e.g. 25,35)")
+            if not _in_range(x, m):
+                raise bad(f"must be {_range_text(m)}{unit} for every entry")
+        return tuple(int(x) for x in numbers)
     # joints: a number, or a sequence of numbers
     if isinstance(value, bool):
         raise bad("is a number per joint")
@@ -361,10 +390,12 @@ def _from_text(owner: str, f: dataclasses.Field, text: str) -> Any:
     try:
         numbers = [float(p) for p in parts]
     except ValueError:
-        what = "numbers (e.g. 100,50)" if kind == "joints" else "a number (e.g. 0.5)"
+        what = "numbers (e.g. 100,50)" if kind in ("joints", "integers") else "a number (e.g. 0.5)"
         raise bad(f"takes {what}") from None
     if kind == "joints":
         return numbers[0] if len(numbers) == 1 else tuple(numbers)
+    if kind == "integers":
+        return tuple(numbers)
     if len(numbers) != 1:
         raise bad("takes one number, not a list")
     return numbers[0]

@@ -156,18 +156,18 @@ def test_default_gains_scale_with_the_inertia(short):
         ({"kl": 0.0}, "kl must be > 0"),
         ({"lam": -1.0}, "lam must be > 0"),
         ({"beta": -1.0}, "beta must be >= 0"),
-        ({"kp": float("nan")}, "NaN"),
+        ({"kp": float("nan")}, "kp must be finite"),
     ],
 )
 def test_bad_gains_are_refused_with_a_reason(arm, short, options, words):
-    law = TwoMode(**options)
+    # Bad values are refused where the options are made; a wrong length at reset.
     with pytest.raises(ReplearnError, match=words):
-        law.reset(Task(short, arm))
+        TwoMode(**options).reset(Task(short, arm))
 
 
 @pytest.mark.parametrize(
     "options, words",
-    [({"start": "nominal"}, "start must be one of"), ({"bandwidth": 0}, "bandwidth")],
+    [({"start": "nominal"}, "start is one of"), ({"bandwidth": 0}, "bandwidth")],
 )
 def test_bad_options_are_refused_at_once(options, words):
     with pytest.raises(ReplearnError, match=words):

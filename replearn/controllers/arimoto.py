@@ -43,132 +43,73 @@ contract at every frequency only for Phi below about 1.4 w M, hence phi = 5 /s b
 
 from __future__ import annotations
 
-import warnings
-from abc import abstractmethod
-from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from replearn.controllers.base import Controller, Task
-from replearn.controllers.pd import pd_gains
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.controllers.base import Task
+from replearn.controllers.convergence import max_norm, warn_if_fails
+from replearn.controllers.feedforward_ilc import (
+    FeedforwardILC,
+    FeedforwardILCOptions,
+    nominal_inertia_along,
+    velocity_error,
+)
+from replearn.equations import expand
 from replearn.gains import per_joint
-from replearn.plants.base import Measurement
+from replearn.options import Gain, joints, word
 from replearn.trial import Trial
 
-Gain = float | Sequence[float]
+
+@dataclass(frozen=True)
+class ArimotoOptions(FeedforwardILCOptions):
+    """What every form of Arimoto's law (2.3) takes: the learning operator's form, the PD."""
+
+    owner = "controller 'arimoto-*'"
+
+    operator: str = word(
+        "model",
+        ("model", "diagonal"),
+        help="learning operator: M~(q_d(t)) diag(gain), or a constant diagonal",
+        equation="(2.3)",
+    )
 
 
-def nominal_inertia_along(task: Task) -> np.ndarray:
-    """M~(q_d(t_i)) of the nominal model at the N command samples, (N, dof, dof)."""
-    tr, model = task.trajectory, task.model
-    return np.stack([model.mass_matrix(q) for q in tr.q[:-1]])
+@dataclass(frozen=True)
+class ArimotoDOptions(ArimotoOptions):
+    """The D-type's options: the D gain Gamma."""
+
+    owner = "controller 'arimoto-d'"
+
+    gamma: Gain = joints(
+        1.0,
+        unit="1",
+        help="D gain Gamma relative to the nominal inertia; 1 corrects the whole "
+        "acceleration error of a sample in one trial on the nominal model",
+        equation="(2.3)",
+    )
 
 
-def model_torque_along(task: Task) -> np.ndarray:
-    """The nominal model's inverse dynamics along q_d at the N command samples, (N, dof)."""
-    tr, model = task.trajectory, task.model
-    return np.stack([model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)])
+@dataclass(frozen=True)
+class ArimotoPOptions(ArimotoOptions):
+    """The P-type's options: the P gain Phi."""
+
+    owner = "controller 'arimoto-p'"
+
+    phi: Gain = joints(
+        5.0,
+        unit="1/s",
+        help="P gain Phi relative to the nominal inertia (keep below about 1.4 bandwidth)",
+        equation="(2.3)",
+    )
 
 
-def switch(value: Any, name: str) -> bool:
-    """An on/off option from Python (bool) or the command line (1/0, on/off, true/false)."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, int | float) and value in (0, 1):
-        return bool(value)
-    if isinstance(value, str) and value.lower() in ("on", "off", "true", "false", "yes", "no"):
-        return value.lower() in ("on", "true", "yes")
-    raise ReplearnError(f"option {name} is on or off (true/false, 1/0); got {value!r}.")
+@dataclass(frozen=True)
+class ArimotoPDOptions(ArimotoDOptions, ArimotoPOptions):
+    """The PD-type's options: both gains."""
 
-
-def max_norm(matrices: np.ndarray) -> float:
-    """max over the first axis of the 2-norm (largest singular value) of each matrix."""
-    return float(np.max(np.linalg.norm(matrices, ord=2, axis=(1, 2))))
-
-
-def warn_if_fails(value: float, condition: str, law: str, hint: str) -> None:
-    """Warn (ReplearnWarning) when a convergence figure ``value`` is not below 1."""
-    if not value < 1.0:
-        warnings.warn(
-            f"{law}: convergence condition {condition} < 1 fails on the nominal model along "
-            f"the desired motion (it is {value:.3g}); the trials may not converge. {hint}",
-            ReplearnWarning,
-            stacklevel=3,
-        )
-
-
-class FeedforwardILC(Controller):
-    """An open-loop learned command u_k(i) per sample, updated between trials.
-
-    The common frame of the first-generation laws (2.3), (2.24) and (2.30): the command of
-    trial k is the learned u_k (feedforward part), plus, as an option that is not in the
-    thesis's laws, a PD on the current trial's error (feedback part). The update starts
-    from the command the robot got in trial k (see the module docstring).
-
-    Args:
-        start: u_0: 'model' (the nominal model's inverse dynamics along q_d, our default)
-            or 'zero'.
-        feedback: add the current-trial PD feedback -kp e - kd e' (on by default).
-        kp, kd: its gains per joint (N m/rad, N m s/rad); default from the model inertia.
-        bandwidth: of the default PD gains, rad/s.
-    """
-
-    def __init__(
-        self,
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        if start not in ("zero", "model"):
-            raise ReplearnError(f"start must be 'zero' or 'model'; got '{start}'.")
-        if not bandwidth > 0:
-            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
-        self.start = start
-        self.feedback = switch(feedback, "feedback")
-        self._kp, self._kd, self.bandwidth = kp, kd, bandwidth
-
-    def reset(self, task: Task) -> None:
-        """Resolve the PD gains and set u_0."""
-        super().reset(task)
-        tr, n = task.trajectory, task.model.dof
-        if self.feedback:
-            self.kp, self.kd = pd_gains(task, self._kp, self._kd, self.bandwidth)
-        else:
-            self.kp = self.kd = np.zeros(n)
-        self.u = model_torque_along(task) if self.start == "model" else np.zeros((tr.steps, n))
-        self._q, self._v = tr.q, tr.v
-
-    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
-        """The optional PD (feedback) and the learned u_k(i) (feedforward)."""
-        if self.feedback:
-            fb = -self.kp * (y.q - self._q[i]) - self.kd * (y.v - self._v[i])
-        else:
-            fb = np.zeros(self.task.model.dof)
-        return fb, self.u[i]
-
-    def learn(self, trial: Trial) -> None:
-        """u_{k+1} = u_k + the law's correction, u_k the command the robot got in trial k.
-
-        u_k is the applied command (feedforward plus feedback, after saturation), not the
-        feedforward alone: the correction estimates the whole torque that was missing, so
-        with current-trial feedback the next feedforward must take over what the feedback
-        gave (else the D-type, which would be exact, drifts by the feedback each trial);
-        and a saturated command is not learned past what the robot could get.
-        """
-        self.u = trial.u + self.correction(trial)
-
-    @abstractmethod
-    def correction(self, trial: Trial) -> np.ndarray:
-        """The change of the learned command from the finished trial, (N, dof)."""
-
-
-def velocity_error(trial: Trial) -> np.ndarray:
-    """e = q_d' - q' (the thesis's sign, y_d - y) of the measured velocity, (N + 1, dof)."""
-    return trial.desired.v - trial.v_measured
+    owner = "controller 'arimoto-pd'"
 
 
 class Arimoto(FeedforwardILC):
@@ -182,33 +123,15 @@ class Arimoto(FeedforwardILC):
     matrices, Gamma = diag(gamma_j * mean_t M~_jj) (Arimoto's constant gain, scaled by the
     inertia each joint sees), for which the coupling of M makes the condition a real test.
 
-    Args:
-        kind: 'd', 'p' or 'pd'.
-        gamma: D gain relative to the inertia, dimensionless, per joint; > 0.
-        phi: P gain relative to the inertia, 1/s, per joint; > 0.
-        operator: 'model' or 'diagonal', see above.
-        start, feedback, kp, kd, bandwidth: see :class:`FeedforwardILC`.
+    The form is the class's ``kind`` ('d', 'p' or 'pd'); the options, with their units and
+    defaults, are the subclasses' ``Options`` (``replearn controllers NAME``).
     """
 
-    def __init__(
-        self,
-        kind: str = "d",
-        gamma: Gain = 1.0,
-        phi: Gain = 5.0,
-        operator: str = "model",
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__(start, feedback, kp, kd, bandwidth)
-        if kind not in ("d", "p", "pd"):
-            raise ReplearnError(f"kind must be 'd', 'p' or 'pd'; got '{kind}'.")
-        if operator not in ("model", "diagonal"):
-            raise ReplearnError(f"operator must be 'model' or 'diagonal'; got '{operator}'.")
-        self.kind, self.operator = kind, operator
-        self._gamma, self._phi = gamma, phi
+    #: 'd', 'p' or 'pd': which terms of (2.3) the law has.
+    kind: ClassVar[str]
+    equations = expand("(2.1)-(2.4)")
+    Options = ArimotoOptions
+    options: ArimotoOptions
 
     def reset(self, task: Task) -> None:
         """Resolve the learning operators and check (2.3)-1 on the nominal model."""
@@ -217,8 +140,9 @@ class Arimoto(FeedforwardILC):
         M = nominal_inertia_along(task)
         zero = np.zeros_like(M)
         use_d, use_p = "d" in self.kind, "p" in self.kind
-        self.gamma = per_joint(self._gamma, n, "gamma") if use_d else np.zeros(n)
-        self.phi = per_joint(self._phi, n, "phi") if use_p else np.zeros(n)
+        o = self.options
+        self.gamma = per_joint(o.gamma, n, "gamma") if use_d else np.zeros(n)
+        self.phi = per_joint(o.phi, n, "phi") if use_p else np.zeros(n)
         self.Gamma = self._operator(M, self.gamma) if use_d else zero
         self.Phi = self._operator(M, self.phi) if use_p else zero
         # I - C B (Gamma + dt Phi) with C B = M~^-1 per unit of the D term (module docstring).
@@ -233,7 +157,7 @@ class Arimoto(FeedforwardILC):
         )
 
     def _operator(self, M: np.ndarray, rel: np.ndarray) -> np.ndarray:
-        if self.operator == "model":
+        if self.options.operator == "model":
             return M * rel[None, None, :]  # M~ diag(rel)
         scale = rel * np.mean(np.diagonal(M, axis1=1, axis2=2), axis=0)
         return np.broadcast_to(np.diag(scale), M.shape).copy()
@@ -251,74 +175,32 @@ class Arimoto(FeedforwardILC):
 
 
 class ArimotoD(Arimoto):
-    """D-type (2.3): u_{k+1} = u_k + Gamma e_k', e = q_d' - q', plus current-trial PD.
-
-    Args:
-        gamma: D gain relative to the nominal inertia (dimensionless); 1 corrects, on the
-            nominal model, the whole acceleration error of each sample in one trial.
-        operator, start, feedback, kp, kd, bandwidth: see :class:`Arimoto`.
-    """
+    """D-type (2.3): u_{k+1} = u_k + Gamma e_k', e = q_d' - q', plus current-trial PD."""
 
     name = "arimoto-d"
     summary = "Arimoto D-type ILC u_{k+1} = u_k + Gamma e_k' on the velocity output (2.1)-(2.4)"
-
-    def __init__(
-        self,
-        gamma: Gain = 1.0,
-        operator: str = "model",
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__("d", gamma, 5.0, operator, start, feedback, kp, kd, bandwidth)
+    kind = "d"
+    Options = ArimotoDOptions
+    options: ArimotoDOptions
 
 
 class ArimotoP(Arimoto):
-    """P-type (2.3): u_{k+1} = u_k + Phi e_k, e = q_d' - q'; with current-trial PD by default.
-
-    Args:
-        phi: P gain relative to the nominal inertia, 1/s.
-        operator, start, feedback, kp, kd, bandwidth: see :class:`Arimoto`.
-    """
+    """P-type (2.3): u_{k+1} = u_k + Phi e_k, e = q_d' - q'; with current-trial PD by default."""
 
     name = "arimoto-p"
     summary = "Arimoto P-type ILC u_{k+1} = u_k + Phi e_k on the velocity output (2.3)"
-
-    def __init__(
-        self,
-        phi: Gain = 5.0,
-        operator: str = "model",
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__("p", 1.0, phi, operator, start, feedback, kp, kd, bandwidth)
+    kind = "p"
+    equations = expand("(2.3)")
+    Options = ArimotoPOptions
+    options: ArimotoPOptions
 
 
 class ArimotoPD(Arimoto):
-    """PD-type (2.3): u_{k+1} = u_k + Gamma e_k' + Phi e_k on the velocity output.
-
-    Args:
-        gamma, phi: D and P gains relative to the nominal inertia (dimensionless, 1/s).
-        operator, start, feedback, kp, kd, bandwidth: see :class:`Arimoto`.
-    """
+    """PD-type (2.3): u_{k+1} = u_k + Gamma e_k' + Phi e_k on the velocity output."""
 
     name = "arimoto-pd"
     summary = "Arimoto PD-type ILC u_{k+1} = u_k + Gamma e_k' + Phi e_k, velocity output (2.3)"
-
-    def __init__(
-        self,
-        gamma: Gain = 1.0,
-        phi: Gain = 5.0,
-        operator: str = "model",
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__("pd", gamma, phi, operator, start, feedback, kp, kd, bandwidth)
+    kind = "pd"
+    equations = expand("(2.3)")
+    Options = ArimotoPDOptions
+    options: ArimotoPDOptions

@@ -2,45 +2,57 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
+from replearn.equations import expand
 from replearn.gains import per_joint
+from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
+
+
+@dataclass(frozen=True)
+class ComputedTorqueOptions(Options):
+    """The PD acceleration's gains (they multiply M~, so they are in 1/s^2 and 1/s)."""
+
+    owner = "controller 'computed-torque'"
+
+    kp: Gain | None = joints(
+        None, unit="1/s^2", help="position gain (acceleration per rad)", equation="(8.7)",
+        auto="bandwidth^2",
+    )  # fmt: skip
+    kd: Gain | None = joints(
+        None, unit="1/s", help="velocity gain", equation="(8.7)", auto="2 bandwidth"
+    )
+    bandwidth: float = number(
+        10.0, unit="rad/s", help="w of the default kp and kd", low=0.0, low_open=True
+    )
 
 
 class ComputedTorque(Controller):
     """u = M~(q) (q_d'' - kd e' - kp e) + C~(q, q') q' + g~(q) on the nominal model (8.8).
 
     The feedforward part is M~(q) q_d'' + C~ q' + g~, the feedback part M~(q)(-kd e' - kp e).
-
-    Args:
-        kp: position gain per joint, 1/s^2 (acceleration per rad); default w^2.
-        kd: velocity gain per joint, 1/s; default 2 w.
-        bandwidth: w, rad/s.
+    Options: :class:`ComputedTorqueOptions`.
     """
 
     name = "computed-torque"
     plants = ("rigid", "contact")
     summary = "computed torque on the nominal model, no learning (8.8)"
 
-    def __init__(
-        self,
-        kp: float | Sequence[float] | None = None,
-        kd: float | Sequence[float] | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        self._kp, self._kd, self.bandwidth = kp, kd, bandwidth
+    equations = expand("(8.5)-(8.8)")
+    Options = ComputedTorqueOptions
+    options: ComputedTorqueOptions
 
     def reset(self, task: Task) -> None:
         """Resolve the gains (these multiply M~, so they are in 1/s^2 and 1/s)."""
         super().reset(task)
-        n = task.model.dof
-        w = self.bandwidth
-        self.kp = per_joint(w**2 if self._kp is None else self._kp, n, "kp")
-        self.kd = per_joint(2 * w if self._kd is None else self._kd, n, "kd")
+        n, o = task.model.dof, self.options
+        w = o.bandwidth
+        self.kp = per_joint(w**2 if o.kp is None else o.kp, n, "kp")
+        self.kd = per_joint(2 * w if o.kd is None else o.kd, n, "kd")
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """M~ times the PD acceleration is feedback; the model torque along q_d'' is feedforward."""

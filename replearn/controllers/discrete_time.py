@@ -35,64 +35,70 @@ the rate 1 - l dt / (2 M) tends to 1 (no learning) as dt -> 0. The check warns a
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from replearn.controllers.arimoto import (
+from replearn.controllers.base import Task
+from replearn.controllers.convergence import max_norm, warn_if_fails
+from replearn.controllers.feedforward_ilc import (
     FeedforwardILC,
-    Gain,
-    max_norm,
+    FeedforwardILCOptions,
     nominal_inertia_along,
     velocity_error,
-    warn_if_fails,
 )
-from replearn.controllers.base import Task
+from replearn.equations import expand
 from replearn.gains import per_joint
+from replearn.options import Gain, joints
 from replearn.trial import Trial
+
+
+@dataclass(frozen=True)
+class DiscreteTimeOptions(FeedforwardILCOptions):
+    """The learning operator L, u_0 and the current-trial PD.
+
+    The PD is on by default: as printed the law is open loop, and a robot under a 20 % model
+    error drifts in the first open-loop trial far from q_d, where the condition checked along
+    q_d no longer holds, and the trials diverge (as for :mod:`arimoto`).
+    """
+
+    owner = "controller 'discrete-time'"
+
+    gamma: Gain = joints(
+        0.5, unit="1", help="(1/2) L G phi on the nominal model; 0.5 makes the low-frequency "
+        "correction exact", equation="(2.25)",
+    )  # fmt: skip
+    l: Gain | None = joints(  # noqa: E741 - the thesis's name of the operator
+        None, unit="N m s/rad", help="a fixed diagonal L instead; (2.25) then depends on dt",
+        equation="(2.24)", auto="(2 / dt) diag(gamma) M~(q_d(t))",
+    )  # fmt: skip
 
 
 class DiscreteTime(FeedforwardILC):
     """(2.24): u^{i+1}(t_k) = u^i(t_k) + L (e(t_{k+1}) - e(t_{k-1})) / 2, velocity output.
 
-    Args:
-        gamma: gain relative to the nominal inertia, (1/2) L G phi = gamma (dimensionless,
-            per joint, > 0); 0.5 by default (see the module docstring).
-        l: a fixed diagonal operator L instead, N m s/rad per joint; (2.25) then depends on
-            dt.
-        start: u_0, 'model' (nominal inverse dynamics along q_d) or 'zero'.
-        feedback: current-trial PD feedback (not in the thesis's law). On by default: as
-            printed the law is open loop, and a robot under a 20 % model error drifts in
-            the first open-loop trial far from q_d, where the condition checked along q_d
-            no longer holds, and the trials diverge (as for :mod:`arimoto`).
-        kp, kd, bandwidth: the PD, see :class:`FeedforwardILC`.
+    Options: :class:`DiscreteTimeOptions`.
     """
 
     name = "discrete-time"
     summary = "discrete-time ILC with the central difference of the error (2.23)-(2.26)"
 
-    def __init__(
-        self,
-        gamma: Gain = 0.5,
-        l: Gain | None = None,  # noqa: E741 - the thesis's name of the operator
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__(start, feedback, kp, kd, bandwidth)
-        self._gamma, self._l = gamma, l
+    equations = expand("(2.23)-(2.26)")
+    Options = DiscreteTimeOptions
+    options: DiscreteTimeOptions
 
     def reset(self, task: Task) -> None:
         """Resolve L along q_d and check (2.25) (with the 1/2, see the module docstring)."""
         super().reset(task)
         n, dt = task.model.dof, task.dt
         M = nominal_inertia_along(task)
-        if self._l is None:
-            self.gamma = per_joint(self._gamma, n, "gamma")
+        o = self.options
+        if o.l is None:
+            self.gamma = per_joint(o.gamma, n, "gamma")
             self.L = 2.0 / dt * self.gamma[None, :, None] * M  # (2 / dt) diag(gamma) M~
         else:
             self.gamma = None
-            self.L = np.broadcast_to(np.diag(per_joint(self._l, n, "l")), M.shape).copy()
+            self.L = np.broadcast_to(np.diag(per_joint(o.l, n, "l")), M.shape).copy()
         # G phi = dt M~^-1, so (1/2) L G phi = (dt / 2) L M~^-1 (= diag(gamma) by default).
         L_Minv = np.swapaxes(np.linalg.solve(M, np.swapaxes(self.L, 1, 2)), 1, 2)
         self.condition = max_norm(np.eye(n) - 0.5 * dt * L_Minv)

@@ -39,26 +39,64 @@ Readings and choices (ours, not the thesis's):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from replearn.controllers.arimoto import Gain, nominal_inertia_along, warn_if_fails
 from replearn.controllers.base import Controller, Task
-from replearn.errors import ReplearnError
+from replearn.controllers.convergence import warn_if_fails
+from replearn.controllers.feedforward_ilc import nominal_inertia_along
+from replearn.equations import expand
 from replearn.gains import per_joint, sampled_loop_radius
+from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
+
+
+@dataclass(frozen=True)
+class HighGainOptions(Options):
+    """The common scale alpha and the three gains K_bar, L_bar, P_bar of (2.11)."""
+
+    owner = "controller 'high-gain'"
+
+    alpha: float = number(
+        2.0,
+        unit="1",
+        help="common scale of the three gains; keep alpha * kappa well below 1",
+        equation="(2.11)",
+        low=0.0,
+        low_open=True,
+    )
+    kappa: float = number(
+        0.1,
+        unit="1",
+        help="K_bar relative to the nominal inertia along q_d",
+        equation="(2.11)",
+        low=0.0,
+        low_open=True,
+    )
+    ka: Gain | None = joints(
+        None,
+        unit="N m s^2/rad",
+        help="K_bar as a fixed diagonal instead of kappa M~",
+        equation="(2.11)",
+        auto="kappa M~(q_d(t))",
+    )
+    kv: Gain | None = joints(
+        None, unit="N m s/rad", help="L_bar", equation="(2.11)", auto="2 bandwidth mean diag M~"
+    )
+    kp: Gain | None = joints(
+        None, unit="N m/rad", help="P_bar", equation="(2.11)", auto="bandwidth^2 mean diag M~"
+    )
+    bandwidth: float = number(
+        10.0, unit="rad/s", help="w of the default kv and kp", low=0.0, low_open=True
+    )
 
 
 class HighGain(Controller):
     """High-gain learning with acceleration, velocity and position gains (2.6)-(2.12).
 
-    Args:
-        alpha: the common scale of the three gains (2.11), > 0.
-        kappa: K_bar relative to the nominal inertia along q_d, dimensionless, > 0.
-        ka: K_bar as a fixed diagonal instead, N m s^2/rad per joint.
-        kv: L_bar per joint, N m s/rad; default 2 w mean diag M~.
-        kp: P_bar per joint, N m/rad; default w^2 mean diag M~.
-        bandwidth: w of the default kv and kp, rad/s.
+    Options: :class:`HighGainOptions`.
     """
 
     name = "high-gain"
@@ -67,38 +105,24 @@ class HighGain(Controller):
         "m_i = m_{i-1} - (K e'' + L e' + P e) (2.6)-(2.12)"
     )
 
-    def __init__(
-        self,
-        alpha: float = 2.0,
-        kappa: float = 0.1,
-        ka: Gain | None = None,
-        kv: Gain | None = None,
-        kp: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        if not alpha > 0:
-            raise ReplearnError(f"alpha must be > 0 (2.11); got {alpha}.")
-        if not kappa > 0:
-            raise ReplearnError(f"kappa must be > 0; got {kappa}.")
-        if not bandwidth > 0:
-            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
-        self.alpha, self.kappa, self.bandwidth = float(alpha), float(kappa), float(bandwidth)
-        self._ka, self._kv, self._kp = ka, kv, kp
+    equations = expand("(2.5)-(2.12)")
+    Options = HighGainOptions
+    options: HighGainOptions
 
     def reset(self, task: Task) -> None:
         """Resolve K, L, P, set Q and m_0, and check the sampled acceleration loop."""
         super().reset(task)
-        model, tr = task.model, task.trajectory
-        n, w = model.dof, self.bandwidth
+        model, tr, o = task.model, task.trajectory, self.options
+        n, w = model.dof, o.bandwidth
         M = nominal_inertia_along(task)
         inertia = np.mean(np.diagonal(M, axis1=1, axis2=2), axis=0)
-        if self._ka is None:
-            K_bar = self.kappa * M
+        if o.ka is None:
+            K_bar = o.kappa * M
         else:
-            K_bar = np.broadcast_to(np.diag(per_joint(self._ka, n, "ka")), M.shape).copy()
-        L_bar = 2.0 * w * inertia if self._kv is None else per_joint(self._kv, n, "kv")
-        P_bar = w**2 * inertia if self._kp is None else per_joint(self._kp, n, "kp")
-        self.K, self.L, self.P = self.alpha * K_bar, self.alpha * L_bar, self.alpha * P_bar
+            K_bar = np.broadcast_to(np.diag(per_joint(o.ka, n, "ka")), M.shape).copy()
+        L_bar = 2.0 * w * inertia if o.kv is None else per_joint(o.kv, n, "kv")
+        P_bar = w**2 * inertia if o.kp is None else per_joint(o.kp, n, "kp")
+        self.K, self.L, self.P = o.alpha * K_bar, o.alpha * L_bar, o.alpha * P_bar
         self.Q = model.gravity(tr.q[0])
         self.m = np.zeros((tr.steps, n))  # m_i - m_0, learned
         self.condition = sampled_loop_radius(M, self.P, self.L, self.K, tr.dt)

@@ -36,15 +36,41 @@ Two forms (``step``):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from replearn.controllers.arimoto import FeedforwardILC, Gain, warn_if_fails
 from replearn.controllers.base import Task
-from replearn.errors import ReplearnError
+from replearn.controllers.convergence import warn_if_fails
+from replearn.controllers.feedforward_ilc import FeedforwardILC, FeedforwardILCOptions
+from replearn.equations import expand
 from replearn.gains import joint_inertia, per_joint
+from replearn.options import Gain, joints, word
 from replearn.trial import Trial
+
+
+@dataclass(frozen=True)
+class NewtonOptions(FeedforwardILCOptions):
+    """The step's form and size, u_0 and the current-trial PD.
+
+    The PD is on by default: open loop, the first trial of a robot under a 20 % model error
+    drifts far from q_d, where the linearization is useless.
+    """
+
+    owner = "controller 'newton'"
+
+    step: str = word(
+        "trial",
+        ("trial", "sample"),
+        help="Newton's step for the whole trial, or (2.30) as printed per sample (diverges)",
+        equation="(2.30)",
+    )
+    gain: Gain = joints(
+        1.0, unit="1", help="scales the step; 1 is Newton's, (0, 2) converges",
+        equation="(2.25)",
+    )  # fmt: skip
 
 
 def velocity_markov_tail(
@@ -72,15 +98,7 @@ def velocity_markov_tail(
 class Newton(FeedforwardILC):
     """Newton's learning update (2.30) on the nominal model; see the module docstring.
 
-    Args:
-        step: 'trial' (Newton's step for the whole trial, default) or 'sample' ((2.30) as
-            printed, which diverges; it warns).
-        gain: scales the step, per joint, > 0; 1 is Newton's.
-        start: u_0, 'model' (nominal inverse dynamics along q_d) or 'zero'.
-        feedback: current-trial PD feedback (not in the thesis's law). On by default: open
-            loop, the first trial of a robot under a 20 % model error drifts far from q_d,
-            where the linearization is useless.
-        kp, kd, bandwidth: the PD, see :class:`FeedforwardILC`.
+    Options: :class:`NewtonOptions`.
     """
 
     name = "newton"
@@ -88,26 +106,15 @@ class Newton(FeedforwardILC):
         "Newton (model-based) ILC update u^{i+1} = u^i + L e_{k+1}, nominal model (2.27)-(2.30)"
     )
 
-    def __init__(
-        self,
-        step: str = "trial",
-        gain: Gain = 1.0,
-        start: str = "model",
-        feedback: bool = True,
-        kp: Gain | None = None,
-        kd: Gain | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        super().__init__(start, feedback, kp, kd, bandwidth)
-        if step not in ("trial", "sample"):
-            raise ReplearnError(f"step must be 'trial' or 'sample'; got '{step}'.")
-        self.step, self._gain = step, gain
+    equations = expand("(2.25)-(2.30)")
+    Options = NewtonOptions
+    options: NewtonOptions
 
     def reset(self, task: Task) -> None:
         """Resolve the gain and check the iteration on the nominal model."""
         super().reset(task)
         model, tr = task.model, task.trajectory
-        self.gain = per_joint(self._gain, model.dof, "gain")
+        self.gain = per_joint(self.options.gain, model.dof, "gain")
         # On the nominal model the Newton step removes the whole error: I - L G phi = I - gain.
         self.condition = float(np.max(np.abs(1.0 - self.gain)))
         warn_if_fails(
@@ -117,7 +124,7 @@ class Newton(FeedforwardILC):
             "Use a gain in (0, 2); 1 is Newton's step.",
         )
         self.tail = None
-        if self.step == "sample":
+        if self.options.step == "sample":
             m = joint_inertia(model, tr.q[0])
             self.tail = velocity_markov_tail(m, self.kp, self.kd, tr.dt, tr.steps)
             warn_if_fails(
@@ -137,7 +144,7 @@ class Newton(FeedforwardILC):
         delta = np.empty((N, model.dof))
         for k in range(N):
             cfg = model.configuration(q[k])
-            if self.step == "sample":
+            if self.options.step == "sample":
                 delta[k] = model.mass_matrix(q[k]) @ ev[k + 1] / dt
                 continue
             dq, dv, M = pin.computeRNEADerivatives(model.model, model.data, cfg, v[k], tr.a[k])

@@ -2,55 +2,65 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.pd import pd_gains
-from replearn.errors import ReplearnError
+from replearn.controllers.pd import PDOptions, pd_gains
+from replearn.equations import expand
+from replearn.options import number, word
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
+
+
+@dataclass(frozen=True)
+class PDFeedforwardOptions(PDOptions):
+    """The PD's gains, the learning factor beta and H_1."""
+
+    owner = "controller 'pd-feedforward'"
+
+    beta: float = number(
+        0.9,
+        unit="1",
+        help="learning factor; 0 < beta < 2 for convergence, the thesis advises < 1",
+        equation="(2.19)",
+        low=0.0,
+        high=2.0,
+        low_open=True,
+        high_open=True,
+    )
+    start: str = word(
+        "zero",
+        ("zero", "model"),
+        help="H_1: zero (the thesis's) or the nominal model's inverse dynamics along q_d",
+        equation="(2.20)",
+    )
 
 
 class PDFeedforward(Controller):
     """u_i = T_i + H_i (2.16), T_i = -kp e - kd e' (PD), H_{i+1} = H_i + beta T_i (2.20).
 
     H is a torque per sample, learned between trials; the PD acts within each trial.
-
-    Args:
-        kp, kd: PD gains per joint (N m/rad, N m s/rad); default scaled by the model inertia.
-        beta: learning factor, 0 < beta < 2 for convergence (2.19); the thesis advises < 1.
-        bandwidth: of the default PD gains, rad/s.
-        start: initial feedforward H_1: 'zero' (the thesis's) or 'model' (the nominal
-            model's inverse dynamics along q_d).
+    Options: :class:`PDFeedforwardOptions`.
     """
 
     name = "pd-feedforward"
     plants = ("rigid", "contact")
     summary = "PD plus learned feedforward H_{i+1} = H_i + beta T_i (2.16)-(2.20)"
 
-    def __init__(
-        self,
-        kp: float | Sequence[float] | None = None,
-        kd: float | Sequence[float] | None = None,
-        beta: float = 0.9,
-        bandwidth: float = 10.0,
-        start: str = "zero",
-    ) -> None:
-        if not 0 < beta < 2:
-            raise ReplearnError(f"beta must be in (0, 2) for (2.20) to converge; got {beta}.")
-        if start not in ("zero", "model"):
-            raise ReplearnError(f"start must be 'zero' or 'model'; got '{start}'.")
-        self._kp, self._kd, self.beta, self.bandwidth, self.start = kp, kd, beta, bandwidth, start
+    equations = expand("(2.16)-(2.20)")
+    Options = PDFeedforwardOptions
+    options: PDFeedforwardOptions
 
     def reset(self, task: Task) -> None:
         """Resolve gains and set H_1."""
         super().reset(task)
-        self.kp, self.kd = pd_gains(task, self._kp, self._kd, self.bandwidth)
+        o = self.options
+        self.kp, self.kd = pd_gains(task, o.kp, o.kd, o.bandwidth)
         tr = task.trajectory
         self.H = np.zeros((tr.steps, task.model.dof))
-        if self.start == "model":
+        if o.start == "model":
             for i in range(tr.steps):
                 self.H[i] = task.model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i])
         self._q, self._v = tr.q, tr.v
@@ -61,4 +71,4 @@ class PDFeedforward(Controller):
 
     def learn(self, trial: Trial) -> None:
         """(2.20) with the feedback actually applied in the trial."""
-        self.H = self.H + self.beta * trial.u_feedback
+        self.H = self.H + self.options.beta * trial.u_feedback

@@ -31,21 +31,60 @@ Our choices (the thesis only says the bounds are "known" and delta "small"):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from replearn.controllers.arimoto import (
-    Gain,
-    model_torque_along,
-    nominal_inertia_along,
-    warn_if_fails,
-)
 from replearn.controllers.base import Controller, Task
-from replearn.errors import ReplearnError
+from replearn.controllers.convergence import warn_if_fails
+from replearn.controllers.feedforward_ilc import model_torque_along, nominal_inertia_along
+from replearn.equations import expand
 from replearn.gains import per_joint, sampled_loop_radius
+from replearn.options import Gain, Options, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
+
+
+@dataclass(frozen=True)
+class SadeghOptions(Options):
+    """The gains of (2.36)-(2.37), the projection band (2.39) and the first w_hat."""
+
+    owner = "controller 'sadegh'"
+
+    kd: Gain | None = joints(
+        None, unit="N m s/rad", help="K_d", equation="(2.36)", auto="bandwidth I_j"
+    )
+    kp: Gain | None = joints(
+        None, unit="N m/rad", help="K_p", equation="(2.36)", auto="bandwidth^2 I_j / 2"
+    )
+    kl: Gain | None = joints(
+        None, unit="N m s/rad", help="K_L, the learning gain", equation="(2.38)",
+        auto="bandwidth I_j",
+    )  # fmt: skip
+    lam: Gain | None = joints(
+        None, unit="1/s", help="lambda of r = e' + lambda e", equation="(2.36)",
+        auto="bandwidth / 2",
+    )  # fmt: skip
+    sigma: Gain | None = joints(
+        None, unit="N m s/rad^3", help="sigma of the robust term; 0 switches it off",
+        equation="(2.37)", low=0.0, low_open=False, auto="kd",
+    )  # fmt: skip
+    margin: float = number(
+        0.5,
+        unit="1",
+        help="half-width of the projection band, a fraction of the joint's largest nominal "
+        "torque along q_d (0.5 for 50 %)",
+        equation="(2.39)",
+        low=0.0,
+        low_open=True,
+    )
+    start: str = word(
+        "model", ("model", "zero"), help="w_hat of the first trial", equation="(2.38)"
+    )
+    bandwidth: float = number(
+        10.0, unit="rad/s", help="w of the default gains", low=0.0, low_open=True
+    )
 
 
 def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.ndarray):
@@ -57,14 +96,7 @@ def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.n
 class Sadegh(Controller):
     """Nonlinear repetitive control with projection (2.36)-(2.39); see the module docstring.
 
-    Args:
-        kd, kp, kl: K_d, K_p, K_L per joint (N m s/rad, N m/rad, N m s/rad).
-        lam: lambda of r = e' + lambda e per joint, 1/s.
-        sigma: sigma of (2.37) per joint, N m s/rad^3; 0 switches the term off.
-        margin: half-width of the projection band as a fraction of the joint's largest
-            nominal torque along q_d; > 0.
-        start: w_hat of the first trial, 'model' or 'zero'.
-        bandwidth: w of the default gains, rad/s.
+    Options: :class:`SadeghOptions`.
     """
 
     name = "sadegh"
@@ -73,41 +105,26 @@ class Sadegh(Controller):
         "w_hat learned with projection (2.36)-(2.39)"
     )
 
-    def __init__(
-        self,
-        kd: Gain | None = None,
-        kp: Gain | None = None,
-        kl: Gain | None = None,
-        lam: Gain | None = None,
-        sigma: Gain | None = None,
-        margin: float = 0.5,
-        start: str = "model",
-        bandwidth: float = 10.0,
-    ) -> None:
-        if not margin > 0:
-            raise ReplearnError(f"margin must be > 0 (0.5 for 50 %); got {margin}.")
-        if start not in ("zero", "model"):
-            raise ReplearnError(f"start must be 'zero' or 'model'; got '{start}'.")
-        if not bandwidth > 0:
-            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
-        self._kd, self._kp, self._kl, self._lam, self._sigma = kd, kp, kl, lam, sigma
-        self.margin, self.start, self.bandwidth = float(margin), start, float(bandwidth)
+    equations = expand("(2.31)-(2.40)")
+    Options = SadeghOptions
+    options: SadeghOptions
 
     def reset(self, task: Task) -> None:
         """Resolve the gains, the bounds of w_r along q_d and the first w_hat."""
         super().reset(task)
-        n, w = task.model.dof, self.bandwidth
+        o = self.options
+        n, w = task.model.dof, o.bandwidth
         M = nominal_inertia_along(task)
         inertia = np.mean(np.diagonal(M, axis1=1, axis2=2), axis=0)
 
         def gain(value: Gain | None, default: np.ndarray, name: str, **kw: Any) -> np.ndarray:
             return default if value is None else per_joint(value, n, name, **kw)
 
-        self.kd = gain(self._kd, w * inertia, "kd")
-        self.kp = gain(self._kp, 0.5 * w**2 * inertia, "kp")
-        self.kl = gain(self._kl, w * inertia, "kl")
-        self.lam = gain(self._lam, np.full(n, 0.5 * w), "lam")
-        self.sigma = gain(self._sigma, self.kd, "sigma", allow_zero=True)
+        self.kd = gain(o.kd, w * inertia, "kd")
+        self.kp = gain(o.kp, 0.5 * w**2 * inertia, "kp")
+        self.kl = gain(o.kl, w * inertia, "kl")
+        self.lam = gain(o.lam, np.full(n, 0.5 * w), "lam")
+        self.sigma = gain(o.sigma, self.kd, "sigma", allow_zero=True)
         # Within a trial, near e = 0: u = -(K_d + K_L)(e' + lambda e) - K_p e.
         kv = self.kd + self.kl
         self.condition = sampled_loop_radius(M, self.kp + self.lam * kv, kv, None, task.dt)
@@ -118,11 +135,11 @@ class Sadegh(Controller):
             "The gains are too high for dt: lower kd, kl, kp or lam, or shorten dt.",
         )
         w_model = model_torque_along(task)
-        half = self.margin * np.max(np.abs(w_model), axis=0)
+        half = o.margin * np.max(np.abs(w_model), axis=0)
         half = np.maximum(half, 1e-6 * max(float(np.max(half)), 1.0))  # no zero-width band
         self.lower, self.upper = w_model - half, w_model + half
         self.delta = 0.1 * half
-        self.w_last = w_model if self.start == "model" else np.zeros_like(w_model)
+        self.w_last = w_model if o.start == "model" else np.zeros_like(w_model)
         self.w_hat = self.w_last.copy()
         self._tr = task.trajectory
 

@@ -24,20 +24,20 @@ lower S_hat, hence the minus sign.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.equations import expand
+from replearn.errors import ReplearnWarning
 from replearn.gains import inertia_along, per_joint, sampled_loop_radius
+from replearn.options import Gain, Options, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
-
-Gain = float | Sequence[float] | None
 
 #: where S_hat_0 comes from.
 STARTS = ("model", "desired", "zero")
@@ -97,6 +97,48 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
     return chosen
 
 
+@dataclass(frozen=True)
+class TwoModeOptions(Options):
+    """The gains of (4.11)-(4.27) and S_hat_0 (defaults: see :class:`TwoMode`)."""
+
+    owner = "controller 'two-mode'"
+
+    kp: Gain | None = joints(
+        None, unit="N m s/rad", help="feedback gain on r", equation="(4.24)",
+        auto="bandwidth m_i",
+    )  # fmt: skip
+    kl: Gain | None = joints(
+        None, unit="N m s/rad", help="learning gain K_L; it also acts as feedback within the "
+        "trial", equation="(4.27)", auto="bandwidth m_i",
+    )  # fmt: skip
+    lam: Gain | None = joints(
+        None, unit="1/s", help="lambda of v = q_d' - lambda e and r = e' + lambda e",
+        equation="(4.11)", auto="bandwidth / 2",
+    )  # fmt: skip
+    beta: Gain | None = joints(
+        None, unit="N m s/rad^3", help="gain of the robust term f = beta r |e|^2; 0 switches "
+        "it off", equation="(4.25)", low=0.0, low_open=False, auto="kp / (0.1 rad)^2",
+    )  # fmt: skip
+    bandwidth: float = number(
+        DEFAULT_BANDWIDTH, unit="rad/s", help="w of the default gains (lowered if the sampled "
+        "loop needs it)", low=0.0, low_open=True,
+    )  # fmt: skip
+    start: str = word(
+        "model",
+        STARTS,
+        help="S_hat_0: the nominal model's estimate at the measured state, the same along "
+        "the desired motion, or zero",
+        equation="(4.26)",
+    )
+
+
+@dataclass(frozen=True)
+class TwoModeSingleOptions(TwoModeOptions):
+    """The same options as the two-mode law's."""
+
+    owner = "controller 'two-mode-single'"
+
+
 class TwoMode(Controller):
     """u_k = S_hat_k - kp r_k - beta r_k |e_k|^2, S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t).
 
@@ -117,18 +159,11 @@ class TwoMode(Controller):
     in r is summed into it too. With the ch. 8 noise (``--noise``) the error stops falling
     after a few trials (and grows slowly on the Panda); the thesis studies ch. 4 without noise.
 
-    Args:
-        kp: feedback gain on r per joint, N m s/rad (4.24).
-        kl: learning gain K_L per joint, N m s/rad (4.27); it also acts as feedback within
-            the trial.
-        lam: lambda per joint, 1/s (4.11)-(4.12).
-        beta: gain of the robust term f = beta r |e|^2 (4.25), N m s/rad^3; 0 switches it
-            off.
-        bandwidth: w of the default gains, rad/s.
-        start: S_hat_0, what the first trial uses in place of a previous trial:
-            'model': the nominal model's estimate (4.26) M~(q) v' + C~(q, q') v + g~(q) at
-            the measured state, as in (4.24); 'desired': the same along the desired motion
-            (the nominal inverse dynamics, a pure feedforward); 'zero': nothing.
+    Options (:class:`TwoModeOptions`): kp, kl, lam, beta, bandwidth, and ``start``, S_hat_0,
+    what the first trial uses in place of a previous trial: 'model': the nominal model's
+    estimate (4.26) M~(q) v' + C~(q, q') v + g~(q) at the measured state, as in (4.24);
+    'desired': the same along the desired motion (the nominal inverse dynamics, a pure
+    feedforward); 'zero': nothing.
     """
 
     name = "two-mode"
@@ -137,24 +172,12 @@ class TwoMode(Controller):
         "S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t) (4.11)-(4.27)"
     )
 
+    equations = expand("(4.11)-(4.27)")
+    Options = TwoModeOptions
+    options: TwoModeOptions
+
     #: whether the memory is carried to the next trial (False: single operational mode).
     learns_across_trials = True
-
-    def __init__(
-        self,
-        kp: Gain = None,
-        kl: Gain = None,
-        lam: Gain = None,
-        beta: Gain = None,
-        bandwidth: float = DEFAULT_BANDWIDTH,
-        start: str = "model",
-    ) -> None:
-        if start not in STARTS:
-            raise ReplearnError(f"start must be one of {', '.join(STARTS)}; got '{start}'.")
-        if not (np.isfinite(bandwidth) and bandwidth > 0):
-            raise ReplearnError(f"bandwidth must be a positive number of rad/s; got {bandwidth}.")
-        self._kp, self._kl, self._lam, self._beta = kp, kl, lam, beta
-        self.bandwidth, self.start = float(bandwidth), start
 
     def reset(self, task: Task) -> None:
         """Resolve the gains against the model and set S_hat_0."""
@@ -162,25 +185,26 @@ class TwoMode(Controller):
         tr, model = task.trajectory, task.model
         n = model.dof
         m = inertia_along(model, tr.q)
-        w = self.bandwidth
-        if self._kp is None and self._kl is None and self._lam is None:
+        o = self.options
+        w = o.bandwidth
+        if o.kp is None and o.kl is None and o.lam is None:
             w = sampled_bandwidth(model, tr, m, w)
         self.bandwidth_used = w
-        self.kp = w * m if self._kp is None else per_joint(self._kp, n, "kp")
-        self.kl = w * m if self._kl is None else per_joint(self._kl, n, "kl")
-        self.lam = np.full(n, w / 2) if self._lam is None else per_joint(self._lam, n, "lam")
+        self.kp = w * m if o.kp is None else per_joint(o.kp, n, "kp")
+        self.kl = w * m if o.kl is None else per_joint(o.kl, n, "kl")
+        self.lam = np.full(n, w / 2) if o.lam is None else per_joint(o.lam, n, "lam")
         self.beta = (
             self.kp / ROBUST_ERROR_SCALE**2
-            if self._beta is None
-            else per_joint(self._beta, n, "beta", allow_zero=True)
+            if o.beta is None
+            else per_joint(o.beta, n, "beta", allow_zero=True)
         )
         self._gain = self.kp + self.kl  # the feedback on r within the trial
         self._q, self._v, self._a = tr.q, tr.v, tr.a
         # S_hat_{k-1}(t_i): None where it is computed from the measurement (S_hat_0 'model').
         self.memory: np.ndarray | None = None
-        if self.start == "zero":
+        if o.start == "zero":
             self.memory = np.zeros((tr.steps, n))
-        elif self.start == "desired":
+        elif o.start == "desired":
             self.memory = np.array(
                 [model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)]
             )
@@ -235,4 +259,6 @@ class TwoModeSingle(TwoMode):
 
     name = "two-mode-single"
     summary = "the two-mode law without memory across trials (single operational mode, ch. 3-4)"
+    Options = TwoModeSingleOptions
+    options: TwoModeSingleOptions
     learns_across_trials = False
