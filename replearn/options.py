@@ -1,11 +1,11 @@
 """Options declared once: a frozen dataclass per law (or per part), with units, defaults, checks.
 
 A field is made by one of :func:`number`, :func:`integer`, :func:`integers`, :func:`joints`,
-:func:`switch` or :func:`word`; each records its unit, its help text, the thesis equation it belongs to and
-its bounds in the field's metadata. :class:`Options` checks every field in ``__post_init__``
-(so a bad value is refused where it is made, from Python or from ``--gain``), reads
-command-line text by the field's kind (:meth:`Options.parse`) and describes itself for
-``replearn controllers NAME`` (:meth:`Options.describe`).
+:func:`switch` or :func:`word`; each records its unit, its help text, the thesis equation it
+belongs to and its bounds in the field's metadata. :class:`Options` checks every field in
+``__post_init__`` (so a bad value is refused where it is made, from Python or from
+``--gain``), reads command-line text by the field's kind (:meth:`Options.parse`) and
+describes itself for ``replearn controllers NAME`` (:meth:`Options.describe`).
 """
 
 from __future__ import annotations

@@ -147,7 +147,7 @@ def test_the_deflected_motor_target_makes_carried_estimates_lower_the_error(resu
 
 
 def test_motor_reference_is_checked():
-    with pytest.raises(ReplearnError, match="motor_reference must be one of link, deflected"):
+    with pytest.raises(ReplearnError, match="motor_reference is one of 'link', 'deflected'"):
         FlexibleAdaptive(motor_reference="motor")
 
 

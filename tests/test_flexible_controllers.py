@@ -15,12 +15,8 @@ from replearn.controllers.flexible_adaptive import (
     parameter_names,
     select_parameters,
 )
-from replearn.controllers.flexible_nonsingular import (
-    FlexibleNonsingular,
-    SlidingWindow,
-    link_regressor,
-    link_torque,
-)
+from replearn.controllers.flexible_common import link_regressor, link_torque
+from replearn.controllers.flexible_nonsingular import FlexibleNonsingular, SlidingWindow
 from replearn.controllers.flexible_singular import FlexibleSingular
 from replearn.controllers.registry import controller_classes
 from replearn.errors import ReplearnError
@@ -162,8 +158,8 @@ def test_options_are_validated(arm):
         FlexibleNonsingular(delta=0)
     with pytest.raises(ReplearnError, match="yes/no"):
         FlexibleAdaptive(carry_estimates="maybe")
-    assert FlexibleAdaptive(carry_estimates="true").carry_estimates is True
-    assert FlexibleAdaptive(carry_estimates=0.0).carry_estimates is False
+    assert FlexibleAdaptive(carry_estimates="true").options.carry_estimates is True
+    assert FlexibleAdaptive(carry_estimates=0.0).options.carry_estimates is False
     with pytest.raises(ReplearnError, match="unknown link parameter"):
         select_parameters(arm, "joint1.Izz,joint9.m")
     assert list(select_parameters(arm, "joint2.mcx:joint1.Izz")) == [11, 9]

@@ -10,9 +10,10 @@ from replearn.api import run
 from replearn.cli import main
 from replearn.controllers.base import Task
 from replearn.controllers.computed_torque import ComputedTorque
-from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning, low_pass
+from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning
 from replearn.controllers.registry import make_controller
 from replearn.errors import ReplearnError
+from replearn.filters import low_pass
 from replearn.learning import learn
 from replearn.loading import load_robot
 from replearn.plants.base import Measurement

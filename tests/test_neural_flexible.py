@@ -98,7 +98,7 @@ def test_neural_flexible_inputs_gains_and_feedback(arm, traj):
     X, Y = law.training_data(trial)
     assert X.shape[1] == 8 and Y.shape[1] == 2
     # The third block is the measured motor velocity (filtered), not the link's.
-    stride = int(np.ceil(traj.steps / law.samples))
+    stride = int(np.ceil(traj.steps / law.options.samples))
     motor = trial.motor_v[: traj.steps : stride]
     assert _rms(X[:, 4:6] - motor) < 0.1 * _rms(motor)
     law.learn(trial)

@@ -64,7 +64,7 @@ def test_teacher_tracks_a_redundant_robot_in_free_space():
     law.reset(Task(traj, panda))
     assert law.E.shape == (3, 3)
     trial = run_trial(RigidPlant(panda), law, traj)
-    reference = ComputedTorque(bandwidth=law.bandwidth)
+    reference = ComputedTorque(bandwidth=law.options.bandwidth)
     reference.reset(Task(traj, panda))
     ct = run_trial(RigidPlant(panda), reference, traj)
     assert _rms(trial.error) < 1.5 * _rms(ct.error) < 1e-3

@@ -203,8 +203,10 @@ def test_bad_gains_raise(options, setups):
 
 
 def test_feedback_switch_reads_command_line_words(setups):
-    assert reset_with("two_link_ch8", setups, law="arimoto-d", feedback="off").feedback is False
-    assert reset_with("two_link_ch8", setups, law="arimoto-d", feedback=1.0).feedback is True
+    off = reset_with("two_link_ch8", setups, law="arimoto-d", feedback="off")
+    assert off.options.feedback is False
+    on = reset_with("two_link_ch8", setups, law="arimoto-d", feedback=1.0)
+    assert on.options.feedback is True
 
 
 # -- Sadegh's projection ---------------------------------------------------------------------

@@ -35,24 +35,63 @@ Readings of the OCR and of the text, ours:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from replearn.constraints import ON_SURFACE, Constraint
 from replearn.controllers.base import Controller, Task
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
+from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
 from replearn.reduced_form import ReducedForm
 from replearn.trial import Trial
 
-Gain = float | Sequence[float] | None
-
 #: the default K_L keeps the learning feedback's fastest mode below this / dt (our choice:
 #: a first-order mode under a sample-and-hold is lost beyond 2 / dt).
 MAX_MODE_DT = 0.5
+
+
+@dataclass(frozen=True)
+class ConstrainedOptions(Options):
+    """The gains of (5.29)-(5.37); the defaults are ours (see :class:`ConstrainedLearning`)."""
+
+    owner = "controller 'constrained'"
+
+    kd: Gain | None = joints(
+        None, unit="N m s/rad", help="K_D (the thesis's \"kp\")", equation="(5.33)",
+        auto="2 bandwidth a_j free; force_bandwidth (1 + lambda2 a_j) / lambda2 constrained",
+    )  # fmt: skip
+    lambda1: Gain | None = joints(
+        None, unit="1/s", help="Lambda_1 of v = x_d' - Lambda_1 e_m", equation="(5.31)",
+        auto="bandwidth / 2",
+    )  # fmt: skip
+    lambda2: Gain | None = joints(
+        None, unit="1/(kg m^2)", help="Lambda_2 of z = v + Lambda_2 e_f", equation="(5.32)",
+        auto="force_gain / a_j",
+    )  # fmt: skip
+    kl: Gain | None = joints(
+        None, unit="", help="K_L, one value or one per parameter (model.parameters)",
+        equation="(5.37)", low=0.0, low_open=False,
+        auto="learning K_D,j / mean sum_p Y_jp^2, capped at 0.5 / dt",
+    )  # fmt: skip
+    bandwidth: float = number(10.0, unit="rad/s", help="w of the defaults", low=0.0, low_open=True)
+    force_gain: float = number(
+        0.5, unit="1", help="Lambda_2 a_j of the default Lambda_2: the gain of the one-sample "
+        "force loop, in (0, 1) for the sampled force loop to settle", equation="(5.32)",
+        low=0.0, high=1.0, low_open=True, high_open=True,
+    )  # fmt: skip
+    learning: float = number(
+        2.0, unit="1", help="size of the default K_L relative to K_D; 0 learns nothing",
+        equation="(5.37)", low=0.0,
+    )  # fmt: skip
+    force_bandwidth: float | None = number(
+        None, unit="rad/s", help="rate of the force loop", low=0.0, low_open=True,
+        auto="2 bandwidth",
+    )  # fmt: skip
 
 
 class ConstrainedLearning(Controller):
@@ -61,7 +100,7 @@ class ConstrainedLearning(Controller):
     The feedforward part of the command is T^-T Y theta_hat_{k-1}(t) - J^T lambda_d (the
     memory and the desired force); the feedback part is T^-T (-Y K_L Y^T r - K_D r).
 
-    Args:
+    Options (:class:`ConstrainedOptions`), their defaults ours:
         kd: K_D per joint (the thesis's "kp"), N m s/rad. Default 2 w a_j on a free joint,
             with a_j its mean effective inertia in the model along the motion
             (:meth:`_along_motion`): r then settles at about 2 w. On a constrained joint,
@@ -93,33 +132,9 @@ class ConstrainedLearning(Controller):
     )
     plants = ("constrained",)
 
-    def __init__(
-        self,
-        kd: Gain = None,
-        lambda1: Gain = None,
-        lambda2: Gain = None,
-        kl: Gain = None,
-        bandwidth: float = 10.0,
-        force_gain: float = 0.5,
-        learning: float = 2.0,
-        force_bandwidth: float | None = None,
-    ) -> None:
-        if not (np.isfinite(bandwidth) and bandwidth > 0):
-            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
-        if not 0 < force_gain < 1:
-            raise ReplearnError(
-                f"force_gain must be in (0, 1) for the sampled force loop to settle; got "
-                f"{force_gain}."
-            )
-        if not (np.isfinite(learning) and learning >= 0):
-            raise ReplearnError(f"learning must be >= 0; got {learning}.")
-        if force_bandwidth is not None and not (
-            np.isfinite(force_bandwidth) and force_bandwidth > 0
-        ):
-            raise ReplearnError(f"force_bandwidth must be > 0 rad/s; got {force_bandwidth}.")
-        self._kd, self._l1, self._l2, self._kl = kd, lambda1, lambda2, kl
-        self.bandwidth, self.force_gain, self.learning = bandwidth, force_gain, learning
-        self.force_bandwidth = 2 * bandwidth if force_bandwidth is None else force_bandwidth
+    equations = expand("(5.29)-(5.38)")
+    Options = ConstrainedOptions
+    options: ConstrainedOptions
 
     # -- before the first trial ------------------------------------------------------------
     def reset(self, task: Task) -> None:
@@ -159,24 +174,26 @@ class ConstrainedLearning(Controller):
                     f"{self.force_desired.shape}."
                 )
         a, own = self._along_motion()
-        w = self.bandwidth
-        if self._kd is None:
+        o = self.options
+        w = o.bandwidth
+        force_bandwidth = 2 * w if o.force_bandwidth is None else o.force_bandwidth
+        if o.kd is None:
             # On a constrained joint r = -Lambda_2 e_f: K_D sets the force loop's rate,
             # K_D Lambda_2 / (1 + Lambda_2 a) = force_bandwidth there (our choice).
             self.kd = 2 * w * a
-            l2 = self.force_gain / a if self._l2 is None else per_joint(self._l2, n, "lambda2")
-            self.kd[c] = self.force_bandwidth * (1 + l2[c] * a[c]) / l2[c]
+            l2 = o.force_gain / a if o.lambda2 is None else per_joint(o.lambda2, n, "lambda2")
+            self.kd[c] = force_bandwidth * (1 + l2[c] * a[c]) / l2[c]
         else:
-            self.kd = per_joint(self._kd, n, "kd")
-        self.lambda1 = np.full(n, w / 2) if self._l1 is None else per_joint(self._l1, n, "lambda1")
-        self.lambda2 = (
-            self.force_gain / a if self._l2 is None else per_joint(self._l2, n, "lambda2")
+            self.kd = per_joint(o.kd, n, "kd")
+        self.lambda1 = (
+            np.full(n, w / 2) if o.lambda1 is None else per_joint(o.lambda1, n, "lambda1")
         )
+        self.lambda2 = o.force_gain / a if o.lambda2 is None else per_joint(o.lambda2, n, "lambda2")
         p = model.parameters.size
-        if self._kl is None:
+        if o.kl is None:
             # Per body b: its own joint's learning feedback sum_p K_L,p Y_bp^2 = learning K_D,b.
             own = np.maximum(own, 1e-2 * float(np.max(own)))
-            self.kl = np.repeat(self.learning * self.kd[self._body_joint] / own, 10)
+            self.kl = np.repeat(o.learning * self.kd[self._body_joint] / own, 10)
             # The learning feedback Y K_L Y^T r acts within the sample-and-hold loop: its
             # fastest mode on the free joints, max eig A_ff^-1 (Y K_L Y^T)_ff along the
             # motion, is kept below MAX_MODE_DT / dt (our choice).
@@ -184,7 +201,7 @@ class ConstrainedLearning(Controller):
             if fastest * task.dt > MAX_MODE_DT:
                 self.kl *= MAX_MODE_DT / (fastest * task.dt)
         else:
-            self.kl = per_joint(self._kl, p, "kl", allow_zero=True)
+            self.kl = per_joint(o.kl, p, "kl", allow_zero=True)
         self.theta0 = model.parameters.copy()
         self.memory = np.tile(self.theta0, (N, 1))
 

@@ -28,18 +28,22 @@ every trial starts from the initial estimates, as the thesis's single run does.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from replearn.controllers.base import Task
+from replearn.controllers.flexible_common import link_regressor
 from replearn.controllers.flexible_nonsingular import (
     FlexibleNonsingular,
+    FlexibleNonsingularOptions,
     Signals,
-    link_regressor,
 )
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
+from replearn.options import Gain, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
@@ -141,28 +145,63 @@ def default_gammas(
 MOTOR_REFERENCES = ("link", "deflected")
 
 
+@dataclass(frozen=True)
+class FlexibleAdaptiveOptions(FlexibleNonsingularOptions):
+    """The non-singular law's options, the adaptation gains (6.40) and what is estimated.
+
+    ``stiffness`` and ``motor_inertia`` are the initial estimates of K and J; ``kd`` comes
+    from the initial J estimate by default.
+    """
+
+    owner = "controller 'flexible-adaptive'"
+
+    gamma1: Gain | None = joints(
+        None, unit="theta1^2 / (N m rad)", help="Gamma1 for the link parameters: one value "
+        "per estimated parameter or one for all", equation="(6.40)", auto="default_gammas()",
+    )  # fmt: skip
+    gamma2: Gain | None = joints(
+        None, unit="kg^2 m^4 / (N m rad)", help="Gamma2 per joint, for J", equation="(6.40)",
+        auto="default_gammas()",
+    )  # fmt: skip
+    gamma3: Gain | None = joints(
+        None, unit="N m / rad^3", help="Gamma3 per joint, for K", equation="(6.40)",
+        auto="default_gammas()",
+    )  # fmt: skip
+    adaptation: float = number(
+        1.0, unit="1/rad", help="relative rate of the default gammas (the thesis's ch. 6 "
+        "gains are 73, 21, 7 and 1.0 in these units; 1 is its most cautious)",
+        equation="(6.40)", low=0.0, low_open=True,
+    )  # fmt: skip
+    parameters: str = word(
+        "all", help="which link parameters theta1 holds: 'all' or names such as "
+        "'joint1.Izz,joint1.mcx' (parameter_names())", equation="(6.6)",
+    )  # fmt: skip
+    carry_estimates: bool = switch(
+        False, help="start trial k + 1 from the estimates at the end of trial k (ours)"
+    )
+    motor_reference: str = word(
+        "link", MOTOR_REFERENCES, help="what the motor loop tracks: q_d (the thesis's) or "
+        "the motor angle that holds the link on q_d with the estimates (ours)",
+        equation="(6.4)",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        """Names given as a sequence are kept as one string separated by commas."""
+        if not isinstance(self.parameters, str) and isinstance(self.parameters, Sequence):
+            object.__setattr__(self, "parameters", ",".join(str(p) for p in self.parameters))
+        super().__post_init__()
+
+
 class FlexibleAdaptive(FlexibleNonsingular):
     """The adaptive law (6.38)-(6.40): estimates theta1 (link), J and K while it runs.
 
     Initial estimates: theta1 from the nominal model (``task.model``), J and K from the
-    options or ``task.info`` (see :func:`joint_knowledge`).
+    options or ``task.info`` (see :func:`~replearn.controllers.flexible_common.joint_knowledge`).
 
-    Args:
-        kd, lambda1, lambda2, alpha, delta: as :class:`FlexibleNonsingular` (the thesis's
-            ch. 6 values by default; kd from the initial J estimate).
-        gamma1: Gamma1 of (6.40), one value per estimated link parameter or one for all
-            (units of theta1^2 / (N m rad)); default from :func:`default_gammas`.
-        gamma2: Gamma2 per joint, for J; default from :func:`default_gammas`.
-        gamma3: Gamma3 per joint, for K; default from :func:`default_gammas`.
-        adaptation: the relative rate of the default gammas, 1/rad (our choice). The
-            thesis's ch. 6 gains are 73 (I), 21 (MgL), 7 (J) and 1.0 (K) in these units;
-            we default to 1, its most cautious, because larger rates make the estimates
-            drift faster (the law has no term that stops a drift).
-        parameters: which link parameters theta1 holds: 'all' (default) or names such as
-            'joint1.Izz,joint1.mcx' (see :func:`parameter_names`).
-        carry_estimates: start trial k + 1 from the estimates at the end of trial k.
-        stiffness, motor_inertia: initial estimates of K (N m/rad) and J (kg m^2).
-        motor_reference: what the motor loop (6.4) tracks. 'link' (the thesis's): q_d, so
+    Options: :class:`FlexibleAdaptiveOptions`. The default ``adaptation`` is 1 (our choice),
+    the thesis's most cautious, because larger rates make the estimates drift faster (the
+    law has no term that stops a drift). ``motor_reference``, what the motor loop (6.4)
+    tracks: 'link' (the thesis's): q_d, so
             the motor reaches q_d and the link stays short by the spring's deflection (the
             contradiction the thesis notes after Theorem 6.1). 'deflected' (ours): the
             motor angle that holds the link on q_d with the estimates the trial starts with,
@@ -174,43 +213,20 @@ class FlexibleAdaptive(FlexibleNonsingular):
     summary = "flexible joints, adaptive: estimates link parameters, J and K (6.34)-(6.40)"
     plants = ("flexible",)
 
-    def __init__(
-        self,
-        kd: float | Sequence[float] | None = None,
-        lambda1: float | Sequence[float] = 2.5,
-        lambda2: float | Sequence[float] = 1.5,
-        alpha: float | Sequence[float] = 10.0,
-        delta: float = 0.08,
-        gamma1: float | Sequence[float] | None = None,
-        gamma2: float | Sequence[float] | None = None,
-        gamma3: float | Sequence[float] | None = None,
-        adaptation: float = 1.0,
-        parameters: str | Sequence[str] = "all",
-        carry_estimates: bool | float | str = False,
-        stiffness: float | Sequence[float] | None = None,
-        motor_inertia: float | Sequence[float] | None = None,
-        motor_reference: str = "link",
-    ) -> None:
-        super().__init__(kd, lambda1, lambda2, alpha, delta, stiffness, motor_inertia)
-        if motor_reference not in MOTOR_REFERENCES:
-            raise ReplearnError(
-                f"motor_reference must be one of {', '.join(MOTOR_REFERENCES)}; "
-                f"got '{motor_reference}'."
-            )
-        self.motor_reference = motor_reference
+    equations = expand("(6.34)-(6.45)")
+    Options = FlexibleAdaptiveOptions
+    options: FlexibleAdaptiveOptions
+
+    def __init__(self, options: FlexibleAdaptiveOptions | None = None, **values: Any) -> None:
+        """The options (see :class:`~replearn.controllers.base.Controller`)."""
+        super().__init__(options, **values)
         self._target: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        if not adaptation > 0:
-            raise ReplearnError(f"adaptation must be > 0; got {adaptation}.")
-        self._gamma1, self._gamma2, self._gamma3 = gamma1, gamma2, gamma3
-        self.adaptation = float(adaptation)
-        self.parameters = parameters
-        self.carry_estimates = _flag(carry_estimates, "carry_estimates")
 
     def reset(self, task: Task) -> None:
         """Resolve gains, the estimated parameters and their initial values."""
         super().reset(task)
-        model = task.model
-        self.free = select_parameters(model, self.parameters)
+        model, o = task.model, self.options
+        self.free = select_parameters(model, o.parameters)
         self.names = [parameter_names(model)[j] for j in self.free]
         self.theta1_nominal = model.parameters
         self.initial = (
@@ -220,20 +236,21 @@ class FlexibleAdaptive(FlexibleNonsingular):
         )
         n, p = model.dof, self.free.size
         g1, g2, g3 = default_gammas(
-            model, task.trajectory, self.free, self.initial[1], self.initial[2], self.adaptation
+            model, task.trajectory, self.free, self.initial[1], self.initial[2], o.adaptation
         )
-        self.gamma1 = g1 if self._gamma1 is None else per_joint(self._gamma1, p, "gamma1")
-        self.gamma2 = g2 if self._gamma2 is None else per_joint(self._gamma2, n, "gamma2")
-        self.gamma3 = g3 if self._gamma3 is None else per_joint(self._gamma3, n, "gamma3")
+        self.gamma1 = g1 if o.gamma1 is None else per_joint(o.gamma1, p, "gamma1")
+        self.gamma2 = g2 if o.gamma2 is None else per_joint(o.gamma2, n, "gamma2")
+        self.gamma3 = g3 if o.gamma3 is None else per_joint(o.gamma3, n, "gamma3")
         self.estimates = tuple(x.copy() for x in self.initial)
 
     def start_trial(self, index: int) -> None:
         """Reset the eps window; start from the initial estimates unless carrying them over."""
         super().start_trial(index)
-        if index == 1 or not self.carry_estimates:
+        if index == 1 or not self.options.carry_estimates:
             self.estimates = tuple(x.copy() for x in self.initial)
         self.trial_start = tuple(x.copy() for x in self.estimates)
-        self._target = self.deflection_target() if self.motor_reference == "deflected" else None
+        deflected = self.options.motor_reference == "deflected"
+        self._target = self.deflection_target() if deflected else None
         steps = self.task.trajectory.steps
         self._history = (
             np.empty((steps + 1, self.free.size)),
@@ -317,7 +334,9 @@ class FlexibleAdaptive(FlexibleNonsingular):
             "estimate_J": end[1].tolist(),
             "estimate_K": end[2].tolist(),
             "estimate_theta1_change": drift,
-            "estimates_carried": bool(self.carry_estimates and not _same(start, self.initial)),
+            "estimates_carried": bool(
+                self.options.carry_estimates and not _same(start, self.initial)
+            ),
         }
         if len(self.names) <= NAMED_IN_SUMMARY:
             summary.update(
@@ -331,14 +350,3 @@ class FlexibleAdaptive(FlexibleNonsingular):
 
 def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
-
-
-def _flag(value: bool | float | str, name: str) -> bool:
-    """A yes/no option from Python (bool) or the command line (1/0, true/false, yes/no)."""
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, (int, float)) and value in (0, 1):
-        return bool(value)
-    if isinstance(value, str) and value.lower() in ("true", "yes", "on", "false", "no", "off"):
-        return value.lower() in ("true", "yes", "on")
-    raise ReplearnError(f"{name} is a yes/no option (true/false or 1/0); got {value!r}.")

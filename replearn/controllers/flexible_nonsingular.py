@@ -30,120 +30,27 @@ left short of q_d by the spring's static deflection g(q)/K while the motor track
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.errors import ReplearnError
+from replearn.controllers.flexible_common import (
+    FlexibleOptions,
+    check_motor_measured,
+    joint_knowledge,
+    link_torque,
+    motor_loop_gain,
+    sliding_errors,
+)
+from replearn.equations import expand
 from replearn.gains import per_joint
+from replearn.options import Gain, joints, number
 from replearn.plants.base import Measurement
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
 
 #: |r_eps| below this (rad/s) counts as the r_eps = 0 branch of (6.25).
 ZERO_R = 1e-12
-
-#: default motor-loop gain Kd = MOTOR_LOOP * J / dt (our choice): with the thesis's
-#: Kd = 5 N m s/rad on J~ = 0.005 kg m^2 at dt = 1 ms, Kd dt / J~ = 1; half of that keeps the
-#: sampled motor loop stable with J up to 4 times smaller than believed.
-MOTOR_LOOP = 0.5
-
-
-def joint_knowledge(
-    task: Task,
-    stiffness: float | Sequence[float] | None,
-    motor_inertia: float | Sequence[float] | None,
-    law: str,
-) -> tuple[np.ndarray, np.ndarray]:
-    """What the law believes K (N m/rad) and J (kg m^2) are, per joint.
-
-    Taken from the constructor options if given, else from ``task.info["stiffness"]`` and
-    ``task.info["motor_inertia"]`` (what the plant's datasheet says; a case sets them).
-
-    Raises:
-        ReplearnError: neither says, with how to give them.
-    """
-    n = task.model.dof
-    out = []
-    for name, value in (("stiffness", stiffness), ("motor_inertia", motor_inertia)):
-        if value is None:
-            value = task.info.get(name)
-        if value is None:
-            raise ReplearnError(
-                f"controller '{law}' needs a value of {name} (K in N m/rad, J in kg m^2) for "
-                f"the flexible joints: pass --gain {name}=VALUE (one, or one per joint) or put "
-                f"'{name}' in the task info."
-            )
-        out.append(per_joint(value, n, name))
-    return out[0], out[1]
-
-
-def motor_loop_gain(
-    kd: float | Sequence[float] | None, motor_inertia: np.ndarray, dt: float
-) -> np.ndarray:
-    """Kd per joint, N m s/rad: ``kd`` if given, else ``MOTOR_LOOP * J / dt``."""
-    if kd is None:
-        return MOTOR_LOOP * motor_inertia / dt
-    return per_joint(kd, motor_inertia.size, "kd")
-
-
-def check_motor_measured(y: Measurement, law: str) -> None:
-    """Raise a ReplearnError if ``y`` has no motor positions and velocities."""
-    if y.motor_q is None or y.motor_v is None:
-        raise ReplearnError(
-            f"controller '{law}' needs the motor positions and velocities of a "
-            "flexible-joint plant; this plant does not measure them."
-        )
-
-
-def sliding_errors(
-    trajectory: Trajectory,
-    i: int,
-    y: Measurement,
-    lambda1: np.ndarray,
-    lambda2: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """v1, v1', r1 = q' - v1 of the link (6.3) and v2', r2 = theta' - v2 of the motor (6.4).
-
-    v1 = q_d' - lambda1 (q - q_d), v2 = q_d' - lambda2 (theta - q_d), at sample i (rad/s,
-    rad/s^2); ``y`` must hold the motor's theta, theta' (:func:`check_motor_measured`).
-    """
-    qd, vd, ad = trajectory.q[i], trajectory.v[i], trajectory.a[i]
-    v1 = vd - lambda1 * (y.q - qd)
-    a1 = ad - lambda1 * (y.v - vd)
-    r1 = y.v - v1
-    v2 = vd - lambda2 * (y.motor_q - qd)
-    a2 = ad - lambda2 * (y.motor_v - vd)
-    r2 = y.motor_v - v2
-    return v1, a1, r1, a2, r2
-
-
-def link_torque(
-    model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray
-) -> np.ndarray:
-    """Y1 theta1 = M(q) v1' + C(q, q') v1 + g(q) of (6.6) on ``model``, N m.
-
-    C(q, q') v1 with the Christoffel C (the one Pinocchio's RNEA holds, for which M' - 2C is
-    skew) by polarisation of RNEA's quadratic velocity term:
-    C(q, a) b = [h(a + b) - h(a - b)] / 4, h(w) = C(q, w) w.
-    """
-    z = np.zeros_like(q)
-    quad = model.inverse_dynamics(q, v + v1, z) - model.inverse_dynamics(q, v - v1, z)
-    return model.inverse_dynamics(q, z, a1) + 0.25 * quad
-
-
-def link_regressor(
-    model: Robot, q: np.ndarray, v: np.ndarray, v1: np.ndarray, a1: np.ndarray
-) -> np.ndarray:
-    """Y1 of (6.6) with Y1 theta = M v1' + C(q, q') v1 + g for Pinocchio's parameters theta.
-
-    (dof, 10 bodies): the joint-torque regressor, polarised as in :func:`link_torque`.
-    """
-    z = np.zeros_like(q)
-    quad = model.regressor(q, v + v1, z) - model.regressor(q, v - v1, z)
-    return model.regressor(q, z, a1) + 0.25 * quad
 
 
 class SlidingWindow:
@@ -181,52 +88,52 @@ class Signals(NamedTuple):
     deflection: np.ndarray  # q - theta, the thesis's q_bar (6.11)
 
 
+@dataclass(frozen=True)
+class FlexibleNonsingularOptions(FlexibleOptions):
+    """The motor error gain and the eps term of the non-singular law (the thesis's ch. 6 values)."""
+
+    owner = "controller 'flexible-nonsingular'"
+
+    lambda2: Gain = joints(
+        1.5, unit="1/s", help="motor error gain lambda2 of r2 = theta' - v2 (the thesis's 1.5; "
+        "0 for motor velocity feedback only, its note b)", equation="(6.4)", low=0.0,
+        low_open=False,
+    )  # fmt: skip
+    alpha: Gain = joints(
+        10.0, unit="1/s", help="eps gain alpha (the thesis's 10)", equation="(6.19)"
+    )
+    delta: float = number(
+        0.08, unit="s", help="the eps window (the thesis's 80 samples of 1 ms)",
+        equation="(6.20)", low=0.0, low_open=True,
+    )  # fmt: skip
+
+
 class FlexibleNonsingular(Controller):
     """The non-singular law (6.29) with du of (6.25): K, J and the link model known.
 
-    Args:
-        kd: motor-loop gain Kd per joint, N m s/rad; default ``MOTOR_LOOP * J / dt``.
-        lambda1: link error gain lambda1 of (6.3), 1/s (the thesis's 2.5).
-        lambda2: motor error gain lambda2 of (6.4), 1/s (the thesis's 1.5; 0 for motor
-            velocity feedback only, see the thesis's note b).
-        alpha: eps gain alpha of (6.19), 1/s (the thesis's 10).
-        delta: eps window delta of (6.20), s (the thesis's 80 samples of 1 ms).
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+    Options: :class:`FlexibleNonsingularOptions` (K and J by default from
+    ``task.info["stiffness"]`` and ``task.info["motor_inertia"]``).
     """
 
     name = "flexible-nonsingular"
     summary = "flexible joints, K and J known: non-singular law with eps (6.16)-(6.25), (6.29)"
     plants = ("flexible",)
-
-    def __init__(
-        self,
-        kd: float | Sequence[float] | None = None,
-        lambda1: float | Sequence[float] = 2.5,
-        lambda2: float | Sequence[float] = 1.5,
-        alpha: float | Sequence[float] = 10.0,
-        delta: float = 0.08,
-        stiffness: float | Sequence[float] | None = None,
-        motor_inertia: float | Sequence[float] | None = None,
-    ) -> None:
-        if not delta > 0:
-            raise ReplearnError(f"delta (the eps window of (6.20)) must be > 0 s; got {delta}.")
-        self._kd, self._lambda1, self._lambda2 = kd, lambda1, lambda2
-        self._alpha, self.delta = alpha, float(delta)
-        self._stiffness, self._motor_inertia = stiffness, motor_inertia
+    equations = expand("(6.1)-(6.4)", "(6.16)-(6.33)")
+    Options = FlexibleNonsingularOptions
+    options: FlexibleNonsingularOptions
 
     def reset(self, task: Task) -> None:
         """Resolve K, J and the gains."""
         super().reset(task)
-        n, dt = task.model.dof, task.dt
+        n, dt, o = task.model.dof, task.dt, self.options
         self.stiffness, self.motor_inertia = joint_knowledge(
-            task, self._stiffness, self._motor_inertia, self.name
+            task, o.stiffness, o.motor_inertia, self.name
         )
-        self.kd = motor_loop_gain(self._kd, self.motor_inertia, dt)
-        self.lambda1 = per_joint(self._lambda1, n, "lambda1")
-        self.lambda2 = per_joint(self._lambda2, n, "lambda2", allow_zero=True)
-        self.alpha = per_joint(self._alpha, n, "alpha")
-        self.window_samples = max(1, int(round(self.delta / dt)))
+        self.kd = motor_loop_gain(o.kd, self.motor_inertia, dt)
+        self.lambda1 = per_joint(o.lambda1, n, "lambda1")
+        self.lambda2 = per_joint(o.lambda2, n, "lambda2", allow_zero=True)
+        self.alpha = per_joint(o.alpha, n, "alpha")
+        self.window_samples = max(1, int(round(o.delta / dt)))
         self._traj = task.trajectory
 
     def start_trial(self, index: int) -> None:

@@ -15,56 +15,55 @@ measured against; expect torque spikes and saturation.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.flexible_nonsingular import (
+from replearn.controllers.flexible_common import (
+    FlexibleOptions,
     check_motor_measured,
     joint_knowledge,
     link_torque,
     motor_loop_gain,
     sliding_errors,
 )
+from replearn.equations import expand
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement
+
+
+@dataclass(frozen=True)
+class FlexibleSingularOptions(FlexibleOptions):
+    """Kd, K, J and lambda1, which is lambda = lambda1 = lambda2 here ((6.10) needs them equal)."""
+
+    owner = "controller 'flexible-singular'"
 
 
 class FlexibleSingular(Controller):
     """The law (6.13)-(6.14): -Kd r2 + J v2' + du with r2' du fixed by (6.14).
 
-    Args:
-        kd: motor-loop gain Kd per joint, N m s/rad; default ``MOTOR_LOOP * J / dt``.
-        lambda1: lambda = lambda1 = lambda2 of (6.3)-(6.4), 1/s (one value: (6.10) needs
-            them equal).
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
+    Options: :class:`FlexibleSingularOptions`; ``lambda1`` is lambda = lambda1 = lambda2 of
+    (6.3)-(6.4).
     """
 
     name = "flexible-singular"
     summary = "flexible joints, K and J known: the singular first law (6.13)-(6.14), reference"
     plants = ("flexible",)
 
-    def __init__(
-        self,
-        kd: float | Sequence[float] | None = None,
-        lambda1: float | Sequence[float] = 2.5,
-        stiffness: float | Sequence[float] | None = None,
-        motor_inertia: float | Sequence[float] | None = None,
-    ) -> None:
-        self._kd, self._lambda = kd, lambda1
-        self._stiffness, self._motor_inertia = stiffness, motor_inertia
+    equations = expand("(6.1)-(6.15)")
+    Options = FlexibleSingularOptions
+    options: FlexibleSingularOptions
 
     def reset(self, task: Task) -> None:
         """Resolve K, J and the gains."""
         super().reset(task)
-        n = task.model.dof
+        n, o = task.model.dof, self.options
         self.stiffness, self.motor_inertia = joint_knowledge(
-            task, self._stiffness, self._motor_inertia, self.name
+            task, o.stiffness, o.motor_inertia, self.name
         )
-        self.kd = motor_loop_gain(self._kd, self.motor_inertia, task.dt)
-        self.lam = per_joint(self._lambda, n, "lambda1")
+        self.kd = motor_loop_gain(o.kd, self.motor_inertia, task.dt)
+        self.lam = per_joint(o.lambda1, n, "lambda1")
         self._traj = task.trajectory
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:

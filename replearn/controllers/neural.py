@@ -44,22 +44,21 @@ What the thesis leaves open, and our choices:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.computed_torque import ComputedTorque
+from replearn.equations import expand
 from replearn.errors import ReplearnError
+from replearn.filters import low_pass
 from replearn.gains import inertia_along, per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
-from replearn.nn.training import check_positive
+from replearn.options import Gain, Options, integer, integers, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
-
-Gain = float | Sequence[float] | None
 
 #: hidden layer widths of the thesis's network N_{6,25,35,2} (section 8.4).
 THESIS_HIDDEN = (25, 35)
@@ -71,29 +70,53 @@ THESIS_HIDDEN = (25, 35)
 DEFAULT_BANDWIDTH = 15.0
 
 
+@dataclass(frozen=True)
+class NeuralOptions(Options):
+    """The network, its training between trials, and the PD of the learning trials."""
+
+    owner = "controller 'neural'"
+
+    hidden: tuple[int, ...] = integers(
+        THESIS_HIDDEN, help="widths of the hidden layers (the network is 3 dof, *hidden, dof)",
+        low=1,
+    )  # fmt: skip
+    method: str = word(
+        "modified", tuple(TRAINERS), help="trainer of replearn.nn: the thesis's modified "
+        "algorithm (7.3), backprop (7.5) or momentum (7.19)",
+    )  # fmt: skip
+    epochs: int = integer(20, help="training epochs after each learning trial", low=1)
+    teacher_epochs: int = integer(60, help="training epochs after the teacher trial", low=1)
+    alpha: float = number(
+        0.3, unit="1", help="step constant of the warm starts (modified method only)",
+        equation="(7.20)", low=0.0,
+    )  # fmt: skip
+    samples: int = integer(1000, help="at most this many samples of a trial are trained on", low=10)
+    smooth: float = number(
+        10.0, unit="Hz", help="cutoff of the zero-phase low-pass of the training data; 0: raw",
+        low=0.0,
+    )  # fmt: skip
+    kp: Gain | None = joints(
+        None, unit="N m/rad", help="PD position gain of the learning trials",
+        auto="bandwidth^2 m_i, m_i the largest inertia along the motion",
+    )  # fmt: skip
+    kd: Gain | None = joints(
+        None, unit="N m s/rad", help="PD velocity gain of the learning trials",
+        auto="2 bandwidth m_i",
+    )  # fmt: skip
+    bandwidth: float = number(
+        DEFAULT_BANDWIDTH, unit="rad/s", help="w of the teacher's gains and of the default PD",
+        equation="(8.7)", low=0.0, low_open=True,
+    )  # fmt: skip
+    seed: int = integer(0, help="seeds the initial weights and the trainers' order", low=0)
+
+
 class NeuralLearning(Controller):
     """u_k = -kp e_k - kd e_k' + N_{k-1}(q_d, q_d', q_d''), N retrained after every trial.
 
     Trial 1 is computed torque (8.8) on the nominal model; N_k is the network after training on
     trial k's (measured q, q', desired q'') -> u (fig. 8.2). See the module docstring for the
-    choices that are ours.
-
-    Args:
-        hidden: widths of the hidden layers; the network is (3 dof, *hidden, dof), the thesis's
-            6-25-35-2 on a two-link arm.
-        method: trainer of :mod:`replearn.nn`: "modified" (the thesis's, section 7.3),
-            "backprop" (7.5) or "momentum" (7.19).
-        epochs: training epochs after each learning trial (warm start).
-        teacher_epochs: training epochs after the teacher trial (from the initial weights).
-        alpha: step constant of (7.20) in the warm starts (modified method only; the first
-            training uses the trainer's default 1).
-        samples: at most this many samples of a trial are trained on (evenly strided).
-        smooth: cutoff (Hz) of the zero-phase low-pass filter applied to the training data;
-            0 trains on the raw measurements.
-        kp, kd: PD gains of the learning trials per joint (N m/rad, N m s/rad); default
-            w^2 m_i and 2 w m_i, m_i the largest inertia joint i sees along the motion.
-        bandwidth: w of the teacher's gains (8.7) and of the default PD gains, rad/s.
-        seed: seeds the initial weights and the trainers' visiting order.
+    choices that are ours. Options: :class:`NeuralOptions` (the thesis's 6-25-35-2 network
+    on a two-link arm by default; the first training uses the trainer's default alpha 1).
     """
 
     name = "neural"
@@ -103,50 +126,29 @@ class NeuralLearning(Controller):
         "inverse-dynamics feedforward retrained after each trial (figs. 8.1-8.2, ch. 7)"
     )
 
-    def __init__(
-        self,
-        hidden: Sequence[int] | int = THESIS_HIDDEN,
-        method: str = "modified",
-        epochs: int = 20,
-        teacher_epochs: int = 60,
-        alpha: float = 0.3,
-        samples: int = 1000,
-        smooth: float = 10.0,
-        kp: Gain = None,
-        kd: Gain = None,
-        bandwidth: float = DEFAULT_BANDWIDTH,
-        seed: int = 0,
-    ) -> None:
-        self.hidden = _widths(hidden)
-        if method not in TRAINERS:
-            raise ReplearnError(
-                f"unknown training method {method!r}; use one of {', '.join(TRAINERS)}"
-            )
-        self.method = method
-        self.epochs = _count("epochs", epochs)
-        self.teacher_epochs = _count("teacher_epochs", teacher_epochs)
-        self.samples = _count("samples", samples, minimum=10)
-        self.alpha = check_positive("alpha", alpha, allow_zero=True)
-        self.smooth = check_positive("smooth", smooth, allow_zero=True)
-        self.bandwidth = check_positive("bandwidth", bandwidth)
-        self.seed = _count("seed", seed, minimum=0)
-        self._kp, self._kd = kp, kd
-        self.teacher = ComputedTorque(bandwidth=self.bandwidth)
+    equations = expand("(8.5)-(8.8)", "(7.20)")
+    Options = NeuralOptions
+    options: NeuralOptions
+
+    def __init__(self, options: NeuralOptions | None = None, **values: Any) -> None:
+        """The options (see :class:`~replearn.controllers.base.Controller`) and the teacher."""
+        super().__init__(options, **values)
+        self.teacher: Controller = ComputedTorque(bandwidth=self.options.bandwidth)
 
     def reset(self, task: Task) -> None:
         """New network, gains against the model, the desired inputs of the network."""
         super().reset(task)
-        tr, n = task.trajectory, task.model.dof
-        w, inertia = self.bandwidth, inertia_along(task.model, tr.q)
-        self.kp = w * w * inertia if self._kp is None else per_joint(self._kp, n, "kp")
-        self.kd = 2 * w * inertia if self._kd is None else per_joint(self._kd, n, "kd")
+        tr, n, o = task.trajectory, task.model.dof, self.options
+        w, inertia = o.bandwidth, inertia_along(task.model, tr.q)
+        self.kp = w * w * inertia if o.kp is None else per_joint(o.kp, n, "kp")
+        self.kd = 2 * w * inertia if o.kd is None else per_joint(o.kd, n, "kd")
         self.teacher.reset(task)
-        if self.smooth and self.smooth >= 0.5 / tr.dt:
+        if o.smooth and o.smooth >= 0.5 / tr.dt:
             raise ReplearnError(
-                f"smooth = {self.smooth} Hz is at or above the Nyquist frequency "
+                f"smooth = {o.smooth} Hz is at or above the Nyquist frequency "
                 f"{0.5 / tr.dt:g} Hz of dt = {tr.dt:g} s; give a lower cutoff, or 0 for none"
             )
-        self.network = Network((3 * n, *self.hidden, n), seed=self.seed)
+        self.network = Network((3 * n, *o.hidden, n), seed=o.seed)
         self.trained = False
         self.last_report: TrainReport | None = None
         self.trainings = 0
@@ -173,15 +175,15 @@ class NeuralLearning(Controller):
     def learn(self, trial: Trial) -> None:
         """Retrain the network on the trial's (measured q, q', desired q'') -> u (fig. 8.2)."""
         X, Y = self.training_data(trial)
-        first = not self.trained
-        options: dict[str, Any] = {
-            "method": self.method,
-            "epochs": self.teacher_epochs if first else self.epochs,
-            "seed": self.seed + self.trainings,
+        first, o = not self.trained, self.options
+        settings: dict[str, Any] = {
+            "method": o.method,
+            "epochs": o.teacher_epochs if first else o.epochs,
+            "seed": o.seed + self.trainings,
         }
-        if self.method == "modified" and not first:
-            options["alpha"] = self.alpha
-        self.last_report = train(self.network, X, Y, **options)
+        if o.method == "modified" and not first:
+            settings["alpha"] = o.alpha
+        self.last_report = train(self.network, X, Y, **settings)
         self.trained = True
         self.trainings += 1
 
@@ -204,13 +206,13 @@ class NeuralLearning(Controller):
         """
         steps = trial.u.shape[0]
         x = x[:steps]
-        if self.smooth:
-            x = low_pass(x, self.smooth, trial.desired.dt)
+        if self.options.smooth:
+            x = low_pass(x, self.options.smooth, trial.desired.dt)
         return x[:: self.stride(steps)]
 
     def stride(self, steps: int) -> int:
         """Every how many samples of a trial of ``steps`` the training data keep one."""
-        return max(1, math.ceil(steps / self.samples))
+        return max(1, math.ceil(steps / self.options.samples))
 
     def record(self) -> dict[str, Any]:
         """Per trial: where the feedforward came from and how well its network fits."""
@@ -231,41 +233,3 @@ class NeuralLearning(Controller):
 def network_inputs(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
     """The network's input rows [q, q', q''], (samples, 3 dof)."""
     return np.hstack([q, v, a])
-
-
-def low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
-    """Zero-phase 2nd-order Butterworth low-pass of each column of x (run both ways).
-
-    Args:
-        x: (samples, channels) signals sampled every dt.
-        cutoff: -3 dB frequency of one pass, Hz (below the Nyquist frequency 1 / (2 dt)).
-        dt: sample time, s.
-    """
-    b, a = butter(2, cutoff * 2.0 * dt)
-    # The signal is extended by its odd reflection at both ends over one period of the
-    # cutoff (scipy's default, 6 samples, leaves edge transients of a few % of the signal).
-    padlen = min(math.ceil(1.0 / (cutoff * dt)), x.shape[0] - 1)
-    return filtfilt(b, a, x, axis=0, padlen=padlen)
-
-
-def _widths(hidden: Sequence[int] | int) -> tuple[int, ...]:
-    items = [hidden] if isinstance(hidden, (int, float)) else list(hidden)
-    try:
-        widths = tuple(int(h) for h in items)
-        whole = all(float(h) == int(h) for h in items)
-    except (TypeError, ValueError):
-        whole = False
-    if not whole or not widths or min(widths) < 1:
-        raise ReplearnError(
-            f"hidden = {hidden!r} must be one or more positive whole layer widths, "
-            "e.g. hidden=(25, 35) (--gain hidden=25,35)"
-        )
-    return widths
-
-
-def _count(name: str, value: Any, minimum: int = 1) -> int:
-    # The command line gives numbers as floats: 20.0 is accepted as 20.
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    if not ok or not math.isfinite(value) or value != int(value) or value < minimum:
-        raise ReplearnError(f"{name} = {value!r} must be a whole number >= {minimum}")
-    return int(value)

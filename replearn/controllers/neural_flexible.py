@@ -54,22 +54,22 @@ Readings and choices (the thesis does not say):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.flexible_nonsingular import joint_knowledge
-from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning
+from replearn.controllers.flexible_common import JointKnowledgeOptions, joint_knowledge
+from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning, NeuralOptions
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.gains import inertia_along, per_joint
 from replearn.nn import Network
+from replearn.options import Gain, integers, joints, number
 from replearn.plants.base import Measurement
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
-
-Gain = float | Sequence[float] | None
 
 #: hidden layer widths of the thesis's network N_{8,20,40,2} (section 10.4).
 THESIS_HIDDEN = (20, 40)
@@ -111,7 +111,7 @@ class FlexibleTeacher(Controller):
         self,
         stiffness: np.ndarray,
         motor_inertia: np.ndarray,
-        kv: Gain = None,
+        kv: Gain | None = None,
         bandwidth: float = DEFAULT_BANDWIDTH,
     ) -> None:
         self.stiffness = np.asarray(stiffness, float)
@@ -143,24 +143,35 @@ class FlexibleTeacher(Controller):
         return fb, ff
 
 
+@dataclass(frozen=True)
+class NeuralFlexibleOptions(NeuralOptions, JointKnowledgeOptions):
+    """The ch. 8 law's options (the thesis's 8-20-40-2 network, data filtered at 5 Hz), K, J, Kv.
+
+    ``kp`` and ``kd`` default to w^2 (M~_ii + J_i) and 2 w (M~_ii + J_i), M~_ii the largest
+    along the motion; ``bandwidth`` is also the teacher's w.
+    """
+
+    owner = "controller 'neural-flexible'"
+
+    hidden: tuple[int, ...] = integers(
+        THESIS_HIDDEN, help="widths of the hidden layers (the network is 4 dof, *hidden, dof)",
+        low=1,
+    )  # fmt: skip
+    smooth: float = number(
+        5.0, unit="Hz", help="cutoff of the zero-phase low-pass of the training data; 0: raw",
+        low=0.0,
+    )  # fmt: skip
+    kv: Gain | None = joints(
+        None, unit="N m s/rad", help="spring damping Kv, in every trial", equation="(10.2)",
+        low=0.0, low_open=False, auto="spring_damping(): 2 sqrt(K J), at most 0.5 J / dt",
+    )  # fmt: skip
+
+
 class NeuralFlexible(NeuralLearning):
     """u_k = N_{k-1}(q_d, q_d', q2_d', q_d'') - kp e - kd e' + Kv (q1' - q2') (fig. 10.1).
 
     Trial 1 is the teacher (10.2)-(10.3). See the module docstring for our choices.
-
-    Args:
-        hidden: widths of the hidden layers; the network is (4 dof, *hidden, dof), the thesis's
-            8-20-40-2 on a two-link arm.
-        stiffness: K per joint, N m/rad; default ``task.info["stiffness"]``.
-        motor_inertia: J per joint, kg m^2; default ``task.info["motor_inertia"]``.
-        kv: Kv of (10.2) per joint, N m s/rad, in every trial; default :func:`spring_damping`.
-        kp, kd: PD gains of the learning trials per joint (N m/rad, N m s/rad); default
-            w^2 (M~_ii + J_i) and 2 w (M~_ii + J_i), M~_ii the largest along the motion.
-        smooth: cutoff (Hz) of the training data's low-pass filter (5 Hz here, see the module
-            docstring); 0 trains on the raw measurements.
-        method, epochs, teacher_epochs, alpha, samples, bandwidth, seed: as
-            :class:`~replearn.controllers.neural.NeuralLearning` (``bandwidth`` is also the
-            teacher's w).
+    Options: :class:`NeuralFlexibleOptions`.
     """
 
     name = "neural-flexible"
@@ -170,45 +181,24 @@ class NeuralFlexible(NeuralLearning):
     )
     plants = ("flexible",)
 
-    def __init__(
-        self,
-        hidden: Sequence[int] | int = THESIS_HIDDEN,
-        method: str = "modified",
-        epochs: int = 20,
-        teacher_epochs: int = 60,
-        alpha: float = 0.3,
-        samples: int = 1000,
-        smooth: float = 5.0,
-        kp: Gain = None,
-        kd: Gain = None,
-        kv: Gain = None,
-        bandwidth: float = DEFAULT_BANDWIDTH,
-        stiffness: Gain = None,
-        motor_inertia: Gain = None,
-        seed: int = 0,
-    ) -> None:
-        super().__init__(
-            hidden=hidden, method=method, epochs=epochs, teacher_epochs=teacher_epochs,
-            alpha=alpha, samples=samples, smooth=smooth, kp=kp, kd=kd, bandwidth=bandwidth,
-            seed=seed,
-        )  # fmt: skip
-        self._kv, self._stiffness, self._motor_inertia = kv, stiffness, motor_inertia
+    equations = expand("(10.1)-(10.6)")
+    Options = NeuralFlexibleOptions
+    options: NeuralFlexibleOptions
 
     def reset(self, task: Task) -> None:
         """As the ch. 8 law, with the motor velocity input, the spring damping and (10.2)."""
-        stiffness, motor_inertia = joint_knowledge(
-            task, self._stiffness, self._motor_inertia, self.name
-        )
-        self.teacher = FlexibleTeacher(stiffness, motor_inertia, self._kv, self.bandwidth)
+        o = self.options
+        stiffness, motor_inertia = joint_knowledge(task, o.stiffness, o.motor_inertia, self.name)
+        self.teacher = FlexibleTeacher(stiffness, motor_inertia, o.kv, o.bandwidth)
         super().reset(task)
         tr, model, n = task.trajectory, task.model, task.model.dof
         self.stiffness, self.motor_inertia = stiffness, motor_inertia
         self.kv = self.teacher.kv
         # The PD sees the links and the motors together (the rigid limit M + J), as (10.3).
-        w, inertia = self.bandwidth, inertia_along(model, tr.q) + motor_inertia
-        self.kp = w * w * inertia if self._kp is None else self.kp
-        self.kd = 2 * w * inertia if self._kd is None else self.kd
-        self.network = Network((4 * n, *self.hidden, n), seed=self.seed)
+        w, inertia = o.bandwidth, inertia_along(model, tr.q) + motor_inertia
+        self.kp = w * w * inertia if o.kp is None else self.kp
+        self.kd = 2 * w * inertia if o.kd is None else self.kd
+        self.network = Network((4 * n, *o.hidden, n), seed=o.seed)
         self.motor_velocity_desired = desired_motor_velocity(model, tr, stiffness)
         # q_d' - q2_d': the spring damping acts on the deflection rate's departure from it.
         self.deflection_rate = tr.v - self.motor_velocity_desired

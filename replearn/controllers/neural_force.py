@@ -22,41 +22,46 @@ the other training data (see :mod:`replearn.controllers.neural`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from replearn.controllers.base import Task
-from replearn.controllers.neural import (
-    DEFAULT_BANDWIDTH,
-    THESIS_HIDDEN,
-    NeuralLearning,
-)
+from replearn.controllers.neural import NeuralLearning, NeuralOptions
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.nn import Network
+from replearn.options import number
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
 
-Gain = float | Sequence[float] | None
-
 #: smallest scale of the network's force input, N (for a desired force of 0).
 FORCE_SCALE_FLOOR = 1.0
+
+
+@dataclass(frozen=True)
+class NeuralForceOptions(NeuralOptions):
+    """The ch. 8 law's options and the force gains; ``bandwidth`` is also the teacher's w."""
+
+    owner = "controller 'neural-force'"
+
+    kf: float | None = number(
+        None, unit="N/N", help="P force gain along the wall's normal, a finite gain >= 0",
+        equation="(9.16)", low=0.0, auto="force_gain() with the PD's damping along the normal",
+    )  # fmt: skip
+    teacher_kf: float | None = number(
+        None, unit="N/N", help="the teacher's force gain (its kf, >= -1)", equation="(9.16)",
+        low=-1.0, auto="force_gain()",
+    )  # fmt: skip
 
 
 class NeuralForce(NeuralLearning):
     """u_k = N_{k-1}(q_d, q_d', q_d'', F_d) - kp e - kd e' + J^T n kf (F_d - F) (fig. 9.2).
 
     Trial 1 is the task-space teacher (9.16). See the module docstring for our choices.
-
-    Args:
-        kf: P force gain along the wall's normal, N/N; default
-            :func:`~replearn.controllers.task_space_teacher.force_gain`.
-        teacher_kf: the teacher's force gain (its ``kf``); default the same rule.
-        hidden, method, epochs, teacher_epochs, alpha, samples, smooth, kp, kd, bandwidth,
-            seed: as :class:`~replearn.controllers.neural.NeuralLearning`; ``bandwidth`` is
-            also the teacher's task-space w, rad/s.
+    Options: :class:`NeuralForceOptions`.
     """
 
     name = "neural-force"
@@ -66,31 +71,15 @@ class NeuralForce(NeuralLearning):
     )
     plants = ("contact",)
 
-    def __init__(
-        self,
-        hidden: Sequence[int] | int = THESIS_HIDDEN,
-        method: str = "modified",
-        epochs: int = 20,
-        teacher_epochs: int = 60,
-        alpha: float = 0.3,
-        samples: int = 1000,
-        smooth: float = 10.0,
-        kp: Gain = None,
-        kd: Gain = None,
-        kf: float | None = None,
-        bandwidth: float = DEFAULT_BANDWIDTH,
-        teacher_kf: float | None = None,
-        seed: int = 0,
-    ) -> None:
-        super().__init__(
-            hidden=hidden, method=method, epochs=epochs, teacher_epochs=teacher_epochs,
-            alpha=alpha, samples=samples, smooth=smooth, kp=kp, kd=kd, bandwidth=bandwidth,
-            seed=seed,
-        )  # fmt: skip
-        if kf is not None and not 0 <= kf < np.inf:
-            raise ReplearnError(f"kf = {kf!r} must be a finite force gain >= 0 (N per N).")
-        self._kf = kf
-        self.teacher = TaskSpaceTeacher(bandwidth=self.bandwidth, kf=teacher_kf)
+    equations = expand("(9.6)-(9.16)")
+    Options = NeuralForceOptions
+    options: NeuralForceOptions
+
+    def __init__(self, options: NeuralForceOptions | None = None, **values: Any) -> None:
+        """The options and the task-space teacher."""
+        super().__init__(options, **values)
+        o = self.options
+        self.teacher = TaskSpaceTeacher(bandwidth=o.bandwidth, kf=o.teacher_kf)
 
     def reset(self, task: Task) -> None:
         """As the ch. 8 law, with the force input, the force gain and the task-space teacher."""
@@ -104,11 +93,11 @@ class NeuralForce(NeuralLearning):
         self.wall = task.info["wall"]
         self.frame = str(task.info.get("frame") or model.ee_frame)
         self.force_desired = np.asarray(task.force, float)[:, :1]
-        self.network = Network((3 * n + 1, *self.hidden, n), seed=self.seed)
+        self.network = Network((3 * n + 1, *self.options.hidden, n), seed=self.options.seed)
         self.desired_inputs = np.hstack([self.desired_inputs, self.force_desired[:-1]])
         self.force_scale = max(float(np.max(np.abs(self.force_desired))), FORCE_SCALE_FLOOR)
-        if self._kf is not None:
-            self.kf = float(self._kf)
+        if self.options.kf is not None:
+            self.kf = float(self.options.kf)
         else:
             # The damping the joint PD gives along the normal: n^T J^-T kd J^-1 n.
             Jn = self.wall.normal @ model.frame_jacobian(tr.q[0], self.frame)[:3]

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
+from replearn.equations import expand
 from replearn.gains import default_pd, per_joint
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
@@ -31,11 +32,12 @@ class PDOptions(Options):
 
 
 class PD(Controller):
-    """u = -kp e - kd e', with e = q - q_d; nothing is learned."""
+    """u = -kp e - kd e', with e = q - q_d (the feedback T_i of (2.16)); nothing is learned."""
 
     name = "pd"
     plants = ("rigid", "contact")
     summary = "PD feedback only, no learning (reference)"
+    equations = expand("(2.16)")
     Options = PDOptions
     options: PDOptions
 

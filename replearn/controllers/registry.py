@@ -9,7 +9,6 @@ from typing import Any
 
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
-from replearn.options import Options
 
 _SKIP = {"base", "registry"}
 
@@ -54,15 +53,4 @@ def make_controller(name: str, plant: str | None = None, **options: Any) -> Cont
     cls = classes[name]
     if plant is not None and plant not in cls.plants and plant in cls.variants:
         cls = classes[cls.variants[plant]]
-    if cls.Options is not Options:
-        return cls(cls.Options.from_mapping(options))
-    # TRANSITIONAL: laws not yet converted to an Options dataclass.
-    params = inspect.signature(cls.__init__).parameters
-    unknown = [k for k in options if k not in params]
-    if unknown:
-        takes = [p for p in params if p != "self"]
-        raise ReplearnError(
-            f"controller '{name}' has no option {', '.join(unknown)}; it takes: "
-            f"{', '.join(takes) or 'nothing'}."
-        )
-    return cls(**options)
+    return cls(cls.Options.from_mapping(options))

@@ -29,11 +29,15 @@ and F = F_e + D f + H (9.16) turns it into X'' = f (9.15), with f the PD acceler
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
+from replearn.options import Options, number
 from replearn.plants.base import Measurement
 from replearn.plants.contact import normal_mass
 from replearn.robot import Robot
@@ -57,46 +61,51 @@ def force_gain(damping: float, stiffness: float, dt: float) -> float:
     return float(min(1.0, damping / (stiffness * dt)))
 
 
+@dataclass(frozen=True)
+class TaskSpaceOptions(Options):
+    """The task-space PD (8.7) of f and the force feedback gain of (9.16)."""
+
+    owner = "controller 'task-space'"
+
+    kp: float | None = number(
+        None, unit="1/s^2", help="task-space position gain (acceleration per m)",
+        equation="(9.15)", low=0.0, low_open=True, auto="bandwidth^2",
+    )  # fmt: skip
+    kv: float | None = number(
+        None, unit="1/s", help="task-space velocity gain", equation="(9.15)", low=0.0,
+        low_open=True, auto="2 bandwidth (critically damped, (8.7))",
+    )  # fmt: skip
+    kf: float | None = number(
+        None, unit="N/N", help="force feedback gain along the wall's normal, >= -1 (-1 "
+        "compensates the measured force, as (9.16) prints)", equation="(9.16)", low=-1.0,
+        auto="force_gain(): at most 1, damped at dt",
+    )  # fmt: skip
+    bandwidth: float = number(10.0, unit="rad/s", help="w", low=0.0, low_open=True)
+
+
 class TaskSpaceTeacher(Controller):
     """u = J^T (D f + H + n (F_d + kf (F_d - F))) (9.16), on the nominal model.
 
     The feedforward part is the law at the desired acceleration and force (f = X_d'',
     F = F_d); the feedback part is the PD of f and the force feedback.
-
-    Args:
-        kp: task-space position gain, 1/s^2 (acceleration per m); default w^2.
-        kv: task-space velocity gain, 1/s; default 2 w (critically damped, (8.7)).
-        kf: force feedback gain (N per N of error) along the wall's normal; -1 compensates
-            the measured force as (9.16) prints; default :func:`force_gain` (at most 1).
-        bandwidth: w, rad/s.
+    Options: :class:`TaskSpaceOptions`.
     """
 
     name = "task-space"
     summary = "task-space inverse dynamics with force feedback, nominal model (9.8)-(9.16)"
     plants = ("contact", "rigid")
 
-    def __init__(
-        self,
-        kp: float | None = None,
-        kv: float | None = None,
-        kf: float | None = None,
-        bandwidth: float = 10.0,
-    ) -> None:
-        if not 0 < bandwidth < np.inf:
-            raise ReplearnError(f"bandwidth must be > 0 rad/s; got {bandwidth}.")
-        if kf is not None and not -1 <= kf < np.inf:
-            raise ReplearnError(
-                f"kf must be >= -1 (-1 compensates the measured force, (9.16)); got {kf}."
-            )
-        self._kp, self._kv, self._kf, self.bandwidth = kp, kv, kf, float(bandwidth)
+    equations = expand("(9.6)-(9.16)")
+    Options = TaskSpaceOptions
+    options: TaskSpaceOptions
 
     def reset(self, task: Task) -> None:
         """Task directions, gains, and the desired X, X', X'' and force along the motion."""
         super().reset(task)
-        model, tr = task.model, task.trajectory
-        w = self.bandwidth
-        self.kp = float(per_joint(w**2 if self._kp is None else self._kp, 1, "kp")[0])
-        self.kv = float(per_joint(2 * w if self._kv is None else self._kv, 1, "kv")[0])
+        model, tr, o = task.model, task.trajectory, self.options
+        w = o.bandwidth
+        self.kp = float(per_joint(w**2 if o.kp is None else o.kp, 1, "kp")[0])
+        self.kv = float(per_joint(2 * w if o.kv is None else o.kv, 1, "kv")[0])
         self.frame = str(task.info.get("frame") or model.ee_frame)
         self.E = task_directions(model, self.frame, tr.q[0])
         m = self.E.shape[1]
@@ -108,8 +117,8 @@ class TaskSpaceTeacher(Controller):
                 f"{np.round(wall.normal, 3).tolist()} (it moves in "
                 f"{np.round(self.E.T, 3).tolist()}); put the wall across its motion."
             )
-        if self._kf is not None:
-            self.kf = float(self._kf)
+        if o.kf is not None:
+            self.kf = float(o.kf)
         elif wall is None:
             self.kf = 0.0
         else:
