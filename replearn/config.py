@@ -230,8 +230,6 @@ class RunConfig(Options):
         from replearn.controllers.registry import controller_class
 
         law = controller_class(self.controller, plant_type(self.plant.kind))
-        if law.Options is Options:  # TRANSITIONAL: a law without its options dataclass yet
-            return Options()
         return law.Options.from_mapping(self.gains)
 
     # -- JSON and TOML -----------------------------------------------------------------------

@@ -591,5 +591,3 @@ class Stacked(Constraint):
     def describe(self) -> str:
         """The parts."""
         return " and ".join(c.describe() for c in self.parts)
-
-

@@ -114,9 +114,7 @@ def thesis_setup(robot: Robot | None = None, stiffness: float = STIFFNESS, dt: f
 def table_setup(robot: Robot, stiffness: float = STIFFNESS, dt: float = DT) -> Setup:
     """A table :data:`TABLE_DROP` under the hand's reference position, pressed with 10 N."""
     z = robot.frame_position(robot.reference)[2] - TABLE_DROP
-    return wall_setup(
-        robot, f"z<{z:.4f}:k={stiffness:g}", force=FORCE, duration=DURATION, dt=dt
-    )
+    return wall_setup(robot, f"z<{z:.4f}:k={stiffness:g}", force=FORCE, duration=DURATION, dt=dt)
 
 
 def case_setup(robot: Robot, stiffness: float) -> Setup:

@@ -1,29 +1,54 @@
-"""Every controller by its name, found by scanning this package (one law per module)."""
+"""Every controller by its name: the laws of this package (one per module) and registered ones."""
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import inspect
 import pkgutil
-from typing import Any
+from pathlib import Path
+from typing import Any, TypeVar
 
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
-from replearn.options import Options
 from replearn.plants.base import Plant
 
-_SKIP = {"base", "registry"}
+_SKIP = {"base", "registry", "matrix"}
+#: laws registered from outside the package (:func:`register`), by name.
+_REGISTERED: dict[str, type[Controller]] = {}
+
+C = TypeVar("C", bound=type[Controller])
+
+
+def register(cls: C) -> C:
+    """Make a law of your own known by its ``name`` (``--controller``, ``replearn.run``).
+
+    Use it as a class decorator. A law in a module of ``replearn/controllers/`` is found
+    without it.
+
+    Raises:
+        ReplearnError: the class is no concrete Controller, has no name, or its name is
+            taken by another law.
+    """
+    if not (inspect.isclass(cls) and issubclass(cls, Controller)) or inspect.isabstract(cls):
+        raise ReplearnError(f"register takes a concrete Controller class; got {cls!r}.")
+    name = getattr(cls, "name", None)
+    if not name:
+        raise ReplearnError(f"{cls.__name__} needs a class attribute name (its --controller).")
+    taken = controller_classes().get(name)
+    if taken is not None and taken is not cls and taken.__qualname__ != cls.__qualname__:
+        raise ReplearnError(f"a controller named '{name}' exists already ({taken.__name__}).")
+    _REGISTERED[name] = cls
+    return cls
 
 
 def controller_classes() -> dict[str, type[Controller]]:
-    """Name -> class for every concrete controller in replearn.controllers."""
-    import replearn.controllers as package
-
+    """Name -> class for every concrete controller: this package's and registered ones."""
     found: dict[str, type[Controller]] = {}
-    for info in pkgutil.iter_modules(package.__path__):
+    for info in pkgutil.iter_modules([str(Path(__file__).parent)]):
         if info.name in _SKIP or info.name.startswith("_"):
             continue
-        module = importlib.import_module(f"{package.__name__}.{info.name}")
+        module = importlib.import_module(f"replearn.controllers.{info.name}")
         for obj in vars(module).values():
             if (
                 inspect.isclass(obj)
@@ -33,6 +58,7 @@ def controller_classes() -> dict[str, type[Controller]]:
                 and getattr(obj, "name", None)
             ):
                 found[obj.name] = obj
+    found.update(_REGISTERED)
     return dict(sorted(found.items()))
 
 
@@ -47,9 +73,7 @@ def controller_class(name: str, plant: Plant | type[Plant] | None = None) -> typ
     """
     classes = controller_classes()
     if name not in classes:
-        import difflib
-
-        close = difflib.get_close_matches(name, list(classes), n=3)
+        close = difflib.get_close_matches(str(name), list(classes), n=3)
         hint = f" Did you mean {', '.join(close)}?" if close else ""
         raise ReplearnError(f"unknown controller '{name}'.{hint} Known: {', '.join(classes)}.")
     cls = classes[name]
@@ -73,15 +97,4 @@ def make_controller(
         ReplearnError: unknown name (with the known ones), or an option it does not take.
     """
     cls = controller_class(name, plant)
-    if cls.Options is not Options:
-        return cls(cls.Options.from_mapping(options))
-    # TRANSITIONAL: laws not yet converted to an Options dataclass.
-    params = inspect.signature(cls.__init__).parameters
-    unknown = [k for k in options if k not in params]
-    if unknown:
-        takes = [p for p in params if p != "self"]
-        raise ReplearnError(
-            f"controller '{name}' has no option {', '.join(unknown)}; it takes: "
-            f"{', '.join(takes) or 'nothing'}."
-        )
-    return cls(**options)
+    return cls(cls.Options.from_mapping(options))

@@ -196,9 +196,7 @@ def parse_wall(text: str) -> tuple[Wall, str | None]:
     return Wall(point, normal, stiffness[0], damping[0]), options.get("frame")
 
 
-def parse_flexible(
-    text: str, dof: int | None
-) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+def parse_flexible(text: str, dof: int | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Stiffness, motor inertia (None if not given) and damping from ``--flexible`` text.
 
     Syntax (:data:`FLEXIBLE_FORMS`): ``K``, ``K,J`` or ``K,J,D``, each field one number for
