@@ -365,7 +365,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     json_path = _check_output(args.json, "--json")
     _check_output(args.plot, "--plot", (".png", ".svg"))
-    _check_output(args.html, "--html", (".html", ".htm"))
+    _check_output(args.html, "--html", (".html",))
 
     def save(history: Any) -> None:
         if json_path is not None:
@@ -401,7 +401,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     json_path = _check_output(args.json, "--json")
     _check_output(args.plot, "--plot", (".png", ".svg"))
-    _check_output(args.html, "--html", (".html", ".htm"))
+    _check_output(args.html, "--html", (".html",))
     kwargs: dict[str, Any] = {"progress": _ProgressBar(args.case, args.quiet)}
     if args.robot is not None:
         if not args.robot.strip():
@@ -442,8 +442,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         return 0
     if args.name is None:
         for name, cls in classes.items():
-            eqs = f"  {' '.join(cls.equations)}" if cls.equations else ""
-            print(f"{name:<22} {cls.summary}{eqs}")
+            print(f"{name:<22} {cls.summary}")
         return 0
     from replearn.controllers.registry import controller_class
 

@@ -27,6 +27,9 @@ from replearn.errors import ReplearnWarning
 from replearn.viz import export_html, serve
 from replearn.viz.meshcat_view import build_scene, robot_geometry
 
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 CHROMIUM = Path("/usr/bin/chromium")
 # Tried here: WebGL draws with all of these (the swiftshader ones are what make it work
 # without a GPU on other machines); the rest keep the browser off the network.

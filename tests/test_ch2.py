@@ -2,9 +2,14 @@
 
 import json
 
+import pytest
+
 from replearn.cases import case
 from replearn.cases.ch2 import BAR, SURVEY_LAWS
 from replearn.cli import main
+
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
 
 
 def test_one_run_and_one_claim_per_law_computed_from_it():

@@ -19,6 +19,9 @@ from replearn.cases.ch4 import (
 )
 from replearn.cli import main
 
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module", params=[None, "panda", "ur5"], ids=["two_link_ch4", "panda", "ur5"])
 def result(request):

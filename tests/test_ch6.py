@@ -27,6 +27,9 @@ from replearn.controllers.flexible_adaptive import FlexibleAdaptive
 from replearn.errors import ReplearnError
 from replearn.loading import load_robot
 
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def result():

@@ -14,6 +14,9 @@ from replearn.cases import case
 from replearn.cases.ch8 import FALL_FACTOR, FLOOR_FACTOR, arm, claims, noise_floor, reproduce
 from replearn.cli import main
 
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def result():

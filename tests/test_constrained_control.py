@@ -197,6 +197,7 @@ def result():
 
 
 @pytest.mark.parametrize("name", [THESIS, OFFSET, PANDA])
+@pytest.mark.slow
 def test_after_10_trials_force_velocity_and_position_errors_are_about_10_percent(result, name):
     h = result.runs[name]
     assert len(h) == 10 and h.duration == 2.0 and h.dt == 1e-3
@@ -208,6 +209,7 @@ def test_after_10_trials_force_velocity_and_position_errors_are_about_10_percent
 
 
 @pytest.mark.parametrize("name", [THESIS, OFFSET, PANDA])
+@pytest.mark.slow
 def test_average_force_error_falls_and_the_constraint_holds(result, name):
     h = result.runs[name]
     force = h.series("mean_abs_force_error")
@@ -215,6 +217,7 @@ def test_average_force_error_falls_and_the_constraint_holds(result, name):
     assert max(t.extras["summary"]["max_abs_phi"] for t in h) < PHI_BOUND
 
 
+@pytest.mark.slow
 def test_the_cases_are_what_they_say(result, arm):
     thesis_run, offset_run, panda_run = (result.runs[n] for n in (THESIS, OFFSET, PANDA))
     assert thesis_run.info["gains"]["kd"] == [10.0, 5.0]
@@ -229,6 +232,7 @@ def test_the_cases_are_what_they_say(result, arm):
     assert np.allclose(panda_run[0].force_desired, 10.0)
 
 
+@pytest.mark.slow
 def test_every_claim_holds_and_the_json_has_the_per_trial_figures(result):
     assert len(result.claims) == 15
     assert all(c.holds for c in result.claims), result.report()
@@ -241,6 +245,7 @@ def test_every_claim_holds_and_the_json_has_the_per_trial_figures(result):
     json.dumps(data)
 
 
+@pytest.mark.slow
 def test_cli_reproduce_ch5(tmp_path, capsys):
     out = tmp_path / "ch5.json"
     assert main(["reproduce", "ch5", "--trials", "2", "--json", str(out), "--quiet"]) == 0

@@ -147,6 +147,7 @@ def case():
     return ch10.reproduce()
 
 
+@pytest.mark.slow
 def test_ch10_error_after_8_learning_trials(case):
     """The issue's bar: RMS link error after 8 learning trials <= 10 % of the teacher's.
 
@@ -165,6 +166,7 @@ def test_ch10_error_after_8_learning_trials(case):
     assert panda[-1] <= ch10.CONVERGED_FRACTION * panda[0]
 
 
+@pytest.mark.slow
 def test_ch10_claims_and_json(case):
     falls = case.claims[0]
     assert falls.holds, falls

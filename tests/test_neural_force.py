@@ -162,6 +162,7 @@ def case():
     return ch9.reproduce()
 
 
+@pytest.mark.slow
 def test_ch9_force_error_falls_across_trials(case):
     """The mean |f - 10 N| over the contact phase falls from trial to trial."""
     f = case.runs["thesis"].series("mean_abs_force_error")
@@ -172,6 +173,7 @@ def test_ch9_force_error_falls_across_trials(case):
     assert first.holds, first
 
 
+@pytest.mark.slow
 def test_ch9_stiffness_boundary(case):
     """A stiff enough wall stops the learning: the sweep finds where."""
     sweep = next(c for c in case.claims if c.claim.startswith("(9.5)"))
@@ -183,6 +185,7 @@ def test_ch9_stiffness_boundary(case):
     assert ch9.STIFFNESS < boundary <= max(ch9.SWEEP)
 
 
+@pytest.mark.slow
 def test_ch9_fixed_force_gain_loses_the_stiff_wall_and_the_panda_learns(case):
     for c in case.claims[3:]:
         assert c.holds, c

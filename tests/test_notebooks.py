@@ -4,6 +4,9 @@ from pathlib import Path
 
 import pytest
 
+#: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
+pytestmark = pytest.mark.slow
+
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
 
 

@@ -109,6 +109,8 @@ def test_the_scenarios_hold_the_grammar_and_the_retry_loops_catch_only_unreachab
 def test_every_law_names_its_equations_and_a_search_finds_the_code():
     labelled = re.compile(r"^\(\d+\.\d+\)$")
     for name, cls in controller_classes().items():
+        if not cls.__module__.startswith("replearn."):
+            continue  # a user's registered law
         assert cls.equations, name
         assert all(labelled.match(e) for e in cls.equations), (name, cls.equations)
     pd_ff = controller_classes()["pd-feedforward"]
