@@ -263,7 +263,10 @@ def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) -
         return None
     p = Path(path)
     if suffixes and p.suffix.lower() not in suffixes:
-        raise ReplearnError(f"{flag} {path}: the file name must end in {' or '.join(suffixes)}.")
+        kinds = " or ".join(x[1:].upper() for x in suffixes)
+        raise ReplearnError(
+            f"{flag} {path}: the file is {kinds} by its suffix; name it {' or '.join(suffixes)}."
+        )
     if p.is_dir():
         raise ReplearnError(f"{flag} {path} is a folder; give a file name in it.")
     try:
