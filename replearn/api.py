@@ -102,7 +102,9 @@ def execute(
     on_trial: OnTrial | None = None,
 ) -> History:
     """Run a RunConfig (``robot``/``model``: objects that stand for its names)."""
-    true_robot = robot or load_robot(config.robot, lock=config.lock)
+    true_robot = robot or load_robot(
+        config.robot, lock=config.lock, lock_gripper=config.lock_gripper
+    )
     plant_flags = config.plant.flags()
     setup = make_setup(
         true_robot,
@@ -120,7 +122,9 @@ def execute(
     if config.model is None and model is None:
         nominal = setup.plant.robot.nominal(config.model_error)
     else:
-        nominal = model or load_robot(config.model, lock=config.lock)
+        nominal = model or load_robot(
+            config.model, lock=config.lock, lock_gripper=config.lock_gripper
+        )
         if nominal.dof != true_robot.dof:
             raise ReplearnError(
                 f"the model {nominal.name} has {nominal.dof} joints but {true_robot.name} has "

@@ -46,12 +46,7 @@ def _field_type(f: dataclasses.Field) -> Any:
 
     def read(text: str) -> Any:
         try:
-            value = RunConfig.parse(f.name, text)
-            if f.metadata["kind"] == "integer" and value is not None:
-                if float(value) != int(value):
-                    raise ReplearnError(f"--{f.name.replace('_', '-')} is a whole number")
-                value = int(value)
-            RunConfig(**{f.name: value})
+            value = RunConfig.check_value(f.name, RunConfig.parse(f.name, text))
         except ReplearnError as exc:
             raise argparse.ArgumentTypeError(str(exc).rstrip(".")) from None
         return value
@@ -127,7 +122,7 @@ def _add_run_options(run: argparse.ArgumentParser) -> None:
         help="a run description (.toml or .json; a result JSON runs its config again); "
         "flags given beside it change it",
     )
-    special = {"robot", "noise", "saturate", "lock", "gains", "plant"}
+    special = {"robot", "noise", "saturate", "lock_gripper", "lock", "gains", "plant"}
     for f in dataclasses.fields(RunConfig):
         if f.name in special or "kind" not in f.metadata:
             continue
@@ -153,6 +148,13 @@ def _add_run_options(run: argparse.ArgumentParser) -> None:
         action="store_false",
         default=S,
         help="do not clip commands at the URDF's effort limits (default: clip)",
+    )
+    run.add_argument(
+        "--keep-gripper",
+        dest="lock_gripper",
+        action="store_false",
+        default=S,
+        help="let the joints named 'finger' or 'gripper' move (default: locked, and said)",
     )
     run.add_argument(
         "--gain",
@@ -329,7 +331,7 @@ def _header(history: Any) -> str:
     if locked:
         line += (
             f"; locked automatically: {', '.join(locked)} (a gripper's joints; "
-            "keep them with lock_gripper=False from Python)"
+            "--keep-gripper lets them move)"
         )
     return line
 

@@ -181,6 +181,9 @@ class RunConfig(Options):
         auto="never",
     )
     max_samples: int = integer(MAX_SAMPLES, help="most samples per trial (duration / dt)", low=1)
+    lock_gripper: bool = switch(
+        True, help="lock the joints whose names contain 'finger' or 'gripper'"
+    )
     lock: tuple[str, ...] = ()
     gains: Mapping[str, Any] = field(default_factory=dict)
     plant: PlantConfig = field(default_factory=PlantConfig)
@@ -208,12 +211,7 @@ class RunConfig(Options):
         if not isinstance(plant, PlantConfig):
             raise ReplearnError(f"run: plant is a PlantConfig; got {plant!r}.")
         object.__setattr__(self, "plant", plant)
-        if self.duration is not None and self.duration / self.dt > self.max_samples:
-            raise ReplearnError(
-                f"run: {self.duration:g} s at dt {self.dt:g} s is {self.duration / self.dt:.3g} "
-                f"samples per trial, above the cap of {self.max_samples}; use a larger dt or "
-                "raise max_samples (--max-samples)."
-            )
+        self.check_samples()
         # The gains are checked by the law's own options, and kept as it reads them (so
         # "--gain kp=400,200" and gains={"kp": [400, 200]} are the same config).
         options = self.law_options()
@@ -223,6 +221,22 @@ class RunConfig(Options):
                 self,
                 "gains",
                 {k: _plain(getattr(options, k)) for k in options.names() if k in read},
+            )
+
+    def check_samples(self) -> None:
+        """Refuse a run of more than ``max_samples`` samples per trial, before any is made."""
+        from replearn.scenarios import default_duration
+
+        name = Path(self.robot).stem if self.robot.endswith(".urdf") else self.robot
+        duration = self.duration
+        if duration is None:
+            duration = default_duration(name, self.trajectory, self.plant.kind)
+        samples = duration / self.dt
+        if samples > self.max_samples:
+            raise ReplearnError(
+                f"run: {duration:g} s at dt {self.dt:g} s is {samples:.3g} samples per trial, "
+                f"above the cap of {self.max_samples}; use a larger dt (--dt) or raise the "
+                "cap (--max-samples)."
             )
 
     def law_options(self) -> Options:

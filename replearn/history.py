@@ -92,13 +92,21 @@ class History:
         return out
 
     def table(self) -> str:
-        """A text table, one row per trial (trial, max |e|, RMS e, RMS e', feedback share)."""
+        """A text table, one row per trial (trial, max |e|, RMS e, RMS e', feedback share).
+
+        The mean force error where there is a force, and the steps clipped at the effort
+        limits where any trial was clipped.
+        """
         metrics = self.metrics()
         cols = list(TABLE_COLUMNS)
         if metrics and "mean_abs_force_error" in metrics[0]:
             cols.append(("mean_abs_force_error", "mean|f-fd|", "{:>10.3e}"))
+        if any(m["saturated_steps"] for m in metrics):
+            # Steps clipped at the effort limits: the figures above say less when this is large.
+            cols.append(("saturated_steps", "clipped", "{:>7d}"))
         head = "  ".join(
-            f"{label:>{len(fmt.format(0 if key == 'trial' else 0.0))}}" for key, label, fmt in cols
+            f"{label:>{len(fmt.format(0 if fmt.endswith('d}') else 0.0))}}"
+            for key, label, fmt in cols
         )
         rows = [head]
         for m in metrics:

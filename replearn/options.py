@@ -231,6 +231,12 @@ class Options:
         f = {f.name: f for f in dataclasses.fields(cls)}[name]
         return _from_text(cls.owner, f, text)
 
+    @classmethod
+    def check_value(cls, name: str, value: Any) -> Any:
+        """Option ``name``'s value checked on its own (text read by kind), normalised."""
+        f = {f.name: f for f in dataclasses.fields(cls)}[name]
+        return _checked(cls.owner, f, value)
+
     def replace(self, **changes: Any) -> Options:
         """A copy with some options changed (checked again)."""
         return dataclasses.replace(self, **changes)
@@ -277,12 +283,16 @@ class Options:
         return rows
 
 
+def _number_text(x: float) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
 def _range_text(m: Mapping[str, Any]) -> str:
     parts = []
     if m["low"] is not None:
-        parts.append(f"{'>' if m['low_open'] else '>='} {m['low']:g}")
+        parts.append(f"{'>' if m['low_open'] else '>='} {_number_text(m['low'])}")
     if m["high"] is not None:
-        parts.append(f"{'<' if m['high_open'] else '<='} {m['high']:g}")
+        parts.append(f"{'<' if m['high_open'] else '<='} {_number_text(m['high'])}")
     return " and ".join(parts)
 
 

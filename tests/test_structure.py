@@ -115,3 +115,14 @@ def test_every_law_names_its_equations_and_a_search_finds_the_code():
         assert all(labelled.match(e) for e in cls.equations), (name, cls.equations)
     pd_ff = controller_classes()["pd-feedforward"]
     assert "(2.18)" in pd_ff.equations  # expanded from "(2.16)-(2.20)"
+
+
+def test_every_plant_names_its_equations():
+    from replearn.plants.constrained import ConstrainedPlant
+    from replearn.plants.contact import ContactPlant
+    from replearn.plants.flexible import FlexiblePlant
+    from replearn.plants.rigid import RigidPlant
+
+    assert RigidPlant.equations == ("(4.1)",)
+    assert FlexiblePlant.equations == ("(6.1)", "(6.2)")
+    assert "(5.7)" in ConstrainedPlant.equations and "(9.20)" in ContactPlant.equations

@@ -46,6 +46,8 @@ class Plant(ABC):
     #: a word for what this plant is, for messages and the JSON ('rigid', 'flexible',
     #: 'constrained', 'contact'); laws match plants by type, not by this word.
     kind: ClassVar[str] = "rigid"
+    #: the thesis equations of this plant's dynamics, ranges expanded ("(6.1)", "(6.2)").
+    equations: ClassVar[tuple[str, ...]] = ()
 
     @property
     def spec(self) -> object | None:

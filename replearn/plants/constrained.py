@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from replearn.constraints import ON_SURFACE, Constraint
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
@@ -71,6 +72,7 @@ class ConstrainedPlant(Plant):
         self._lower = np.tril_indices(self._n, -1)
 
     kind = "constrained"
+    equations = expand("(5.1)", "(5.7)")
 
     @property
     def spec(self) -> Constraint:

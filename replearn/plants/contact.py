@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
@@ -139,6 +140,7 @@ class ContactPlant(Plant):
         return f"ContactPlant({self.robot.name!r}, {self.wall.describe()}, frame={self.frame!r})"
 
     kind = "contact"
+    equations = expand("(9.6)", "(9.20)")
 
     @property
     def spec(self) -> WallContact:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from replearn.equations import expand
 from replearn.errors import ReplearnError
 from replearn.gains import per_joint
 from replearn.plants.base import Measurement, Plant
@@ -108,6 +109,7 @@ class FlexiblePlant(Plant):
         )
 
     kind = "flexible"
+    equations = expand("(6.1)-(6.2)")
 
     @property
     def spec(self) -> FlexibleJoints:

@@ -5,12 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from replearn.equations import expand
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
 
 
 class RigidPlant(Plant):
     """A rigid serial robot driven by joint torques; it measures q and q'."""
+
+    equations = expand("(4.1)")
 
     def __init__(self, robot: Robot) -> None:
         self.robot = robot

@@ -17,7 +17,10 @@ from replearn.scenarios.surface import surface_setup
 from replearn.scenarios.wall import wall_setup
 from replearn.trajectory import THESIS_TRAJECTORIES, Trajectory, named_trajectory
 
-__all__ = ["ARM_TRAJECTORY", "Setup", "make_setup", "trajectory_for"]
+__all__ = ["ARM_TRAJECTORY", "Setup", "default_duration", "make_setup", "trajectory_for"]
+
+#: the length of a motion on a surface or a wall, and of the default motion, s.
+DEFAULT_DURATION = 2.0
 
 #: the thesis trajectory that goes with each shipped thesis arm (``--trajectory auto``).
 ARM_TRAJECTORY = {
@@ -27,6 +30,19 @@ ARM_TRAJECTORY = {
     "two_link_ch10": "ch10",
     "one_link_ch6": "ch6",
 }
+
+
+def default_duration(robot: str, trajectory: str = "auto", plant: str = "rigid") -> float:
+    """The trial length, s, of ``--trajectory`` on the robot named ``robot`` without --duration.
+
+    Known before anything is built, so that a run's number of samples can be checked first.
+    """
+    if plant in ("constraint", "wall"):
+        return DEFAULT_DURATION
+    name = ARM_TRAJECTORY.get(robot, "default") if trajectory == "auto" else trajectory
+    if name in THESIS_TRAJECTORIES:
+        return float(THESIS_TRAJECTORIES[name][1])
+    return DEFAULT_DURATION
 
 
 def trajectory_for(robot: Robot, name: str, duration: float | None, dt: float) -> Trajectory:
