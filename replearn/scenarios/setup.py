@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
+from replearn.errors import UnreachableError
 from replearn.plants.base import Plant
 from replearn.reference import Reference
 from replearn.trajectory import Trajectory
@@ -32,3 +35,24 @@ class Setup:
     def force(self) -> np.ndarray | None:
         """The desired force per sample, N, (steps + 1, m), or None."""
         return self.reference.force
+
+
+T = TypeVar("T")
+
+
+def largest_that_fits(size: float, build: Callable[[float], T], halvings: int = 3) -> T:
+    """``build(size)``, else ``build(size / 2)``, ... (``halvings`` times): the first that fits.
+
+    A size does not fit when ``build`` raises :class:`UnreachableError`; any other error
+    goes through at once.
+
+    Raises:
+        UnreachableError: no size fits; the last one's error, with the sizes tried.
+    """
+    last: UnreachableError | None = None
+    for k in range(halvings + 1):
+        try:
+            return build(size / 2**k)
+        except UnreachableError as exc:
+            last = exc
+    raise UnreachableError(f"from {size:g} down to {size / 2**halvings:g}: {last}")

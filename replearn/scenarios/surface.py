@@ -14,7 +14,7 @@ from replearn.reduced_form import ReducedForm
 from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_surface
-from replearn.scenarios.setup import Setup
+from replearn.scenarios.setup import Setup, largest_that_fits
 from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 
@@ -220,32 +220,30 @@ def surface_curve(
         radius = float(np.clip(0.25 * np.linalg.norm(p0 - base), 0.02, 0.15))
     if not radius > 0:
         raise ReplearnError(f"the curve's radius must be > 0 m; got {radius}.")
-    last: UnreachableError | None = None
-    for k in range(4):
-        rho = radius / 2**k
 
-        def path(t: np.ndarray, rho: float = rho) -> np.ndarray:
+    def curve(rho: float) -> Trajectory:
+        def path(t: np.ndarray) -> np.ndarray:
             s_ = 2 * np.pi * rest_to_rest(t, duration)
             return p0 + rho * (np.outer(np.sin(s_), e1) + np.outer(1 - np.cos(s_), e2))
 
-        try:
-            traj = trajectory_along(constraint, q0, path, duration, dt, "surface-curve")
-            _check_motion(robot, constraint.frame, traj)
-        except UnreachableError as exc:
-            last = exc
-            continue
+        traj = trajectory_along(constraint, q0, path, duration, dt, "surface-curve")
+        _check_motion(robot, constraint.frame, traj)
         reached = np.array([constraint.position(q) for q in traj.q[:: max(1, traj.steps // 50)]])
         wanted = path(traj.t[:: max(1, traj.steps // 50)])
         # A planar arm cannot follow the circle's second direction (e2 = 0 then): only the
         # directions it moves in are checked.
         miss = np.max(np.abs((reached - wanted) @ np.stack([e1, e2]).T))
-        if miss < 0.2 * rho:
-            return traj
-        last = UnreachableError(f"the frame misses the curve by {miss:.3g} m (out of reach)")
-    raise UnreachableError(
-        f"{robot.name}: no curve of radius {radius:g} m or down to {radius / 8:g} m on the "
-        f"surface ({constraint.describe()}) stays within reach and the joint limits ({last})."
-    )
+        if not miss < 0.2 * rho:
+            raise UnreachableError(f"the frame misses the curve by {miss:.3g} m (out of reach)")
+        return traj
+
+    try:
+        return largest_that_fits(radius, curve)
+    except UnreachableError as exc:
+        raise UnreachableError(
+            f"{robot.name}: no curve on the surface ({constraint.describe()}) stays within "
+            f"reach and the joint limits (radius {exc})."
+        ) from None
 
 
 def desired_force(constraint: Constraint, force: float | None, samples: int) -> np.ndarray:

@@ -13,7 +13,7 @@ from replearn.plants.contact import ContactPlant, Wall
 from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_wall
-from replearn.scenarios.setup import Setup
+from replearn.scenarios.setup import Setup, largest_that_fits
 from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 #: desired force when ``--force`` is not given with ``--wall``, N (the thesis's 10 N).
@@ -150,21 +150,20 @@ def line_along_wall(
         length = float(np.clip(0.15 * np.linalg.norm(a - base), 0.05, 0.3))
     if not length > 0:
         raise ReplearnError(f"the line's length must be > 0 m; got {length}.")
-    last: UnreachableError | None = None
-    for k in range(4):
-        step = length / 2**k
 
-        def path(t: np.ndarray, step: float = step) -> np.ndarray:
-            return a + np.outer(rest_to_rest(t, duration), step * direction)
+    def line(size: float) -> Trajectory:
+        def path(t: np.ndarray) -> np.ndarray:
+            return a + np.outer(rest_to_rest(t, duration), size * direction)
 
-        try:
-            return path_trajectory(robot, frame, q0, path, duration, dt, "along-wall")
-        except UnreachableError as exc:
-            last = exc
-    raise UnreachableError(
-        f"{robot.name}: no line of {length:g} m down to {length / 8:g} m along the wall "
-        f"stays within reach and the joint limits ({last})."
-    )
+        return path_trajectory(robot, frame, q0, path, duration, dt, "along-wall")
+
+    try:
+        return largest_that_fits(length, line)
+    except UnreachableError as exc:
+        raise UnreachableError(
+            f"{robot.name}: no line along the wall stays within reach and the joint limits "
+            f"(length {exc})."
+        ) from None
 
 
 def wall_setup(
