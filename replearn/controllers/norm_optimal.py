@@ -1,0 +1,414 @@
+"""Norm-optimal ILC (Amann, Owens and Rogers) on the trial model of any robot.
+
+Each trial the feedforward u_{k+1} minimises
+
+    J(u_{k+1}) = ||e_{k+1}||_Q^2 + ||u_{k+1} - u_k||_S^2 + ||u_{k+1}||_R^2,
+    e_{k+1} = e_k + G_k (u_{k+1} - u_k),
+
+with e the link position error at samples 1..N and G_k the trial model
+(:mod:`replearn.trial_model`) of the law's nominal model closed with its own current-trial
+PD, re-linearised along the last trial (the measured states and the commands the robot got).
+The minimiser solves the normal equations (G^T Q G + S + R) du = -(G^T Q e_k + R u_k); we
+solve them exactly by the classical Riccati recursion of the equivalent time-varying LQ
+problem (:func:`riccati_step`: O(N n^3), no (N n)^2 matrix), or by conjugate gradients on
+the normal equations with G and G^T applied by recursions (:func:`cg_step`, ``solver=cg``,
+a cross-check).
+
+Weights, chosen relative to the model so that no robot needs tuning (our choice):
+
+- Q = diag(q), 1/rad^2 per joint, 1 by default: every joint's error counts alike;
+- S = s sigma^2 diag(kp)^-2 and R = r sigma^2 diag(kp)^-2, with sigma = ||G_1 diag(kp)||,
+  the largest gain of the model's loop from a torque measured in units of the PD's
+  stiffness (about 1 for any robot, the static gain of the PD loop). Measured this way a
+  torque change is the "radians of error it would hold against the PD", so s and r are
+  dimensionless and mean the same on a 1 kg and a 100 kg arm. At a singular value
+  sigma_j of the scaled loop the nominal per-trial contraction is s / (s + (sigma_j /
+  sigma)^2): s = 1e-4 (the default) learns, in one trial, 99.99 % of what the loop passes
+  at full gain and half of what it passes at 1 % of it. Smaller s learns faster and leans
+  harder on the model (1e-5 reaches 7e-5 of the first trial's error by trial 5 on the Panda
+  under a 20 % model error, against 3e-4 for 1e-4; the Kinova, whose model error matters
+  most, is slower). r = 0 by default: an R > 0 leaves a floor (it
+  pulls the command towards zero, gravity torque included).
+
+Feedback: a PD of bandwidth 10 rad/s scaled by the inertia (:func:`replearn.controllers.pd.
+pd_gains`' defaults; on flexible joints the PD on the links plus spring damping, see
+:class:`replearn.trial_model.Loop`). u_1 is the nominal inverse dynamics along q_d.
+
+Effort limits (``limits=true``): the update becomes the bound-constrained QP
+
+    min J  subject to  -effort <= ff_k + du + fb_k - K dx(du) <= effort   (every sample),
+
+on the TOTAL command: feedforward plus the feedback the linear model predicts (fb_k the
+last trial's feedback, -K dx its predicted change), written sparsely over (du, dx) with the
+model's dynamics as equality constraints and solved by OSQP (:func:`qp_step`). OSQP, an
+ADMM solver with a sparse LDL^T factorisation, fits the banded structure: on a Panda at 1 ms
+over 2 s the QP has 42000 variables and 84000 rows, where a dense QP (proxsuite's dense
+backend, or any active-set solver on the condensed (N dof)^2 Hessian, 1.6 GB) would not fit.
+Because the true feedback differs from the predicted, the law also clips its feedforward
+at run time so that fb + ff stays within the limits: it never commands outside them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from replearn.controllers.base import Controller, Task
+from replearn.controllers.pd import PDOptions
+from replearn.errors import ReplearnError
+from replearn.options import Gain, integer, joints, number, switch, word
+from replearn.plants.base import Measurement
+from replearn.qfilter import QFilter, default_cutoff, forget
+from replearn.trial import Trial
+from replearn.trial_model import Loop, TrialModel, closed_loop, power_norm, trial_model
+
+
+@dataclass(frozen=True)
+class ModelILCOptions(PDOptions):
+    """What the model-based laws share: the PD, the error weight, filter, forgetting, limits."""
+
+    owner = "controller 'norm-optimal'"
+
+    q: Gain = joints(1.0, unit="1/rad^2", help="weight of each joint's position error (Q)")
+    qfilter: float | None = number(
+        None,
+        unit="Hz",
+        help="zero-phase Q-filter cutoff on the update; 0 turns it off",
+        auto="10 bandwidth / 2 pi, at most 0.2 Nyquist",
+        low=0.0,
+    )
+    forgetting: float = number(
+        0.0, help="gamma: pull towards u_1 each trial, u += -gamma (u - u_1)", low=0.0, high=1.0
+    )
+    relinearise: bool = switch(True, help="re-linearise the trial model along each last trial")
+    limits: bool = switch(
+        False, help="keep the total command within the URDF's effort limits (QP, OSQP)"
+    )
+
+
+@dataclass(frozen=True)
+class NormOptimalOptions(ModelILCOptions):
+    """Norm-optimal ILC: weights relative to the model (module docstring)."""
+
+    owner = "controller 'norm-optimal'"
+
+    s: float = number(
+        1e-4,
+        help="weight of the change of u, relative to ||G kp||^2 kp^-2 (S)",
+        low=0.0,
+        low_open=True,
+    )
+    r: float = number(0.0, help="weight of u itself, relative like s (R); leaves a floor", low=0)
+    solver: str = word("riccati", ("riccati", "cg"), help="exact Riccati recursion, or CG")
+    cg_iterations: int = integer(300, help="most CG iterations (solver=cg)", low=1)
+
+
+class ModelILC(Controller):
+    """A feedforward learned on the trial model of the nominal robot, plus a current PD.
+
+    Subclasses give :meth:`step`, the change of the feedforward from a finished trial.
+    """
+
+    plants = ("rigid", "flexible")
+    options: ModelILCOptions
+
+    def reset(self, task: Task) -> None:
+        """The model plant, the loop, u_1 = nominal inverse dynamics, the weights."""
+        super().reset(task)
+        o = self.options
+        self.loop: Loop = closed_loop(task, o.kp, o.kd, o.bandwidth)
+        n = task.model.dof
+        self.kp = self.loop.kp
+        self.Q = np.broadcast_to(np.asarray(o.q, float), (n,)).copy()
+        if self.Q.shape != (n,):
+            raise ReplearnError(f"{self.name}: q needs one value or {n}; got {o.q}.")
+        self.u = self.loop.u_ref.copy()
+        self.u_first = self.u.copy()
+        self.model_1: TrialModel = trial_model(self.loop, task.trajectory)
+        kp = self.kp
+        # sigma = ||G diag(kp)||_Q: the scale of the weights (module docstring).
+        sq = np.sqrt(self.Q)
+        self.sigma = power_norm(
+            lambda v: sq * self.model_1.apply(v * kp),
+            lambda w: self.model_1.adjoint(sq * w) * kp,
+            self.u.shape,
+        )
+        cutoff = default_cutoff(task.dt, o.bandwidth) if o.qfilter is None else o.qfilter
+        self.qfilter = QFilter(cutoff, task.dt) if cutoff > 0 else None
+        limits = task.model.limits
+        self.effort = limits.effort if (o.limits and limits.has_effort) else None
+        if o.limits and self.effort is None:
+            raise ReplearnError(f"{self.name}: limits=true but the URDF gives no effort limits.")
+        self._extras: dict[str, Any] = {}
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """The loop's feedback and the learned feedforward (clipped so the sum is in limits)."""
+        fb = self.loop.feedback(i, y)
+        ff = self.u[i]
+        if self.effort is not None:
+            ff = np.minimum(np.maximum(ff, -self.effort - fb), self.effort - fb)
+        return fb, ff
+
+    def trial_model_of(self, trial: Trial) -> TrialModel:
+        """G along the finished trial (or along q_d when relinearise is off)."""
+        if self.options.relinearise:
+            return trial_model(self.loop, self.task.trajectory, along=trial)
+        return self.model_1
+
+    def learn(self, trial: Trial) -> None:
+        """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied."""
+        G = self.trial_model_of(trial)
+        e = trial.measured_error[1:]
+        u_k = trial.u_feedforward
+        du = self.step(G, e, u_k, trial)
+        if self.qfilter is not None:
+            du = self.qfilter(du)
+        du = du + forget(u_k, self.u_first, self.options.forgetting)
+        self.u = u_k + du
+        predicted = e + G.apply(du)
+        self._extras = {
+            "predicted_rms_next": float(np.sqrt(np.mean(predicted**2))),
+            "rms_this": float(np.sqrt(np.mean(e**2))),
+        }
+
+    def record(self) -> dict[str, Any]:
+        """The prediction made for this trial by the last update (trial 2 on)."""
+        return dict(self._extras)
+
+    def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
+        """The change of the feedforward, (N, dof)."""
+        raise NotImplementedError
+
+    def learning_operator(self, G: TrialModel):
+        """T with u_{k+1} - u* = T (u_k - u*) to first order (for :func:`replearn.check`).
+
+        Returns (T, T^T) as functions of an (N, dof) array. The Q-filter is taken as
+        self-adjoint (filtfilt is, but for its edge padding).
+        """
+        raise NotImplementedError
+
+    def _wrap(self, inner, inner_t):
+        """(1 - gamma) I + Qf inner, and its transpose."""
+        gamma = self.options.forgetting
+        qf = self.qfilter or (lambda x: x)
+
+        def T(x):
+            return (1 - gamma) * x + qf(inner(x))
+
+        def Tt(x):
+            return (1 - gamma) * x + inner_t(qf(x))
+
+        return T, Tt
+
+
+class NormOptimal(ModelILC):
+    """Norm-optimal ILC, min ||e||_Q^2 + ||du||_S^2 + ||u||_R^2, on the re-linearised model."""
+
+    name = "norm-optimal"
+    summary = "norm-optimal ILC (Amann-Owens-Rogers) on the re-linearised trial model, with PD"
+    Options = NormOptimalOptions
+    options: NormOptimalOptions
+
+    def reset(self, task: Task) -> None:
+        """The weights S and R per joint from the model's scale."""
+        super().reset(task)
+        o = self.options
+        scale = self.sigma**2 / self.kp**2
+        self.S, self.R = o.s * scale, o.r * scale
+        self.W = self.S + self.R
+
+    def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
+        """The minimiser du of J (Riccati, CG, or the QP with limits)."""
+        if self.effort is not None:
+            du, info = qp_step(G, e, u, trial.u_feedback, self.Q, self.W, self.R, self.effort)
+            self._qp = info
+            return du
+        if self.options.solver == "cg":
+            du, self._cg = cg_step(G, e, u, self.Q, self.W, self.R, self.options.cg_iterations)
+            return du
+        return riccati_step(G, e, u, self.Q, self.W, self.R)
+
+    def learning_operator(self, G: TrialModel):
+        """T = I - H^-1 (G^T Q G + R), H = G^T Q G + S + R (then filter and forgetting)."""
+        zero = np.zeros((G.steps, G.dof))
+
+        def solve(rhs_e, rhs_u):
+            return riccati_step(G, rhs_e, rhs_u, self.Q, self.W, self.R)
+
+        def inner(x):
+            return solve(G.apply(x), x)  # -H^-1 (G^T Q G x + R x)
+
+        def inner_t(x):
+            # (H^-1 (G^T Q G + R))^T = (G^T Q G + R) H^-1: H^-1 x is -solve(0, .) with R -> I
+            y = -riccati_step(G, zero, x, self.Q, self.W, np.ones(G.dof))
+            return -(G.adjoint(self.Q * G.apply(y)) + self.R * y)
+
+        return self._wrap(inner, inner_t)
+
+
+def riccati_step(
+    G: TrialModel,
+    e: np.ndarray,
+    u: np.ndarray,
+    Q: np.ndarray,
+    W: np.ndarray,
+    R: np.ndarray,
+) -> np.ndarray:
+    """Exact minimiser of sum ||e_i + C dx_i||_Q^2 + ||du||_W^2 + 2 (R u)^T du (the LQ problem).
+
+    The norm-optimal update as a time-varying LQ tracking problem on the closed-loop trial
+    model dx_{i+1} = A_i dx_i + B_i du_i, dx_0 = 0, output C dx_{i+1} = link positions,
+    W = S + R: a backward Riccati recursion for the value x^T P_i x + 2 p_i^T x, then the
+    forward pass du_i = -K_i dx_i - k_i. O(N ns^3).
+
+    Args:
+        G: the trial model.
+        e: error at samples 1..N, (N, dof).
+        u: the current feedforward, (N, dof) (it enters only through R).
+        Q, W, R: diagonal weights per joint, (dof,).
+    """
+    A, B = G.A, G.B
+    N, n, ns = G.steps, G.dof, G.states
+    P = np.zeros((ns, ns))
+    p = np.zeros(ns)
+    Kx = np.empty((N, n, ns))
+    kf = np.empty((N, n))
+    Wd = np.diag(W)
+    r = R * u
+    for i in range(N - 1, -1, -1):
+        # the output term of sample i + 1
+        P[:n, :n] += np.diag(Q)
+        p[:n] += Q * e[i]
+        Ai, Bi = A[i], B[i]
+        BtP = Bi.T @ P
+        H = Wd + BtP @ Bi
+        rhs = np.hstack([(BtP @ Ai), (Bi.T @ p + r[i])[:, None]])
+        sol = np.linalg.solve(H, rhs)
+        Kx[i], kf[i] = sol[:, :ns], sol[:, ns]
+        Acl = Ai - Bi @ Kx[i]
+        p = Ai.T @ (p - P @ (Bi @ kf[i]))
+        P = Ai.T @ P @ Acl
+        P = 0.5 * (P + P.T)
+    du = np.empty((N, n))
+    x = np.zeros(ns)
+    for i in range(N):
+        du[i] = -Kx[i] @ x - kf[i]
+        x = A[i] @ x + B[i] @ du[i]
+    return du
+
+
+def cg_step(
+    G: TrialModel,
+    e: np.ndarray,
+    u: np.ndarray,
+    Q: np.ndarray,
+    W: np.ndarray,
+    R: np.ndarray,
+    iterations: int = 300,
+    tolerance: float = 1e-10,
+) -> tuple[np.ndarray, dict[str, float]]:
+    """The same minimiser by conjugate gradients on (G^T Q G + W) du = -(G^T Q e + R u).
+
+    Preconditioned by W^-1 (in the variable z = W^(1/2) du the operator is I + W^-1/2 G^T Q G
+    W^-1/2, whose small eigenvalues are exactly 1). Returns du and {iterations, residual}.
+    """
+
+    def H(x):
+        return G.adjoint(Q * G.apply(x)) + W * x
+
+    b = -(G.adjoint(Q * e) + R * u)
+    x = np.zeros_like(b)
+    res = b.copy()
+    z = res / W
+    d = z.copy()
+    rz = float(np.sum(res * z))
+    b_norm = float(np.linalg.norm(b)) or 1.0
+    k = 0
+    for k in range(1, iterations + 1):
+        Hd = H(d)
+        alpha = rz / float(np.sum(d * Hd))
+        x += alpha * d
+        res -= alpha * Hd
+        if np.linalg.norm(res) <= tolerance * b_norm:
+            break
+        z = res / W
+        rz_new = float(np.sum(res * z))
+        d = z + (rz_new / rz) * d
+        rz = rz_new
+    return x, {"iterations": k, "residual": float(np.linalg.norm(res) / b_norm)}
+
+
+def qp_step(
+    G: TrialModel,
+    e: np.ndarray,
+    u: np.ndarray,
+    fb: np.ndarray,
+    Q: np.ndarray,
+    W: np.ndarray,
+    R: np.ndarray,
+    effort: np.ndarray,
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """The norm-optimal update with |u + du + fb - K dx| <= effort, by OSQP (module docstring).
+
+    Variables z = (du_0..du_{N-1}, dx_1..dx_N); equality rows dx_{i+1} - A_i dx_i - B_i du_i =
+    0; bound rows on the predicted total command. Joints without a finite limit are left
+    free.
+
+    Raises:
+        ReplearnError: OSQP is not installed (``pip install replearn[qp]``).
+    """
+    try:
+        import osqp
+    except ImportError:  # pragma: no cover - optional dependency
+        raise ReplearnError(
+            "limits=true needs the QP solver OSQP: pip install osqp (or replearn[qp])."
+        ) from None
+    A, B, K = G.A, G.B, G.K
+    N, n, ns = G.steps, G.dof, G.states
+    nu, nx = N * n, N * ns
+    # cost 1/2 z^T P z + c^T z
+    P = sp.diags(np.concatenate([np.tile(2 * W, N), np.tile(np.r_[2 * Q, np.zeros(ns - n)], N)]))
+    c = np.concatenate([2 * (R * u).ravel(), np.hstack([2 * Q * e, np.zeros((N, ns - n))]).ravel()])
+    # dynamics: dx_{i+1} - A_i dx_i - B_i du_i = 0, rows i*ns..(i+1)*ns
+    eye_x = sp.eye(nx, format="csr")
+    sub_A = sp.block_diag([A[i] for i in range(1, N)], format="csr") if N > 1 else None
+    shift = sp.lil_matrix((nx, nx))
+    if sub_A is not None:
+        shift[ns:, : nx - ns] = sub_A
+    dyn_x = eye_x - shift.tocsr()
+    dyn_u = -sp.block_diag([B[i] for i in range(N)], format="csr")
+    # total command at sample i: du_i - K dx_i (dx_0 = 0 at i = 0)
+    Kblocks = sp.lil_matrix((nu, nx))
+    if N > 1:
+        Kblocks[n:, : nx - ns] = sp.block_diag([K] * (N - 1))
+    cmd_x = -Kblocks.tocsr()
+    cmd_u = sp.eye(nu, format="csr")
+    finite = np.tile(np.isfinite(effort), N)
+    cmd_x, cmd_u = cmd_x[finite], cmd_u[finite]
+    Acon = sp.vstack([sp.hstack([dyn_u, dyn_x]), sp.hstack([cmd_u, cmd_x])], format="csc")
+    base = (u + fb).ravel()[finite]
+    lim = np.tile(effort, N)[finite]
+    lower = np.concatenate([np.zeros(nx), -lim - base])
+    upper = np.concatenate([np.zeros(nx), lim - base])
+    solver = osqp.OSQP()
+    solver.setup(
+        sp.csc_matrix(P),
+        c,
+        Acon,
+        lower,
+        upper,
+        verbose=False,
+        eps_abs=1e-9,
+        eps_rel=1e-9,
+        max_iter=20000,
+        polish=True,
+    )
+    result = solver.solve()
+    status = str(result.info.status)
+    if result.x is None or "solved" not in status:
+        raise ReplearnError(f"the effort-limited norm-optimal QP failed: OSQP says '{status}'.")
+    du = np.asarray(result.x[:nu]).reshape(N, n)
+    return du, {"status": status, "iterations": int(result.info.iter)}
