@@ -5,12 +5,17 @@ A learning update u_{k+1} = u_k + du is made robust by two classical devices:
 - a **Q-filter**: du is low-pass filtered before it is added, so that what the trial model
   gets wrong at high frequency (where its gain is small and the model error dominates) is
   not learned and cannot accumulate from trial to trial. Ours is zero-phase: a Butterworth
-  filter run forward and backward (``scipy.signal.butter`` + ``filtfilt``), whose gain is
-  |H(f)|^2 = 1 / (1 + (f / f_c)^(2 order)) with no phase lag, so a learned torque is not
-  delayed. It filters the increment, not the whole feedforward: the nominal inverse
-  dynamics the law starts from is kept whole, and the filter costs no accuracy on what the
-  model already gets right (a filter on the whole u_k would leave a floor of
-  |1 - |H|^2| times the torque at each frequency).
+  filter (``scipy.signal.butter``) run forward and then backward in time, filtfilt's
+  scheme, whose gain is |H(f)|^2 = 1 / (1 + (f / f_c)^(2 order)) with no phase lag, so a
+  learned torque is not delayed. Unlike ``scipy.signal.filtfilt`` both passes start from
+  rest (no edge padding, no initial conditions fitted to the first sample): the filter is
+  then exactly Q = F^T F with F the causal filter's lower-triangular Toeplitz matrix,
+  symmetric with eigenvalues in [0, 1] -- it never amplifies, and :mod:`replearn.check`
+  can use it as its own adjoint. The price: the first and last ~1 / f_c of the increment
+  are attenuated (learned over more trials there). It filters the increment, not the
+  whole feedforward: the nominal inverse dynamics the law starts from is kept whole, and
+  the filter costs no accuracy on what the model already gets right (a filter on the
+  whole u_k would leave a floor of |1 - |H|^2| times the torque at each frequency).
 - a **forgetting factor** gamma in [0, 1): u_{k+1} = u_k + Q(du) - gamma (u_k - u_1), a pull
   back towards the first trial's feedforward u_1 (the nominal inverse dynamics) that bounds
   what noise can build up, at the price of a floor of the order of gamma times the learned
@@ -28,7 +33,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, filtfilt
+from scipy.signal import butter, lfilter
 
 from replearn.errors import ReplearnError
 
@@ -68,10 +73,8 @@ class QFilter:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The filtered signal, same shape (time along axis 0)."""
         b, a = butter(self.order, self.cutoff * 2 * self.dt)
-        x = np.asarray(x, float)
-        if x.shape[0] <= 3 * max(len(a), len(b)):
-            return x.copy()  # too short for filtfilt's padding: leave it
-        return filtfilt(b, a, x, axis=0)
+        y = lfilter(b, a, np.asarray(x, float), axis=0)
+        return lfilter(b, a, y[::-1], axis=0)[::-1].copy()
 
     def gain(self, frequency: float | np.ndarray) -> np.ndarray:
         """|H(f)|^2 of the two passes at frequency f (Hz), analogue design."""

@@ -282,9 +282,30 @@ class TrialModel:
             lam = A[i].T @ lam
         return out
 
+    def state_adjoint(self, wx: np.ndarray) -> np.ndarray:
+        """The gradient over du of sum_i wx_i . dx_i, for weights wx (N + 1, ns) on the states.
+
+        The adjoint of :meth:`state_response`; :meth:`adjoint` is its case with weights on
+        the link positions only.
+        """
+        wx = np.asarray(wx, float).reshape(self.steps + 1, self.states)
+        A, B = self.A, self.B
+        out = np.empty((self.steps, self.dof))
+        lam = wx[-1].copy()
+        for i in range(self.steps - 1, -1, -1):
+            out[i] = B[i].T @ lam
+            lam = A[i].T @ lam + wx[i]
+        return out
+
     def feedback_change(self, du: np.ndarray) -> np.ndarray:
         """The change of the PD feedback at samples 0..N-1 that du causes, -K dx_i, (N, dof)."""
         return -self.state_response(du)[:-1] @ self.K.T
+
+    def feedback_adjoint(self, w: np.ndarray) -> np.ndarray:
+        """The adjoint of :meth:`feedback_change`, (N, dof) -> (N, dof)."""
+        wx = np.zeros((self.steps + 1, self.states))
+        wx[:-1] = -np.asarray(w, float).reshape(self.steps, self.dof) @ self.K
+        return self.state_adjoint(wx)
 
     def velocity_change(self, du: np.ndarray) -> np.ndarray:
         """The change of the link velocity at samples 0..N that du causes, (N + 1, dof)."""

@@ -30,6 +30,11 @@ Weights, chosen relative to the model so that no robot needs tuning (our choice)
   most, is slower). r = 0 by default: an R > 0 leaves a floor (it
   pulls the command towards zero, gravity torque included).
 
+Q-filter (:mod:`replearn.qfilter`): off by default here (``qfilter=0``; ``qfilter=auto`` is
+the model's cutoff): S already keeps the update out of what the model barely passes, and the
+filter's attenuation of the trial's first and last 1 / f_c costs accuracy (Panda, 20 % model
+error, trial 3: 1.7e-3 of trial 1's RMS error with the filter at its 16 Hz, 7.3e-4 without).
+
 Feedback: a PD of bandwidth 10 rad/s scaled by the inertia (:func:`replearn.controllers.pd.
 pd_gains`' defaults; on flexible joints the PD on the links plus spring damping, see
 :class:`replearn.trial_model.Loop`). u_1 is the nominal inverse dynamics along q_d.
@@ -95,6 +100,13 @@ class NormOptimalOptions(ModelILCOptions):
 
     owner = "controller 'norm-optimal'"
 
+    qfilter: float | None = number(
+        0.0,
+        unit="Hz",
+        help="zero-phase Q-filter cutoff on the update; 0 (default) off, auto: model's",
+        auto="10 bandwidth / 2 pi, at most 0.2 Nyquist",
+        low=0.0,
+    )
     s: float = number(
         1e-4,
         help="weight of the change of u, relative to ||G kp||^2 kp^-2 (S)",
@@ -234,19 +246,70 @@ class NormOptimal(ModelILC):
     def learning_operator(self, G: TrialModel):
         """T = I - H^-1 (G^T Q G + R), H = G^T Q G + S + R (then filter and forgetting)."""
         zero = np.zeros((G.steps, G.dof))
-
-        def solve(rhs_e, rhs_u):
-            return riccati_step(G, rhs_e, rhs_u, self.Q, self.W, self.R)
+        lq = Riccati(G, self.Q, self.W)
 
         def inner(x):
-            return solve(G.apply(x), x)  # -H^-1 (G^T Q G x + R x)
+            return lq.solve(G.apply(x), self.R * x)  # -H^-1 (G^T Q G x + R x)
 
         def inner_t(x):
-            # (H^-1 (G^T Q G + R))^T = (G^T Q G + R) H^-1: H^-1 x is -solve(0, .) with R -> I
-            y = -riccati_step(G, zero, x, self.Q, self.W, np.ones(G.dof))
+            # (H^-1 (G^T Q G + R))^T = (G^T Q G + R) H^-1, and H^-1 x = -solve(0, x)
+            y = -lq.solve(zero, x)
             return -(G.adjoint(self.Q * G.apply(y)) + self.R * y)
 
         return self._wrap(inner, inner_t)
+
+
+class Riccati:
+    """The LQ form of the norm-optimal step on one trial model, its gains computed once.
+
+    Minimises sum_i ||e_{i+1} + C dx_{i+1}||_Q^2 + ||du_i||_W^2 + 2 r_i^T du_i on the
+    closed-loop trial model dx_{i+1} = A_i dx_i + B_i du_i, dx_0 = 0, C dx = link positions:
+    the backward Riccati recursion of the value x^T P_i x + 2 p_i^T x, then the forward pass
+    du_i = -K_i dx_i - k_i. The matrix part (P_i, K_i) does not depend on e or r, so it is
+    done once here, O(N ns^3); each :meth:`solve` is then O(N ns^2), as cheap as G.
+
+    Args:
+        G: the trial model.
+        Q: error weight per joint, (dof,).
+        W: weight of du per joint (S + R), (dof,).
+    """
+
+    def __init__(self, G: TrialModel, Q: np.ndarray, W: np.ndarray) -> None:
+        A, B = G.A, G.B
+        N, n, ns = G.steps, G.dof, G.states
+        self.G, self.Q = G, np.asarray(Q, float)
+        P = np.zeros((ns, ns))
+        self.Kx = np.empty((N, n, ns))
+        self.Hinv = np.empty((N, n, n))
+        self.PB = np.empty((N, ns, n))
+        Wd, Qd = np.diag(W), np.diag(Q)
+        for i in range(N - 1, -1, -1):
+            P[:n, :n] += Qd  # the output term of sample i + 1
+            Ai, Bi = A[i], B[i]
+            PB = P @ Bi
+            Hinv = np.linalg.inv(Wd + Bi.T @ PB)
+            self.Hinv[i], self.PB[i] = Hinv, PB
+            self.Kx[i] = Hinv @ (PB.T @ Ai)
+            P = Ai.T @ P @ (Ai - Bi @ self.Kx[i])
+            P = 0.5 * (P + P.T)
+
+    def solve(self, e: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Du for the error e (samples 1..N) and the linear weight r (both (N, dof))."""
+        G = self.G
+        A, B = G.A, G.B
+        N, n, ns = G.steps, G.dof, G.states
+        p = np.zeros(ns)
+        kf = np.empty((N, n))
+        for i in range(N - 1, -1, -1):
+            p[:n] += self.Q * e[i]
+            kf[i] = self.Hinv[i] @ (B[i].T @ p + r[i])
+            p = A[i].T @ (p - self.PB[i] @ kf[i])
+        du = np.empty((N, n))
+        x = np.zeros(ns)
+        for i in range(N):
+            du[i] = -self.Kx[i] @ x - kf[i]
+            x = A[i] @ x + B[i] @ du[i]
+        return du
 
 
 def riccati_step(
@@ -257,47 +320,17 @@ def riccati_step(
     W: np.ndarray,
     R: np.ndarray,
 ) -> np.ndarray:
-    """Exact minimiser of sum ||e_i + C dx_i||_Q^2 + ||du||_W^2 + 2 (R u)^T du (the LQ problem).
-
-    The norm-optimal update as a time-varying LQ tracking problem on the closed-loop trial
-    model dx_{i+1} = A_i dx_i + B_i du_i, dx_0 = 0, output C dx_{i+1} = link positions,
-    W = S + R: a backward Riccati recursion for the value x^T P_i x + 2 p_i^T x, then the
-    forward pass du_i = -K_i dx_i - k_i. O(N ns^3).
+    """Exact norm-optimal step: the minimiser of J by :class:`Riccati`, r = R u.
 
     Args:
         G: the trial model.
         e: error at samples 1..N, (N, dof).
         u: the current feedforward, (N, dof) (it enters only through R).
-        Q, W, R: diagonal weights per joint, (dof,).
+        Q: error weight per joint, (dof,).
+        W: weight of du per joint, S + R, (dof,).
+        R: weight of u per joint, (dof,).
     """
-    A, B = G.A, G.B
-    N, n, ns = G.steps, G.dof, G.states
-    P = np.zeros((ns, ns))
-    p = np.zeros(ns)
-    Kx = np.empty((N, n, ns))
-    kf = np.empty((N, n))
-    Wd = np.diag(W)
-    r = R * u
-    for i in range(N - 1, -1, -1):
-        # the output term of sample i + 1
-        P[:n, :n] += np.diag(Q)
-        p[:n] += Q * e[i]
-        Ai, Bi = A[i], B[i]
-        BtP = Bi.T @ P
-        H = Wd + BtP @ Bi
-        rhs = np.hstack([(BtP @ Ai), (Bi.T @ p + r[i])[:, None]])
-        sol = np.linalg.solve(H, rhs)
-        Kx[i], kf[i] = sol[:, :ns], sol[:, ns]
-        Acl = Ai - Bi @ Kx[i]
-        p = Ai.T @ (p - P @ (Bi @ kf[i]))
-        P = Ai.T @ P @ Acl
-        P = 0.5 * (P + P.T)
-    du = np.empty((N, n))
-    x = np.zeros(ns)
-    for i in range(N):
-        du[i] = -Kx[i] @ x - kf[i]
-        x = A[i] @ x + B[i] @ du[i]
-    return du
+    return Riccati(G, Q, W).solve(e, R * u)
 
 
 def cg_step(
@@ -326,8 +359,9 @@ def cg_step(
     d = z.copy()
     rz = float(np.sum(res * z))
     b_norm = float(np.linalg.norm(b)) or 1.0
-    k = 0
+    done = 0
     for k in range(1, iterations + 1):
+        done = k
         Hd = H(d)
         alpha = rz / float(np.sum(d * Hd))
         x += alpha * d
@@ -338,7 +372,7 @@ def cg_step(
         rz_new = float(np.sum(res * z))
         d = z + (rz_new / rz) * d
         rz = rz_new
-    return x, {"iterations": k, "residual": float(np.linalg.norm(res) / b_norm)}
+    return x, {"iterations": done, "residual": float(np.linalg.norm(res) / b_norm)}
 
 
 def qp_step(
