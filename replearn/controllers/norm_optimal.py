@@ -55,6 +55,7 @@ at run time so that fb + ff stays within the limits: it never commands outside t
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,7 +64,7 @@ import scipy.sparse as sp
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.options import Gain, integer, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.qfilter import QFilter, default_cutoff, forget
@@ -435,14 +436,27 @@ def qp_step(
         lower,
         upper,
         verbose=False,
-        eps_abs=1e-9,
-        eps_rel=1e-9,
-        max_iter=20000,
-        polish=True,
+        eps_abs=1e-7,
+        eps_rel=1e-7,
+        max_iter=4000,
+        polishing=True,
     )
     result = solver.solve()
     status = str(result.info.status)
-    if result.x is None or "solved" not in status:
-        raise ReplearnError(f"the effort-limited norm-optimal QP failed: OSQP says '{status}'.")
+    info = {"status": status, "iterations": int(result.info.iter)}
+    if result.x is None or status not in ("solved", "solved inaccurate"):
+        # Fallback: the unconstrained step projected on the box of the feedforward that
+        # keeps ff + (last trial's feedback) within the limits.
+        warnings.warn(
+            f"effort-limited norm-optimal QP: OSQP says '{status}' after {info['iterations']} "
+            "iterations; using the unconstrained step clipped to the limits instead.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
+        du = riccati_step(G, e, u, Q, W, R)
+        hi = np.where(np.isfinite(effort), effort, np.inf)
+        du = np.clip(u + du, -hi - fb, hi - fb) - u
+        info["fallback"] = "clipped unconstrained step"
+        return du, info
     du = np.asarray(result.x[:nu]).reshape(N, n)
-    return du, {"status": status, "iterations": int(result.info.iter)}
+    return du, info

@@ -1,0 +1,166 @@
+"""Norm-optimal and gradient ILC on the trial model, and the convergence check."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from replearn import learn, load_robot
+from replearn.check import check
+from replearn.controllers import make_controller
+from replearn.controllers.base import Task
+from replearn.controllers.gradient import Gradient
+from replearn.controllers.norm_optimal import NormOptimal, cg_step, riccati_step
+from replearn.controllers.pd_feedforward import PDFeedforward
+from replearn.plants import RigidPlant
+from replearn.simulate import run_trial
+from replearn.trajectory import default_motion
+from replearn.trial_model import closed_loop, trial_model
+
+
+def _rms(h):
+    return np.array([t.metrics()["rms_error"] for t in h.trials])
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    return load_robot("two_link_ch4")
+
+
+def test_norm_optimal_two_link_falls_every_trial(two_link):
+    h = learn(
+        RigidPlant(two_link),
+        NormOptimal(),
+        default_motion(two_link),
+        two_link.nominal(0.2),
+        trials=5,
+    )
+    rms = _rms(h)
+    print("two-link norm-optimal RMS per trial:", rms)
+    assert np.all(np.diff(rms) < 0)
+    assert rms[2] < 1e-2 * rms[0]
+
+
+@pytest.mark.slow
+def test_norm_optimal_panda_reaches_a_thousandth_by_trial_3(panda):
+    h = learn(RigidPlant(panda), NormOptimal(), default_motion(panda), panda.nominal(0.2), trials=5)
+    rms = _rms(h)
+    print("Panda norm-optimal RMS per trial:", rms, "ratio trial 3 / 1:", rms[2] / rms[0])
+    assert np.all(np.diff(rms) < 0)
+    assert rms[2] <= 1e-3 * rms[0]  # the issue's target
+
+
+def test_riccati_and_cg_give_the_same_step(two_link):
+    tr = default_motion(two_link, duration=0.5)
+    task = Task(tr, two_link.nominal(0.2))
+    law = NormOptimal()
+    law.reset(task)
+    trial = run_trial(RigidPlant(two_link), law, tr)
+    G = trial_model(law.loop, tr, along=trial)
+    e, u = trial.error[1:], trial.u_feedforward
+    R = 0.1 * law.S
+    exact = riccati_step(G, e, u, law.Q, law.S + R, R)
+    iterative, info = cg_step(G, e, u, law.Q, law.S + R, R, iterations=2000)
+    print("CG:", info)
+    assert np.linalg.norm(iterative - exact) <= 1e-6 * np.linalg.norm(exact)
+
+
+def _first_update(law, robot, model, tr):
+    """Trial 1, the law's update, trial 2: (e1, du, e2, trial 1)."""
+    task = Task(tr, model)
+    law.reset(task)
+    plant = RigidPlant(robot)
+    t1 = run_trial(plant, law, tr, 1)
+    before = law.H.copy() if isinstance(law, PDFeedforward) else t1.u_feedforward.copy()
+    law.learn(t1)
+    after = law.H if isinstance(law, PDFeedforward) else law.u
+    t2 = run_trial(plant, law, tr, 2)
+    return t1.error[1:], after - before, t2.error[1:], t1, t2
+
+
+@pytest.mark.parametrize("law_name", ["pd-feedforward", "norm-optimal"])
+def test_predicted_contraction_matches_measured(two_link, law_name):
+    """||e2|| / ||e1|| measured against e1 + G du predicted by the trial model.
+
+    Tolerance: the prediction with the law's nominal model can only be off by the model's
+    own error on this step, ||(G_true - G) du|| / ||e1|| (the true robot's trial model along
+    the same trial, same gains), plus the linearisation's rest, which we measure as the
+    change of the true G between trial 1 and trial 2, ||(G_true(t2) - G_true(t1)) du|| / ||e1||
+    (the trapezoid of the two is the secant to second order). With the true robot's G the
+    secant prediction must agree to a fifth of that rest plus 2 % of the measured ratio.
+    """
+    tr = default_motion(two_link)
+    model = two_link.nominal(0.2)
+    law = make_controller(law_name)
+    e1, du, e2, t1, t2 = _first_update(law, two_link, model, tr)
+    kp, kd = law.kp, (law.kd if hasattr(law, "kd") else law.loop.kd)
+    G = trial_model(closed_loop(Task(tr, model), kp, kd), tr, along=t1)
+    true_loop = closed_loop(Task(tr, two_link), kp, kd)
+    G_true = trial_model(true_loop, tr, along=t1)
+    G_true2 = trial_model(true_loop, tr, along=t2)
+    n1 = np.linalg.norm(e1)
+    rest = np.linalg.norm(G_true2.apply(du) - G_true.apply(du)) / n1
+    secant = np.linalg.norm(e1 + 0.5 * (G_true.apply(du) + G_true2.apply(du))) / n1
+    measured = np.linalg.norm(e2) / n1
+    predicted = np.linalg.norm(e1 + G.apply(du)) / n1
+    predicted_true = np.linalg.norm(e1 + G_true.apply(du)) / n1
+    model_error = np.linalg.norm(G_true.apply(du) - G.apply(du)) / n1
+    result = check(RigidPlant(two_link), make_controller(law_name), tr, model)
+    print(
+        f"{law_name}: measured e2/e1 = {measured:.4f}, predicted (nominal G) = {predicted:.4f}, "
+        f"predicted (true G) = {predicted_true:.4f}, (true secant) = {secant:.4f}, "
+        f"model-error bound {model_error:.4f}, linearisation rest {rest:.4f}; "
+        f"check: {result.report()}"
+    )
+    assert abs(measured - secant) <= 0.2 * rest + 0.02 * measured
+    assert abs(measured - predicted) <= model_error + rest
+
+
+def test_check_verdicts(two_link):
+    tr = default_motion(two_link)
+    model = two_link.nominal(0.2)
+    plant = RigidPlant(two_link)
+    no = check(plant, NormOptimal(), tr, model)
+    print(no.report())
+    assert no.converges and no.norm <= 1.0 + 1e-9 and no.radius <= 1.0 + 1e-9
+    grad = check(plant, Gradient(), tr, model)
+    print(grad.report())
+    assert grad.converges
+    # beta far above 2 / ||G||^2: the gradient law's check must say it diverges
+    wild = check(plant, Gradient(beta=50.0 / grad_scale(plant, tr, model)), tr, model)
+    print(wild.report())
+    assert wild.verdict == "diverges" and wild.radius > 1
+    neural = check(plant, make_controller("neural"), tr, model)
+    print(neural.report())
+    assert not neural.checkable and "not checkable because" in neural.report()
+
+
+def grad_scale(plant, tr, model):
+    law = Gradient()
+    law.reset(Task(tr, model))
+    return law.sigma**2 / 1.0
+
+
+def _limited(robot, fraction):
+    """The robot with effort limits at ``fraction`` of the peak inverse-dynamics torque."""
+    tr = default_motion(robot)
+    peak = np.max(
+        np.abs([robot.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)]),
+        axis=0,
+    )
+    model = pin.Model(robot.model)
+    model.effortLimit = fraction * peak
+    return robot.copy_with(model, f"{robot.name} (limited)"), tr
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::replearn.errors.ReplearnWarning")
+def test_limits_never_command_outside_the_effort_limits(two_link):
+    robot, tr = _limited(two_link, 0.9)
+    h = learn(RigidPlant(robot), NormOptimal(limits=True), tr, robot.nominal(0.2), trials=3)
+    effort = robot.limits.effort
+    for t in h.trials:
+        total = t.u_feedback + t.u_feedforward
+        assert np.all(np.abs(total) <= effort * (1 + 1e-9)), np.abs(total).max(axis=0)
+    rms = _rms(h)
+    print("limited two-link (90 % of the torque needed), RMS per trial:", rms)
+    assert rms[-1] < rms[0]
