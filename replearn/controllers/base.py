@@ -98,6 +98,9 @@ class Controller(ABC):
     variants: ClassVar[dict[type[Plant], str]] = {}
     #: the thesis equations this law implements, ranges expanded ("(2.16)", "(2.17)", ...).
     equations: ClassVar[tuple[str, ...]] = ()
+    #: where a law is not the thesis's, the literature it comes from (then ``equations``
+    #: may be empty).
+    source: ClassVar[str] = ""
     #: the law's options: a frozen dataclass declared once (units, defaults, checks).
     Options: ClassVar[type[Options]] = Options
 
