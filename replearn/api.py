@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from replearn.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.controllers.registry import make_controller
@@ -12,13 +12,25 @@ from replearn.errors import ReplearnError
 from replearn.history import History
 from replearn.learning import OnTrial, Progress, learn
 from replearn.loading import load_robot
+from replearn.memory import feedforward_table, load_into, write_table
+from replearn.memory import save_memory as save_memory_file
+from replearn.motion_limits import check_motion
+from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.scenarios import make_setup
 from replearn.simulate import MeasurementNoise, TrialSettings
+from replearn.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from replearn.controllers.base import Controller
 
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
 
 _PLANT_KEYS = ("flexible", "constraint", "wall", "force")
+
+#: how a Trajectory given from Python is named in the config's ``trajectory``: its arrays
+#: are not in the JSON, so such a config cannot be rerun alone (save it as NPZ, --motion).
+PYTHON_MOTION = "python:"
 
 
 def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any) -> RunConfig:
@@ -28,6 +40,8 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
         ReplearnError: an unknown field or a bad value, in one line.
     """
     known = {f.name for f in dataclasses.fields(RunConfig)} | set(_PLANT_KEYS)
+    known |= {"save_memory", "export_feedforward"}
+    fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
     unknown = sorted(set(fields) - known)
     if unknown:
         raise ReplearnError(
@@ -48,6 +62,11 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
         fields["robot"] = str(robot)
     if isinstance(fields.get("model"), Robot):
         fields["model"] = fields["model"].name
+    if isinstance(fields.get("trajectory"), Trajectory):
+        traj = fields["trajectory"]
+        # Recorded by name: the arrays are not in the JSON (see PYTHON_MOTION).
+        fields["trajectory"] = f"{PYTHON_MOTION}{traj.name}"
+        fields.setdefault("dt", traj.dt)
     if isinstance(fields.get("lock"), list):
         fields["lock"] = tuple(fields["lock"])
     return RunConfig().with_changes(**fields)
@@ -87,9 +106,18 @@ def run(
     """
     robot_object = robot if isinstance(robot, Robot) else None
     model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
+    traj = fields.get("trajectory")
+    trajectory_object = traj if isinstance(traj, Trajectory) else None
+    outputs = {k: fields.pop(k) for k in ("save_memory", "export_feedforward") if k in fields}
     config = config_of(robot, **fields)
     return execute(
-        config, robot=robot_object, model=model_object, progress=progress, on_trial=on_trial
+        config,
+        robot=robot_object,
+        model=model_object,
+        trajectory=trajectory_object,
+        progress=progress,
+        on_trial=on_trial,
+        **outputs,
     )
 
 
@@ -100,17 +128,32 @@ def execute(
     model: Robot | None = None,
     progress: Progress | None = None,
     on_trial: OnTrial | None = None,
+    trajectory: Trajectory | None = None,
+    save_memory: str | Path | None = None,
+    export_feedforward: str | Path | None = None,
 ) -> History:
-    """Run a RunConfig (``robot``/``model``: objects that stand for its names)."""
+    """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
+
+    ``save_memory``: write the law's memory after the last trial (and its update from that
+    trial) to this NPZ; ``export_feedforward``: the next trial's feedforward as CSV.
+    """
     true_robot = robot or load_robot(config.robot, lock=config.lock)
     plant_flags = config.plant.flags()
+    motion, notes = user_motion(config, true_robot, trajectory)
     setup = make_setup(
         true_robot,
-        trajectory=config.trajectory,
+        trajectory="default" if motion is not None else config.trajectory,
         duration=config.duration,
         dt=config.dt,
         **plant_flags,
     )
+    if motion is not None:
+        if plant_flags:
+            raise ReplearnError(
+                "--motion is a joint motion for the rigid plant; surfaces and walls make "
+                "their own motion (drop --motion or the surface)."
+            )
+        setup = dataclasses.replace(setup, reference=Reference(motion))
     samples = setup.trajectory.t.size
     if samples > config.max_samples:
         raise ReplearnError(
@@ -126,10 +169,33 @@ def execute(
                 f"the model {nominal.name} has {nominal.dof} joints but {true_robot.name} has "
                 f"{true_robot.dof}; give a model of the same robot."
             )
+    if motion is not None:
+        check_motion(setup.trajectory, true_robot, nominal)
     plant = setup.plant
+    if config.simulator == "mujoco":
+        from replearn.plants.mujoco import MujocoPlant
+
+        if config.payload or config.payload_variation:
+            raise ReplearnError(
+                "--plant mujoco simulates the URDF as it is; payloads are the Pinocchio "
+                "plant's (drop --payload / --payload-variation)."
+            )
+        plant = MujocoPlant(true_robot)
+    elif config.friction:
+        from replearn.plants.friction import FrictionPlant
+
+        plant = FrictionPlant(true_robot)
     if config.payload:
         plant = plant.with_robot(plant.robot.with_payload(config.payload))
     law = make_controller(config.controller, setup.plant, **config.gains)
+    reference = setup.reference
+    prepare = None
+    if config.memory is not None:
+        memory_path = config.memory
+
+        def prepare(controller: Controller) -> None:
+            load_into(memory_path, controller, true_robot, reference.trajectory)
+
     settings = TrialSettings(
         integrator=config.integrator,
         saturate=config.saturate,
@@ -154,9 +220,59 @@ def execute(
         payload_variation=config.payload_variation,
         progress=progress,
         on_trial=embed,
+        prepare=prepare,
     )
     _describe(history, config, nominal, true_robot)
+    if notes is not None:
+        history.info["motion_notes"] = notes
+    if save_memory is not None or export_feedforward is not None:
+        if history.status == "complete":
+            law.learn(history.trials[-1])  # what the next trial would start from
+        if save_memory is not None:
+            save_memory_file(
+                save_memory, law, true_robot, reference.trajectory, config.to_json(), len(history)
+            )
+        if export_feedforward is not None:
+            table = feedforward_table(law, reference, len(history) + 1)
+            write_table(export_feedforward, reference.trajectory.t, table, true_robot.joint_names)
     return history
+
+
+def user_motion(
+    config: RunConfig, robot: Robot, trajectory: Trajectory | None
+) -> tuple[Trajectory | None, str | None]:
+    """The motion of ``--motion`` or a Trajectory from Python, on ``config.dt``; else None.
+
+    Returns:
+        (the motion, a note on how it was read) or (None, None) for a named trajectory.
+
+    Raises:
+        ReplearnError: a Python motion asked for from the JSON alone, or a bad file.
+    """
+    if config.motion is not None:
+        from replearn.motion_files import read_motion
+
+        motion, how = read_motion(config.motion, robot, config.dt)
+        return motion, how.line()
+    if trajectory is None:
+        if config.trajectory.startswith(PYTHON_MOTION):
+            raise ReplearnError(
+                f"this run's motion '{config.trajectory[len(PYTHON_MOTION) :]}' was a "
+                "Trajectory given from Python; it cannot be rerun from the JSON alone. Pass "
+                "the Trajectory again (replearn.run(..., trajectory=...)) or save it as NPZ "
+                "(t, q, v, a) and give it as --motion."
+            )
+        return None, None
+    if abs(trajectory.dt - config.dt) > 1e-12 * config.dt:
+        from replearn.motion_files import resample
+
+        trajectory = resample(trajectory, config.dt)
+    if config.duration is not None:
+        raise ReplearnError("a Trajectory given from Python has its own length; drop duration.")
+    note = (
+        "a Trajectory given from Python: recorded by name only, not rerunnable from the JSON alone"
+    )
+    return trajectory, note
 
 
 def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: Robot) -> None:

@@ -141,6 +141,12 @@ class RunConfig(Options):
         "auto",
         help="the motion: auto (the thesis motion of a thesis arm), default, ch4, ch6, ch8 or ch10",
     )
+    motion: str | None = word(
+        None,
+        help="a motion file: CSV (t + a column per joint) or NPZ samples, or waypoints (CSV "
+        "without t, TOML); replaces trajectory",
+        auto="the trajectory",
+    )
     trials: int = integer(10, help="number of trials", low=1, high=100_000)
     duration: float | None = number(
         None, unit="s", help="trial length", low=0.0, low_open=True, auto="the motion's own"
@@ -180,6 +186,19 @@ class RunConfig(Options):
         low_open=True,
         auto="never",
     )
+    memory: str | None = word(
+        None,
+        help="a law's memory (NPZ of --save-memory) loaded before the first trial",
+        auto="none: the law starts afresh",
+    )
+    friction: bool = switch(
+        False, help="the rigid plant gets the URDF's joint damping and Coulomb friction"
+    )
+    simulator: str = word(
+        "pinocchio",
+        ("pinocchio", "mujoco"),
+        help="what simulates the robot (mujoco: the same URDF in MuJoCo, replearn[mujoco])",
+    )
     max_samples: int = integer(MAX_SAMPLES, help="most samples per trial (duration / dt)", low=1)
     lock: tuple[str, ...] = ()
     gains: Mapping[str, Any] = field(default_factory=dict)
@@ -208,6 +227,17 @@ class RunConfig(Options):
         if not isinstance(plant, PlantConfig):
             raise ReplearnError(f"run: plant is a PlantConfig; got {plant!r}.")
         object.__setattr__(self, "plant", plant)
+        if self.simulator == "mujoco" and plant.kind != "rigid":
+            raise ReplearnError(
+                f"run: the MuJoCo plant is a rigid robot; it does not take --{plant.kind}."
+            )
+        if self.simulator == "mujoco" and self.friction:
+            raise ReplearnError(
+                "run: --friction is the Pinocchio plant's; MuJoCo reads the URDF's damping "
+                "and friction itself."
+            )
+        if self.friction and plant.kind != "rigid":
+            raise ReplearnError(f"run: --friction is for the rigid plant, not --{plant.kind}.")
         if self.duration is not None and self.duration / self.dt > self.max_samples:
             raise ReplearnError(
                 f"run: {self.duration:g} s at dt {self.dt:g} s is {self.duration / self.dt:.3g} "

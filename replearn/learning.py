@@ -34,6 +34,7 @@ def learn(
     payload_variation: float = 0.0,
     progress: Progress | None = None,
     on_trial: OnTrial | None = None,
+    prepare: Callable[[Controller], None] | None = None,
 ) -> History:
     """Repeat the task: reset the controller, then run trials and let it learn after each.
 
@@ -53,6 +54,8 @@ def learn(
             (ch. 8's "10 % payload variation"); the controller is not told.
         progress: called after each trial with (trial, trials, its figures).
         on_trial: called with the History after each finished trial.
+        prepare: called with the controller once it is reset, before the first trial (to
+            load a saved memory in place of what reset made: ``--memory``).
 
     Returns:
         The History of every trial; its ``status`` says how the run ended.
@@ -81,6 +84,8 @@ def learn(
     settings = settings or TrialSettings()
     spec = plant.spec if knowledge is None else knowledge
     controller.reset(Task(reference, model, spec))
+    if prepare is not None:
+        prepare(controller)
     history = History(
         robot=plant.robot.name,
         dof=plant.dof,

@@ -84,6 +84,8 @@ def run_trial(
     settings = settings or TrialSettings()
     rng = rng if rng is not None else np.random.default_rng(0)
     step = integrator(settings.integrator)
+    if hasattr(plant, "advance"):  # a plant that steps itself (MuJoCo's own RK4)
+        step = type(plant).advance
     n, N, dt = plant.dof, trajectory.steps, trajectory.dt
     initial_error = np.asarray(settings.initial_error, float)
     if initial_error.shape not in ((), (n,)):

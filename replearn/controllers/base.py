@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
+import json
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, Union
 
 import numpy as np
@@ -30,7 +32,7 @@ T = TypeVar("T")
 PlantSpec = Union["FlexibleJoints", "Constraint", "WallContact", None]
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class Task:
     """What a controller is told before the first trial.
 
@@ -100,6 +102,9 @@ class Controller(ABC):
     equations: ClassVar[tuple[str, ...]] = ()
     #: the law's options: a frozen dataclass declared once (units, defaults, checks).
     Options: ClassVar[type[Options]] = Options
+    #: the attributes that ARE what the law has learnt (tables, estimates, a network): what
+    #: :meth:`memory_state` saves and :meth:`load_memory` puts back (``--save-memory``).
+    memory: ClassVar[tuple[str, ...]] = ()
 
     options: Options
     task: Task
@@ -137,3 +142,80 @@ class Controller(ABC):
     def record(self) -> dict[str, Any]:
         """Anything to store in the trial's ``extras`` at its end (e.g. estimates)."""
         return {}
+
+    def memory_state(self) -> dict[str, np.ndarray]:
+        """What the law has learnt, as arrays by name (the attributes of :attr:`memory`).
+
+        An array is copied; a number or a switch becomes a 0-d array; None is kept as the
+        key ``NAME/none``; an object with ``state()`` (a network) gives ``NAME/KEY`` arrays.
+
+        Raises:
+            ReplearnError: the law names no memory (it learns nothing to keep).
+        """
+        names = type(self).memory
+        if not names:
+            raise ReplearnError(
+                f"controller '{self.name}' keeps no memory between trials (its class names "
+                "none in `memory`), so there is nothing to save or load."
+            )
+        out: dict[str, np.ndarray] = {}
+        for name in names:
+            value = getattr(self, name)
+            if value is None:
+                out[f"{name}/none"] = np.zeros(0)
+            elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+                kind = f"{type(value).__module__}:{type(value).__qualname__}"
+                out[f"{name}/record"] = np.array(json.dumps([kind, dataclasses.asdict(value)]))
+            elif hasattr(value, "state") and callable(value.state):
+                out.update({f"{name}/{k}": np.array(v) for k, v in value.state().items()})
+            else:
+                out[name] = np.array(value, copy=True)
+        return out
+
+    def load_memory(self, state: dict[str, np.ndarray]) -> None:
+        """Put back what :meth:`memory_state` gave, after :meth:`reset` (it replaces its start).
+
+        Raises:
+            ReplearnError: a name is missing, or an array's shape is not the one reset made
+                (a memory of another robot or motion).
+        """
+        for name in type(self).memory:
+            current = getattr(self, name, None)
+            if f"{name}/none" in state:
+                setattr(self, name, None)
+                continue
+            parts = {k[len(name) + 1 :]: v for k, v in state.items() if k.startswith(name + "/")}
+            if "record" in parts:
+                setattr(self, name, _record(str(parts["record"])))
+                continue
+            if parts and current is not None and hasattr(current, "load_state"):
+                current.load_state(parts)
+                continue
+            if name not in state:
+                raise ReplearnError(
+                    f"the memory has no '{name}' for controller '{self.name}'; it holds "
+                    f"{', '.join(sorted(state)) or 'nothing'}."
+                )
+            value = np.asarray(state[name])
+            if isinstance(current, np.ndarray) and current.shape != value.shape:
+                raise ReplearnError(
+                    f"the memory's '{name}' of controller '{self.name}' has shape "
+                    f"{value.shape}, but this run's is {current.shape} (another robot, "
+                    "motion or dt)."
+                )
+            if value.ndim == 0 and isinstance(current, bool | int | float | np.generic):
+                setattr(self, name, type(current)(value.item()))
+            elif value.ndim == 0 and not isinstance(current, np.ndarray):
+                setattr(self, name, value.item())
+            else:
+                setattr(self, name, value.astype(float, copy=True))
+
+
+def _record(text: str) -> Any:
+    """A small record of replearn's own (a training report) from its saved JSON."""
+    kind, fields = json.loads(text)
+    module, _, qualname = kind.partition(":")
+    if not module.startswith("replearn."):
+        raise ReplearnError(f"a memory holds a record of '{kind}', not one of replearn's.")
+    cls = getattr(importlib.import_module(module), qualname)
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})

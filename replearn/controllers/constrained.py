@@ -127,6 +127,7 @@ class ConstrainedLearning(Controller):
     """
 
     name = "constrained"
+    memory = ("memory",)  # the parameter table theta(t) of the last trial
     summary = (
         "motion and force on a constraint, McClamroch-Wang reduced form, parameters "
         "learned across trials (5.29)-(5.38)"

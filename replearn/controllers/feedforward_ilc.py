@@ -62,6 +62,7 @@ class FeedforwardILC(Controller):
     """
 
     Options = FeedforwardILCOptions
+    memory = ("u",)
     options: FeedforwardILCOptions
 
     def reset(self, task: Task) -> None:

@@ -100,6 +100,7 @@ class HighGain(Controller):
     """
 
     name = "high-gain"
+    memory = ("m",)
     summary = (
         "high-gain learning u = m + Q - K q'' - L q' - P q, "
         "m_i = m_{i-1} - (K e'' + L e' + P e) (2.6)-(2.12)"

@@ -122,6 +122,7 @@ class NeuralLearning(Controller):
     """
 
     name = "neural"
+    memory = ("network", "trained", "trainings", "last_report")
     variants = {FlexiblePlant: "neural-flexible", ContactPlant: "neural-force"}
     summary = (
         "neural learning control: computed-torque teacher (8.8), then PD plus an MLP "

@@ -123,6 +123,32 @@ class Network:
             setattr(new, name, None if value is None else value.copy())
         return new
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The weights and the scaling as arrays by name (what a saved memory holds)."""
+        out = {f"w{i}": w.copy() for i, w in enumerate(self.weights)}
+        out["sizes"] = np.array(self.sizes)
+        for name in ("x_mean", "x_scale", "y_mean", "y_scale"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = value.copy()
+        return out
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        """Put back what :meth:`state` gave (same layer sizes).
+
+        Raises:
+            ReplearnError: the saved network has other layer sizes.
+        """
+        sizes = tuple(int(s) for s in np.asarray(state["sizes"]))
+        if sizes != self.sizes:
+            raise ReplearnError(
+                f"the saved network has layers {sizes}, this one {self.sizes}; "
+                "give the same hidden sizes (and robot)."
+            )
+        self.weights = [np.array(state[f"w{i}"], float) for i in range(len(self.weights))]
+        for name in ("x_mean", "x_scale", "y_mean", "y_scale"):
+            setattr(self, name, np.array(state[name], float) if name in state else None)
+
     # --- scaling -------------------------------------------------------------------------------
 
     def check_inputs(self, X: object) -> np.ndarray:
