@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.offline import add_learn_parser, run_learn
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -127,15 +128,17 @@ def _add_run_options(run: argparse.ArgumentParser) -> None:
         help="a run description (.toml or .json; a result JSON runs its config again); "
         "flags given beside it change it",
     )
-    special = {"robot", "noise", "saturate", "lock", "gains", "plant"}
+    special = {"robot", "noise", "saturate", "lock", "gains", "plant", "friction"}
     for f in dataclasses.fields(RunConfig):
         if f.name in special or "kind" not in f.metadata:
             continue
         m = f.metadata
         unit = f" ({m['unit']})" if m["unit"] else ""
         choices = f"; one of {', '.join(m['choices'])}" if m["choices"] else ""
+        aliases = ["--plant"] if f.name == "simulator" else []  # --plant mujoco
         run.add_argument(
             f"--{f.name.replace('_', '-')}",
+            *aliases,
             default=S,
             type=_nonempty(f"--{f.name}") if m["kind"] == "word" else _field_type(f),
             metavar=f.name.upper(),
@@ -198,6 +201,22 @@ def _add_run_options(run: argparse.ArgumentParser) -> None:
         help="desired contact force with --constraint or --wall, N (default: 0 on a "
         "constraint, 10 on a wall)",
     )
+    run.add_argument(
+        "--friction",
+        action="store_true",
+        default=S,
+        help="the rigid plant gets the URDF's joint damping and Coulomb friction (default: off)",
+    )
+    run.add_argument(
+        "--save-memory",
+        metavar="PATH",
+        help="after the last trial, write what the law learnt (NPZ, with this config)",
+    )
+    run.add_argument(
+        "--export-feedforward",
+        metavar="FILE",
+        help="write the next trial's feedforward torque (CSV: t and a column per joint)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_view_options(run)
 
@@ -232,6 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
+    add_learn_parser(sub)
     return parser
 
 
@@ -315,7 +335,10 @@ def config_from_args(args: argparse.Namespace) -> Any:
     return base.with_changes(**given)
 
 
-_NOT_CONFIG = {"command", "config", "quiet", "json", "plot", "html", "view"}
+_NOT_CONFIG = {
+    "command", "config", "quiet", "json", "plot", "html", "view", "save_memory",
+    "export_feedforward",
+}  # fmt: skip
 
 
 def _header(history: Any) -> str:
@@ -375,7 +398,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
 
     try:
-        history = execute(config, progress=_ProgressBar(config.robot, args.quiet), on_trial=save)
+        history = execute(
+            config,
+            progress=_ProgressBar(config.robot, args.quiet),
+            on_trial=save,
+            save_memory=_check_output(args.save_memory, "--save-memory", (".npz",)),
+            export_feedforward=_check_output(
+                args.export_feedforward, "--export-feedforward", (".csv",)
+            ),
+        )
     except KeyboardInterrupt as exc:
         history = getattr(exc, "history", None)
         code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
@@ -466,7 +497,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = ("run", "reproduce", "robots", "controllers")
+_COMMANDS = ("run", "reproduce", "robots", "controllers", "learn")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -522,6 +553,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return _cmd_reproduce(args)
         if command == "robots":
             return _cmd_robots()
+        if command == "learn":
+            return run_learn(args)
         return _cmd_controllers(args)
     except ReplearnError as exc:
         print(f"replearn: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -1,0 +1,211 @@
+"""``replearn learn``: one trial measured elsewhere (a robot, another simulator) learnt from.
+
+The run's config (``--config``: the robot, its model, the motion, dt, the law and its gains)
+says what was meant; the trial log (``--trial LOG.csv``) what happened: ``t``, then per joint
+``q_NAME`` (rad), ``dq_NAME`` (rad/s) and ``u_NAME`` (the command that was applied, N m,
+held over [t_i, t_{i+1}); the last row's is not used), and ``force_K`` (N) where a force is
+measured. The law is reset on the config, its memory loaded (``--memory``), and the trial
+replayed through it: the law is asked for its command at every logged measurement (which
+rebuilds what it computes within a trial: two-mode's S_hat_k, sadegh's w_hat, the parts
+u_feedback and u_feedforward), then ``law.learn(trial)`` is called, the very update the
+simulated loop calls between trials. ``--out`` writes the next trial's feedforward (CSV,
+``t`` plus a column per joint) and ``--save-memory`` the updated memory.
+
+Without ``--trial`` it writes the feedforward and memory of the first trial (round 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from replearn.errors import ReplearnError
+
+
+def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
+    """The ``learn`` subcommand's parser."""
+    p = sub.add_parser(
+        "learn",
+        help="learn from one trial measured elsewhere: log + memory -> next feedforward",
+    )
+    p.add_argument("--config", required=True, metavar="RUN", help="the run (.toml or .json)")
+    p.add_argument(
+        "--trial",
+        metavar="LOG.csv",
+        help="the measured trial: t, q_NAME, dq_NAME, u_NAME per joint (force_K where one "
+        "is measured); none: write the first trial's feedforward",
+    )
+    p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
+    p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
+    p.add_argument("--save-memory", metavar="MEM2.npz", help="the memory after this trial")
+    return p
+
+
+def run_learn(args: argparse.Namespace) -> int:
+    """``replearn learn``: replay the log through the law, learn, write what comes next."""
+    from replearn.config import load_config
+
+    config = load_config(args.config)
+    if args.memory is not None:
+        config = config.with_changes(memory=args.memory)
+    law, robot, reference, done = prepared_law(config)
+    index = done + 1
+    if args.trial is not None:
+        trial = read_trial(args.trial, law, robot, reference, index)
+        law.learn(trial)
+        m = trial.metrics()
+        print(
+            f"trial {index} from {args.trial}: RMS error {m['rms_error']:.6e} rad, max "
+            f"{m['max_abs_error']:.6e} rad; learnt by {law.name}",
+            file=sys.stderr,
+        )
+        index += 1
+    write_next(law, robot, reference, config, index, args.out, args.save_memory)
+    return 0
+
+
+def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
+    """(the law reset on the config's task with its memory loaded, robot, reference, trials
+    the memory has seen).
+    """
+    from replearn.api import user_motion
+    from replearn.controllers.base import Task
+    from replearn.controllers.registry import make_controller
+    from replearn.loading import load_robot
+    from replearn.memory import load_into
+    from replearn.reference import Reference
+    from replearn.scenarios import make_setup
+
+    robot = load_robot(config.robot, lock=config.lock)
+    motion, _ = user_motion(config, robot, None)
+    flags = config.plant.flags()
+    setup = make_setup(
+        robot,
+        trajectory="default" if motion is not None else config.trajectory,
+        duration=config.duration,
+        dt=config.dt,
+        **flags,
+    )
+    reference = Reference(motion) if motion is not None else setup.reference
+    if config.model is None:
+        nominal = robot.nominal(config.model_error)
+    else:
+        nominal = load_robot(config.model, lock=config.lock)
+    law = make_controller(config.controller, setup.plant, **config.gains)
+    law.reset(Task(reference, nominal, setup.plant.spec))
+    done = 0
+    if config.memory is not None:
+        done = int(load_into(config.memory, law, robot, reference.trajectory).get("trials", 0))
+    return law, robot, reference, done
+
+
+def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: int) -> Any:
+    """A Trial from a log, its command parts replayed through ``law`` (see the module).
+
+    Raises:
+        ReplearnError: no file, a missing column (named), a non-number, or times that are
+            not the motion's samples.
+    """
+    from replearn.plants.base import Measurement
+    from replearn.trial import Trial
+
+    p = Path(path)
+    if not p.is_file():
+        raise ReplearnError(f"--trial: no file '{p}'; give a CSV trial log.")
+    with p.open(newline="") as f:
+        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
+    if len(rows) < 2:
+        raise ReplearnError(f"--trial {p}: needs a header and one row per sample.")
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError:
+        raise ReplearnError(f"--trial {p}: not all values are numbers.") from None
+    names = robot.joint_names
+    wanted = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise ReplearnError(
+            f"--trial {p}: missing column(s) {', '.join(missing)}; a log has t and, per "
+            f"joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied command, N m)."
+        )
+    col = {h: k for k, h in enumerate(header)}
+
+    def block(prefix: str) -> np.ndarray:
+        return data[:, [col[f"{prefix}_{n}"] for n in names]].copy()
+
+    tr = reference.trajectory
+    t = data[:, col["t"]]
+    if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
+        raise ReplearnError(
+            f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
+            f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
+        )
+    q, v, u_log = block("q"), block("dq"), block("u")[:-1]
+    force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
+    force = data[:, [col[h] for h in force_cols]] if force_cols else None
+    if reference.force is not None and force is None:
+        raise ReplearnError(f"--trial {p}: this task presses on a surface; log force_0, ...")
+    N, n = tr.steps, robot.dof
+    fb, ff = np.empty((N, n)), np.empty((N, n))
+    law.start_trial(index)
+    for i in range(N):
+        y = Measurement(q[i].copy(), v[i].copy())
+        if force is not None:
+            y = y._replace(force=force[i].copy())
+        fb[i], ff[i] = law.command(i, y)
+    effort = robot.limits.effort
+    saturated = int(np.count_nonzero((np.abs(fb + ff) > effort).any(axis=1)))
+    trial = Trial(
+        index=index,
+        desired=tr,
+        q=q,
+        v=v,
+        q_measured=q.copy(),
+        v_measured=v.copy(),
+        u=u_log,
+        u_feedback=fb,
+        u_feedforward=ff,
+        saturated_steps=saturated,
+        force=force,
+        force_desired=reference.force,
+    )
+    replayed = np.clip(fb + ff, -effort, effort)
+    gap = float(np.max(np.abs(replayed - u_log)))
+    trial.extras.update(law.record())
+    trial.extras.setdefault("summary", {})["replay_gap"] = gap
+    if gap > 1e-6 * max(1.0, float(np.max(np.abs(u_log)))):
+        print(
+            f"replearn: warning: the logged command differs from what {law.name} would have "
+            f"given by up to {gap:.3g} N m (other gains or feedback on the robot?); the law "
+            "learns from the logged states with its own feedback.",
+            file=sys.stderr,
+        )
+    return trial
+
+
+def write_next(
+    law: Any,
+    robot: Any,
+    reference: Any,
+    config: Any,
+    index: int,
+    out: str | None,
+    save: str | None,
+) -> None:
+    """The feedforward of trial ``index`` to ``out``, the memory to ``save``."""
+    from replearn.memory import feedforward_table, save_memory, write_table
+
+    tr = reference.trajectory
+    if save is not None:
+        meta_config = json.loads(config.to_json())
+        meta_config["memory"] = None
+        save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
+    if out is not None:
+        write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
