@@ -5,7 +5,7 @@ table read from a CSV file, the way a robot's own controller would play it, logg
 t, q, q' and the applied torque to CSV. Nothing of replearn's learning is imported: each
 round is handed to the command line,
 
-    replearn learn --config run.toml --trial log_K.csv --memory mem_K.npz \\
+    replearn learn --config run.toml --trial log_K.csv --memory mem_K.npz
         --out ff_K+1.csv --save-memory mem_K+1.npz
 
 The robot is example-robot-data's Panda, modified in a copy (``panda_friction.urdf``): the

@@ -71,8 +71,10 @@ def run_learn(args: argparse.Namespace) -> int:
 
 
 def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
-    """(the law reset on the config's task with its memory loaded, robot, reference, trials
-    the memory has seen).
+    """The law reset on the config's task, its memory loaded; the robot, reference, trials.
+
+    Returns:
+        (law, robot, reference, the number of trials the loaded memory has learnt from).
     """
     from replearn.api import user_motion
     from replearn.controllers.base import Task
