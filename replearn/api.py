@@ -286,5 +286,7 @@ def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: R
             "noise": config.noise,
             "integrator": config.integrator,
             "source": true_robot.source,
+            "simulator": config.simulator,
+            "friction": config.friction,
         }
     )
