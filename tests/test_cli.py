@@ -228,7 +228,16 @@ def test_console_script_bad_input_exit_2():
 #: CLI option dest -> RunConfig field, where the names differ.
 RENAMED = {"gain": "gains"}
 #: CLI options about where the run comes from or what to do with its result.
-NOT_IN_CONFIG = {"config", "quiet", "json", "plot", "html", "view"}
+NOT_IN_CONFIG = {
+    "config",
+    "quiet",
+    "json",
+    "plot",
+    "html",
+    "view",
+    "save_memory",
+    "export_feedforward",
+}
 #: the plant's flags, which make RunConfig.plant.
 PLANT_FLAGS = {"flexible", "constraint", "wall", "force"}
 
