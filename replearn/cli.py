@@ -313,12 +313,19 @@ def write_atomically(path: Path, text: str) -> None:
 
 
 def _show(history_or_case: Any, args: argparse.Namespace) -> None:
-    """--plot, --html, --view for a History (or a CaseResult's runs)."""
+    """--plot, --html, --view for a History (or a CaseResult's runs).
+
+    Everything is written by then, so Ctrl-C while the live view serves just stops it.
+    """
     if not (args.plot or args.html or args.view):
         return
     from replearn.viz import show
 
-    show(history_or_case, plot=args.plot, html=args.html, view=args.view)
+    try:
+        show(history_or_case, plot=args.plot, html=args.html, view=args.view)
+    except KeyboardInterrupt:
+        if not args.view:
+            raise
 
 
 # -- run -------------------------------------------------------------------------------------
