@@ -11,6 +11,7 @@ import numpy as np
 from replearn.errors import UnreachableError
 from replearn.plants.base import Plant
 from replearn.reference import Reference
+from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 
 
@@ -38,6 +39,18 @@ class Setup:
 
 
 T = TypeVar("T")
+
+
+def size_by_reach(
+    robot: Robot, q0: np.ndarray, point: np.ndarray, fraction: float, low: float, high: float
+) -> float:
+    """``fraction`` of the distance from the first joint to ``point`` (m), within [low, high].
+
+    The default size of a path near ``point`` (a curve's radius, a line's length): our choice,
+    so that a path fits a small arm and a large one alike.
+    """
+    base = robot.frame_position(q0, robot.joint_names[0])
+    return float(np.clip(fraction * np.linalg.norm(np.asarray(point) - base), low, high))
 
 
 def largest_that_fits(size: float, build: Callable[[float], T], halvings: int = 3) -> T:

@@ -14,7 +14,7 @@ from replearn.reduced_form import ReducedForm
 from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_surface
-from replearn.scenarios.setup import Setup, largest_that_fits
+from replearn.scenarios.setup import Setup, largest_that_fits, size_by_reach
 from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 
@@ -216,8 +216,7 @@ def surface_curve(
     e1 = U[:, 0]
     e2 = U[:, 1] if s.size > 1 and s[1] > 0.05 * s[0] else np.zeros(3)
     if radius is None:
-        base = robot.frame_position(q0, robot.joint_names[0])
-        radius = float(np.clip(0.25 * np.linalg.norm(p0 - base), 0.02, 0.15))
+        radius = size_by_reach(robot, q0, p0, 0.25, 0.02, 0.15)
     if not radius > 0:
         raise ReplearnError(f"the curve's radius must be > 0 m; got {radius}.")
 

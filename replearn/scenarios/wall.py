@@ -13,7 +13,7 @@ from replearn.plants.contact import ContactPlant, Wall
 from replearn.reference import Reference
 from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_wall
-from replearn.scenarios.setup import Setup, largest_that_fits
+from replearn.scenarios.setup import Setup, largest_that_fits, size_by_reach
 from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 #: desired force when ``--force`` is not given with ``--wall``, N (the thesis's 10 N).
@@ -146,8 +146,7 @@ def line_along_wall(
     lead = int(np.argmax(np.abs(direction) > 1e-9))
     direction = direction * np.sign(direction[lead])
     if length is None:
-        base = robot.frame_position(q0, robot.joint_names[0])
-        length = float(np.clip(0.15 * np.linalg.norm(a - base), 0.05, 0.3))
+        length = size_by_reach(robot, q0, a, 0.15, 0.05, 0.3)
     if not length > 0:
         raise ReplearnError(f"the line's length must be > 0 m; got {length}.")
 
