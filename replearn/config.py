@@ -216,21 +216,27 @@ class RunConfig(Options):
             )
         # The gains are checked by the law's own options, and kept as it reads them (so
         # "--gain kp=400,200" and gains={"kp": [400, 200]} are the same config).
-        options = self.law_options()
-        if options.names():
+        every = self.law_options_all()
+        if any(o.names() for o in every):
             read = {str(k).strip().replace("-", "_") for k in self.gains}
             object.__setattr__(
                 self,
                 "gains",
-                {k: _plain(getattr(options, k)) for k in options.names() if k in read},
+                {k: _plain(getattr(o, k)) for o in every for k in o.names() if k in read},
             )
 
     def law_options(self) -> Options:
         """The law's options from ``gains`` (the variant for this plant, as the run uses)."""
+        return self.law_options_all()[0]
+
+    def law_options_all(self) -> tuple[Options, ...]:
+        """The law's options, and its adapter's where it runs over this plant in one."""
+        from replearn.adapters import adapter_options
         from replearn.controllers.registry import controller_class
 
-        law = controller_class(self.controller, plant_type(self.plant.kind))
-        return law.Options.from_mapping(self.gains)
+        kind = plant_type(self.plant.kind)
+        law = controller_class(self.controller, kind)
+        return adapter_options(law, kind, dict(self.gains))
 
     # -- JSON and TOML -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from replearn.adapters import adapt
 from replearn.controllers.base import Controller, PlantSpec, Task
 from replearn.errors import ReplearnError
 from replearn.history import History
@@ -39,7 +40,9 @@ def learn(
 
     Args:
         plant: the true system.
-        controller: the law; it is reset here, so a controller can be reused.
+        controller: the law; it is reset here, so a controller can be reused. A law for
+            rigid arms on a flexible, constrained or wall plant runs inside the adapter for
+            that plant (:func:`replearn.adapters.adapt`, default adapter options).
         reference: the desired motion (and force), the same every trial.
         model: the nominal robot the controller is given.
         knowledge: what the controller is told of the plant (``Task.plant``); None for the
@@ -70,12 +73,9 @@ def learn(
         raise ReplearnError(
             f"payload_variation is a fraction in [0, 1) (0.1 for 10 %); got {payload_variation}."
         )
-    if not isinstance(plant, controller.plants):
-        kinds = ", ".join(p.kind for p in controller.plants)
-        raise ReplearnError(
-            f"controller '{controller.name}' drives {kinds} plants, not a {plant.kind} one; "
-            "pick another controller (`replearn controllers --plants`)."
-        )
+    # A rigid law on another plant runs inside that plant's adapter; a law no adapter
+    # carries there is refused with the reason (replearn.adapters).
+    controller = adapt(controller, plant)
     trajectory.check_fits(plant.robot)
     rng = np.random.default_rng(seed)
     settings = settings or TrialSettings()

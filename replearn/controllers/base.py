@@ -96,6 +96,9 @@ class Controller(ABC):
     #: plant type -> name of the controller that does this law's job on that type of plant
     #: (``neural`` on a flexible robot is ``neural-flexible``).
     variants: ClassVar[dict[type[Plant], str]] = {}
+    #: why the law runs on no other plant (one line), for a law without RigidPlant in
+    #: ``plants`` (no adapter carries it elsewhere; :func:`replearn.adapters.refusal`).
+    plant_reason: ClassVar[str] = ""
     #: the thesis equations this law implements, ranges expanded ("(2.16)", "(2.17)", ...).
     equations: ClassVar[tuple[str, ...]] = ()
     #: the law's options: a frozen dataclass declared once (units, defaults, checks).

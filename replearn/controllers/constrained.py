@@ -132,6 +132,7 @@ class ConstrainedLearning(Controller):
         "learned across trials (5.29)-(5.38)"
     )
     plants = (ConstrainedPlant,)
+    plant_reason = "its reduced form (5.8)-(5.26) is built on a constraint phi(q) = 0"
 
     equations = expand("(5.29)-(5.38)")
     Options = ConstrainedOptions

@@ -213,6 +213,7 @@ class FlexibleAdaptive(FlexibleNonsingular):
     name = "flexible-adaptive"
     summary = "flexible joints, adaptive: estimates link parameters, J and K (6.34)-(6.40)"
     plants = (FlexiblePlant,)
+    plant_reason = "it commands the motors of flexible joints (6.1)-(6.2)"
 
     equations = expand("(6.34)-(6.45)")
     Options = FlexibleAdaptiveOptions

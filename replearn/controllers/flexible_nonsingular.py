@@ -119,6 +119,7 @@ class FlexibleNonsingular(Controller):
     name = "flexible-nonsingular"
     summary = "flexible joints, K and J known: non-singular law with eps (6.16)-(6.25), (6.29)"
     plants = (FlexiblePlant,)
+    plant_reason = "it commands the motors of flexible joints (6.1)-(6.2)"
     equations = expand("(6.1)-(6.4)", "(6.16)-(6.33)")
     Options = FlexibleNonsingularOptions
     options: FlexibleNonsingularOptions

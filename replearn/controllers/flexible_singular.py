@@ -51,6 +51,7 @@ class FlexibleSingular(Controller):
     name = "flexible-singular"
     summary = "flexible joints, K and J known: the singular first law (6.13)-(6.14), reference"
     plants = (FlexiblePlant,)
+    plant_reason = "it commands the motors of flexible joints (6.1)-(6.2)"
 
     equations = expand("(6.1)-(6.15)")
     Options = FlexibleSingularOptions

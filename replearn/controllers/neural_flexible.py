@@ -181,6 +181,7 @@ class NeuralFlexible(NeuralLearning):
         "spring damping and an MLP feedforward with the motor velocity as input (fig. 10.1)"
     )
     plants = (FlexiblePlant,)
+    plant_reason = "its network takes the motor velocity, its teacher is (10.2)"
 
     equations = expand("(10.1)-(10.6)")
     Options = NeuralFlexibleOptions

@@ -71,6 +71,7 @@ class NeuralForce(NeuralLearning):
         "feedback and an MLP feedforward with the force as input (figs. 9.2-9.3)"
     )
     plants = (ContactPlant,)
+    plant_reason = "its network and teacher take the force on a compliant wall (ch. 9)"
 
     equations = expand("(9.6)-(9.16)")
     Options = NeuralForceOptions

@@ -91,10 +91,21 @@ def make_controller(
     """A controller by its ``--controller`` name, with gains and options by keyword.
 
     Given the ``plant`` (or its type), a law that has a variant for that type of plant
-    (:attr:`Controller.variants`) gives the variant.
+    (:attr:`Controller.variants`) gives the variant; a rigid law on a plant it does not drive
+    natively comes inside the adapter for that plant (:func:`replearn.adapters.adapt`), and
+    the options the adapter takes (``torque_gain``, ``force_ki``, ...) go to the adapter.
 
     Raises:
-        ReplearnError: unknown name (with the known ones), or an option it does not take.
+        ReplearnError: unknown name (with the known ones), an option it does not take, or a
+            law that cannot run on that plant (the reason).
     """
     cls = controller_class(name, plant)
-    return cls(cls.Options.from_mapping(options))
+    if plant is None:
+        return cls(cls.Options.from_mapping(options))
+    from replearn.adapters import adapt, refusal, split_options
+
+    reason = refusal(cls, plant)
+    if reason is not None:
+        raise ReplearnError(reason)
+    inner, outer = split_options(cls, plant, options)
+    return adapt(cls(cls.Options.from_mapping(inner)), plant, **outer)

@@ -35,6 +35,7 @@ from replearn.errors import ReplearnWarning
 from replearn.gains import inertia_along, per_joint, sampled_loop_radius
 from replearn.options import Gain, Options, joints, number, word
 from replearn.plants.base import Measurement
+from replearn.plants.constrained import ConstrainedPlant
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
@@ -172,6 +173,8 @@ class TwoMode(Controller):
         "S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t) (4.11)-(4.27)"
     )
 
+    #: on a constraint, the thesis's ch. 5 law does this law's job (motion and force).
+    variants = {ConstrainedPlant: "constrained"}
     equations = expand("(4.11)-(4.27)")
     Options = TwoModeOptions
     options: TwoModeOptions
@@ -259,6 +262,8 @@ class TwoModeSingle(TwoMode):
 
     name = "two-mode-single"
     summary = "the two-mode law without memory across trials (single operational mode, ch. 3-4)"
+    #: no ch. 5 variant: on a constraint it runs over the projection, memoryless.
+    variants = {}
     Options = TwoModeSingleOptions
     options: TwoModeSingleOptions
     learns_across_trials = False

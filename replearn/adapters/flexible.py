@@ -1,0 +1,141 @@
+"""A rigid law over flexible joints: Spong's singular-perturbation (composite) control.
+
+The plant (6.1)-(6.2): M(q) q'' + C q' + g = K (theta - q), J theta'' + D theta' + K (theta - q)
+= u. Following Spong (1987, "Modeling and control of elastic joint robots", and the
+singular-perturbation design of Spong, Khorasani and Kokotovic 1987), the command is split
+into a slow part, designed for the rigid (reduced) model, and a fast part that makes the
+spring follow it:
+
+    u = tau_s + K_T (tau_s - K (theta - q)) + K_v (q' - theta') + D theta'
+
+- tau_s is the rigid law's torque (the slow control). Its model is the reduced model of the
+  slow manifold, (M~(q) + J_eff) q'' + C~ q' + g~ = tau_s: the nominal robot with the
+  motors' inertia J_eff = J / (1 + K_T) as armature (the inner law's Task.model).
+- K_v (q' - theta') is Spong's fast corrective term: it damps the spring's mode.
+- K_T (tau_s - K (theta - q)) is a feedback of the spring torque (joint-torque feedback, our
+  addition to Spong's K_T = 0 form): it raises the fast mode to sqrt(K (1 + K_T) / J) and
+  divides the motor inertia felt by the links by 1 + K_T. The motor-position form
+  theta_d = q + K^-1 tau_s with a motor PD is the same law (K_T K the motor PD's position
+  gain on theta_d - theta).
+
+On the slow manifold (fast mode settled) K (theta - q) = tau_s - J_eff q'': the links see the
+rigid robot with J_eff on its diagonal driven by tau_s, which is what the inner law was
+designed for. As K grows, theta -> q and the plant is the rigid robot itself (with J as
+armature); the inner law's own tracking is recovered.
+
+Gains (our choice; they need only K, J and dt, from Task.plant's FlexibleJoints): the fast
+mode is placed at ``fast_bandwidth`` (default 0.25 / dt, 250 rad/s at 1 ms, fast against
+the link loops, slow against the sample rate): K_T = max(0, w_f^2 J / K - 1); when the
+springs' own mode sqrt(K / J) is faster already, K_T = 0. K_v = 2 zeta J w_f with zeta =
+0.7, at most 0.5 J / dt so that the sampled velocity feedback stays stable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from replearn.adapters.base import OverPlant
+from replearn.controllers.base import Task
+from replearn.controllers.flexible_common import (
+    JointKnowledgeOptions,
+    check_motor_measured,
+    joint_knowledge,
+)
+from replearn.gains import per_joint
+from replearn.options import Gain, joints, number
+from replearn.plants.base import Measurement
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
+from replearn.reference import Reference
+
+#: the default fast mode times dt (our choice: 250 rad/s at dt = 1 ms).
+FAST_MODE_DT = 0.25
+#: the fast mode's damping ratio (our choice).
+FAST_DAMPING = 0.7
+#: K_v dt / J at most (our choice, as the ch. 6 laws' motor loop).
+MAX_VELOCITY_GAIN = 0.5
+
+
+@dataclass(frozen=True)
+class MotorLoopOptions(JointKnowledgeOptions):
+    """The fast loop that carries a rigid law's torque through the springs (Spong 1987)."""
+
+    owner = "the flexible-joint adapter (motor torque loop)"
+
+    torque_gain: Gain | None = joints(
+        None, unit="1", help="K_T, the spring-torque feedback gain", low=0.0, low_open=False,
+        auto="fast_bandwidth^2 J / K - 1, at least 0",
+    )  # fmt: skip
+    spring_damping: Gain | None = joints(
+        None, unit="N m s/rad", help="K_v of K_v (q' - theta'), Spong's fast damping",
+        low=0.0, low_open=False, auto="2 0.7 J w_f, at most 0.5 J / dt",
+    )  # fmt: skip
+    fast_bandwidth: float | None = number(
+        None, unit="rad/s", help="where the default gains put the fast (spring) mode",
+        low=0.0, low_open=True, auto="0.25 / dt",
+    )  # fmt: skip
+
+
+def fast_loop_gains(
+    stiffness: np.ndarray, motor_inertia: np.ndarray, dt: float, fast_bandwidth: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Default (K_T, K_v) per joint from K (N m/rad), J (kg m^2) and dt (module docstring)."""
+    w = FAST_MODE_DT / dt if fast_bandwidth is None else fast_bandwidth
+    kt = np.maximum(0.0, w * w * motor_inertia / stiffness - 1.0)
+    wf = np.sqrt(stiffness * (1.0 + kt) / motor_inertia)
+    kv = np.minimum(2 * FAST_DAMPING * motor_inertia * wf, MAX_VELOCITY_GAIN * motor_inertia / dt)
+    return kt, kv
+
+
+class OverFlexible(OverPlant):
+    """A rigid law over flexible joints: slow torque, fast spring-torque loop (Spong 1987).
+
+    Options: :class:`MotorLoopOptions` (K and J default to the plant's FlexibleJoints).
+    """
+
+    part = "motor torque loop (Spong's composite control)"
+    plants = (FlexiblePlant,)
+    Options = MotorLoopOptions
+    options: MotorLoopOptions
+
+    def setup(self, task: Task) -> None:
+        """K, J, D and the fast gains; the reduced model with J_eff as armature."""
+        o, n = self.options, task.model.dof
+        self.stiffness, self.motor_inertia = joint_knowledge(
+            task, o.stiffness, o.motor_inertia, f"{self.name} over flexible joints"
+        )
+        known = task.plant if isinstance(task.plant, FlexibleJoints) else None
+        self.motor_damping = np.zeros(n) if known is None else np.asarray(known.damping, float)
+        kt, kv = fast_loop_gains(self.stiffness, self.motor_inertia, task.dt, o.fast_bandwidth)
+        self.kt = (
+            kt
+            if o.torque_gain is None
+            else per_joint(o.torque_gain, n, "torque_gain", allow_zero=True)
+        )
+        self.kv = (
+            kv
+            if o.spring_damping is None
+            else per_joint(o.spring_damping, n, "spring_damping", allow_zero=True)
+        )
+        self.effective_inertia = self.motor_inertia / (1.0 + self.kt)
+        model = pin.Model(task.model.model)
+        model.armature = model.armature + self.effective_inertia
+        self.reduced_model = task.model.copy_with(model, f"{task.model.name} (+J/(1+K_T))")
+
+    def inner_task(self, task: Task) -> Task:
+        """The rigid task on the reduced model (the motors' inertia as armature)."""
+        return Task(Reference(task.trajectory), self.reduced_model, None)
+
+    def to_plant(
+        self, i: int, y: Measurement, fb: np.ndarray, ff: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """u = tau_s + K_T (tau_s - K (theta - q)) + K_v (q' - theta') + D theta'."""
+        check_motor_measured(y, f"{self.name} over flexible joints")
+        tau = fb + ff
+        spring = self.stiffness * (y.motor_q - y.q)
+        fast = (
+            self.kt * (tau - spring) + self.kv * (y.v - y.motor_v) + self.motor_damping * y.motor_v
+        )
+        return fb + fast, ff
