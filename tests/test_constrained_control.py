@@ -172,7 +172,7 @@ def test_bad_gains_and_bad_tasks_are_refused(thesis, arm):
     off = setup_from_option(arm, "plane:z=0.30", duration=1.0)
     with pytest.raises(ReplearnError, match="leaves the constraint"):
         law.reset(Task(off.trajectory, arm, thesis.plant.spec))
-    with pytest.raises(ReplearnError, match="drives constrained plants"):
+    with pytest.raises(ReplearnError, match="does not run on a rigid plant"):
         learn(RigidPlant(arm), law, thesis.trajectory, arm, knowledge=thesis.plant.spec)
     assert controller_classes()["constrained"] is ConstrainedLearning
 

@@ -137,8 +137,13 @@ def test_bad_loop_input(arm, traj):
         panda = load_robot("panda")
         learn(RigidPlant(panda), PD(), traj, panda)
 
-    with pytest.raises(ReplearnError, match="drives rigid, contact plants, not a flexible one"):
-        learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm)
+    # A rigid law on flexible joints runs inside the motor loop adapter (replearn.adapters);
+    # a law made for flexible joints is refused on a rigid arm, with the law's reason.
+    assert learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm, trials=1).status == "complete"
+    from replearn.controllers import make_controller
+
+    with pytest.raises(ReplearnError, match="does not run on a rigid plant: it commands"):
+        learn(RigidPlant(arm), make_controller("flexible-singular"), traj, arm)
 
 
 # -- payload variation -----------------------------------------------------------------------

@@ -89,6 +89,11 @@ class ConstrainedOptions(Options):
         2.0, unit="1", help="size of the default K_L relative to K_D; 0 learns nothing",
         equation="(5.37)", low=0.0,
     )  # fmt: skip
+    force_learning: float = number(
+        0.5, unit="1", help="beta_f of the force memory m_{k+1}(t) = m_k(t) + beta_f "
+        "(lambda_d - lambda)(t + dt), our addition; 0 is the thesis's law", low=0.0,
+        high=2.0, high_open=True,
+    )  # fmt: skip
     force_bandwidth: float | None = number(
         None, unit="rad/s", help="rate of the force loop", low=0.0, low_open=True,
         auto="2 bandwidth",
@@ -199,6 +204,7 @@ class ConstrainedLearning(Controller):
                 self.kl *= MAX_MODE_DT / (fastest * task.dt)
         else:
             self.kl = per_joint(o.kl, p, "kl", allow_zero=True)
+        self.force_memory = np.zeros((N, m))
         self.theta0 = model.parameters.copy()
         self.memory = np.tile(self.theta0, (N, 1))
 
@@ -277,7 +283,7 @@ class ConstrainedLearning(Controller):
         theta_prev = self.memory[i]
         step = -self.kl * (Y.T @ r)
         self.theta[i] = theta_prev + step
-        f_d = st.J.T @ lam_d
+        f_d = st.J.T @ (lam_d + self.force_memory[i])
         u_ff = rf.torque(st, Y @ theta_prev) - f_d
         u_fb = rf.torque(st, Y @ step - self.kd * r)
         self.e_f = self.e_f + self.task.dt * e_f_dot
@@ -286,8 +292,17 @@ class ConstrainedLearning(Controller):
         return u_fb, u_ff
 
     def learn(self, trial: Trial) -> None:
-        """Keep this trial's theta_hat_k(t) for the next (5.37)."""
+        """Keep this trial's theta_hat_k(t) for the next (5.37), and the force memory.
+
+        The force read at t_{i+1} answers the command held from t_i: the force memory at t_i
+        learns from the force error one sample later (our addition, ``force_learning``). It
+        is what (5.37) cannot learn at the start of the motion, where r = 0: the force error
+        of the first samples, the same in every trial, answers the model's error along J^T.
+        """
         self.memory = self.theta.copy()
+        if trial.force is not None and self.options.force_learning:
+            error = self.force_desired[1:] - trial.force[1:, : self.force_desired.shape[1]]
+            self.force_memory = self.force_memory + self.options.force_learning * error
 
     def record(self) -> dict[str, Any]:
         """Errors along the surface (free coordinates) and the constraint violation.
