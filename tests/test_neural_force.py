@@ -140,7 +140,7 @@ def test_neural_force_refuses_a_task_without_a_wall(arm):
         NeuralForce().reset(Task(traj, arm))
     with pytest.raises(ReplearnError, match="kf"):
         NeuralForce(kf=-1.0)
-    with pytest.raises(ReplearnError, match="contact"):
+    with pytest.raises(ReplearnError, match="compliant wall"):
         learn(RigidPlant(arm), NeuralForce(), traj, arm, trials=1)
 
 

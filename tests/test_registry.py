@@ -4,6 +4,7 @@ import pytest
 
 import replearn
 from replearn.controllers import controller_classes, make_controller
+from replearn.controllers.pd import PD
 from replearn.errors import ReplearnError
 from replearn.plants.contact import ContactPlant
 from replearn.plants.flexible import FlexiblePlant
@@ -26,7 +27,8 @@ def test_neural_gives_its_variant_for_the_plant(plant, expected):
 
 
 def test_a_law_that_drives_the_plant_is_itself():
-    assert make_controller("pd", ContactPlant).name == "pd"
+    assert isinstance(make_controller("pd", RigidPlant), PD)
+    assert make_controller("pd", ContactPlant).name == "pd"  # over the wall adapter
 
 
 def test_neural_on_a_flexible_robot_from_run():

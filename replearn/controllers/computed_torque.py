@@ -11,7 +11,6 @@ from replearn.equations import expand
 from replearn.gains import per_joint
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
-from replearn.plants.contact import ContactPlant
 from replearn.plants.rigid import RigidPlant
 
 
@@ -41,7 +40,7 @@ class ComputedTorque(Controller):
     """
 
     name = "computed-torque"
-    plants = (RigidPlant, ContactPlant)
+    plants = (RigidPlant,)  # on a wall: over the projection and force loop (adapters)
     summary = "computed torque on the nominal model, no learning (8.8)"
 
     equations = expand("(8.5)-(8.8)")

@@ -12,7 +12,6 @@ from replearn.equations import expand
 from replearn.gains import default_pd, per_joint
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
-from replearn.plants.contact import ContactPlant
 from replearn.plants.rigid import RigidPlant
 
 
@@ -37,7 +36,7 @@ class PD(Controller):
     """u = -kp e - kd e', with e = q - q_d (the feedback T_i of (2.16)); nothing is learned."""
 
     name = "pd"
-    plants = (RigidPlant, ContactPlant)
+    plants = (RigidPlant,)  # on a wall: over the projection and force loop (adapters)
     summary = "PD feedback only, no learning (reference)"
     equations = expand("(2.16)")
     Options = PDOptions

@@ -11,7 +11,6 @@ from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.equations import expand
 from replearn.options import number, word
 from replearn.plants.base import Measurement
-from replearn.plants.contact import ContactPlant
 from replearn.plants.rigid import RigidPlant
 from replearn.trial import Trial
 
@@ -48,7 +47,7 @@ class PDFeedforward(Controller):
     """
 
     name = "pd-feedforward"
-    plants = (RigidPlant, ContactPlant)
+    plants = (RigidPlant,)  # on a wall: over the projection and force loop (adapters)
     summary = "PD plus learned feedforward H_{i+1} = H_i + beta T_i (2.16)-(2.20)"
 
     equations = expand("(2.16)-(2.20)")
