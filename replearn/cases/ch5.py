@@ -142,7 +142,8 @@ def run_case(
     robot = setup.plant.robot
     history = learn(
         setup.plant,
-        ConstrainedLearning(**gains),
+        # The thesis's law: without our force memory (force_learning) unless asked for.
+        ConstrainedLearning(**{"force_learning": 0.0, **gains}),
         setup.reference,
         robot.nominal(model_error),
         trials=trials,
