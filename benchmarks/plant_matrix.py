@@ -1,4 +1,4 @@
-"""Every law over every plant, measured: ``python benchmarks/plant_matrix.py ROBOT [TRIALS] [S]``.
+"""Every law over every plant: ``python benchmarks/plant_matrix.py ROBOT [TRIALS] [S] [LAWS]``.
 
 For each law and each plant (rigid; ``--flexible 1e4,0.1``; ``--constraint plane:z=0.30
 --force 10``; ``--wall x>0.7 --force 10``), model error 0.2, default gains: the RMS link
@@ -46,7 +46,7 @@ def measure(robot: str, law: str, plant: str, trials: int, duration: float | Non
 def main() -> None:
     robot = sys.argv[1] if len(sys.argv) > 1 else "panda"
     trials = int(sys.argv[2]) if len(sys.argv) > 2 else 10
-    duration = float(sys.argv[3]) if len(sys.argv) > 3 else None
+    duration = float(sys.argv[3]) if len(sys.argv) > 3 and sys.argv[3] else None
     laws = sys.argv[4].split(",") if len(sys.argv) > 4 else list(controller_classes())
     warnings.simplefilter("ignore")
     for law in laws:
