@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.sweep.command import add_sweep_parser, run_sweep_command
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -232,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
+    add_sweep_parser(sub)
     return parser
 
 
@@ -464,7 +466,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = ("run", "reproduce", "robots", "controllers")
+_COMMANDS = ("run", "reproduce", "robots", "controllers", "sweep")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -520,6 +522,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return _cmd_reproduce(args)
         if command == "robots":
             return _cmd_robots()
+        if command == "sweep":
+            return run_sweep_command(args)
         return _cmd_controllers(args)
     except ReplearnError as exc:
         print(f"replearn: error: {' '.join(str(exc).split())}", file=sys.stderr)

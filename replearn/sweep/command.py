@@ -1,0 +1,106 @@
+"""``replearn sweep SPEC.toml``: the subcommand's parser and what it runs.
+
+:mod:`replearn.cli` calls :func:`add_sweep_parser` from ``build_parser`` and
+:func:`run_sweep_command` from ``_dispatch``; nothing heavy is imported until a sweep runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from replearn.errors import ReplearnError
+
+_EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow, tqdm)"
+
+
+def _workers(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1; got {value}")
+    return value
+
+
+def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``sweep`` to the subcommands (``sub``: build_parser's ``add_subparsers``)."""
+    p = sub.add_parser(
+        "sweep",
+        help="many runs of a spec in parallel (Dask), rows into a Parquet folder, resumable",
+        description="Run every config of a sweep spec (a [base] RunConfig and [grid] or "
+        "[random] axes) on a Dask cluster, writing one row per finished run. Started again "
+        "with the same spec and --out, it runs only the runs that have no row yet.",
+    )
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (TOML)")
+    p.add_argument(
+        "--out",
+        metavar="FILE.parquet",
+        help="the results: a folder of Parquet files, read as one table by pyarrow, pandas "
+        "or polars (default: SPEC's name with .parquet, beside it)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="run on this Dask cluster (default: a local cluster of processes, one per core)",
+    )
+    p.add_argument(
+        "--workers", type=_workers, metavar="N", help="local worker processes (default: cores)"
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        help="draw the last/first-trial RMS error ratio against each axis (PNG or SVG)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def run_sweep_command(args: argparse.Namespace) -> int:
+    """Run ``replearn sweep``: 0 once every run has a row (failed runs are rows too).
+
+    Prints the summary (runs by status, failures by type) on stdout. Ctrl-C: 130 (SIGTERM:
+    143) with the finished rows kept.
+    """
+    from replearn.cli import Terminated, _check_output
+
+    try:
+        import dask.distributed  # noqa: F401
+        import pyarrow  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError as exc:
+        raise ReplearnError(f"replearn sweep needs {exc.name}: {_EXTRA}.") from None
+    from replearn.sweep.runner import run_sweep
+    from replearn.sweep.spec import load_spec
+
+    spec = load_spec(args.spec)
+    out = Path(args.out) if args.out else Path(args.spec).with_suffix(".parquet")
+    if args.plot:
+        _check_output(args.plot, "--plot", (".png", ".svg"))
+    try:
+        result = run_sweep(
+            spec,
+            out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            progress=not args.quiet,
+        )
+    except KeyboardInterrupt as exc:
+        result = getattr(exc, "result", None)
+        code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
+        kept = ""
+        if result is not None:
+            kept = (
+                f"; {result.skipped + result.ran} of {result.total} runs kept in {out} "
+                "(the same command finishes the sweep)"
+            )
+        print(f"replearn: {what}{kept}.", file=sys.stderr)
+        return code
+    print(result.summary())
+    if args.plot:
+        result.plot(args.plot)
+        print(f"figure: {args.plot}")
+    return 0

@@ -1,0 +1,317 @@
+"""Running a sweep on Dask: one task per run, rows written as runs finish, resumable.
+
+:func:`run_sweep` expands the spec (every run checked first), opens the results folder
+(:class:`~replearn.sweep.store.SweepStore`), skips the runs with a row on disk, submits the
+rest (``client.submit``, one task per run) to a ``dask.distributed`` cluster (a
+``LocalCluster`` of processes, one per core, by default; an existing one by its scheduler's
+address) and writes each batch that :func:`dask.distributed.as_completed` hands back.
+
+A run that fails is a row, not the end of the sweep: status ``error`` for a
+:class:`~replearn.errors.ReplearnError` (a divergence, a law that does not drive the plant,
+...) and ``exception`` for anything else (a bug; the traceback is in the row), with the
+error's type and text and the figures of the trials finished before it.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import traceback
+from collections import Counter
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from replearn.errors import ReplearnError
+from replearn.sweep.spec import SweepSpec, load_spec
+from replearn.sweep.store import METRICS, SweepStore
+
+#: statuses of a run that did not finish its trials.
+FAILED = ("error", "exception")
+
+
+def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one config (its :meth:`~replearn.config.RunConfig.to_dict` form) on a worker.
+
+    Returns:
+        The outcome: status, error type and text (None on success), the traceback of an
+        exception, the number of finished trials, the per-trial figures (lists) and
+        ``ratio_last_first`` (last trial's RMS error over the first's).
+    """
+    from replearn.api import execute
+    from replearn.config import RunConfig
+
+    history = None
+    outcome: dict[str, Any] = {"error_type": None, "error": None, "traceback": None}
+    try:
+        history = execute(RunConfig.from_dict(config_data))
+        outcome["status"] = history.status
+    except ReplearnError as exc:
+        history = getattr(exc, "history", None)
+        outcome.update(
+            status="error", error_type=type(exc).__name__, error=" ".join(str(exc).split())
+        )
+    except Exception as exc:  # a bug: kept in the row, with where it happened
+        history = getattr(exc, "history", None)
+        outcome.update(
+            status="exception",
+            error_type=type(exc).__name__,
+            error=f"{type(exc).__name__}: {exc}",
+            traceback="".join(traceback.format_exception(exc)),
+        )
+    metrics = history.metrics() if history is not None else []
+    outcome["trials_done"] = len(metrics)
+    outcome["metrics"] = {
+        k: [m.get(k) for m in metrics] if any(k in m for m in metrics) else None for k in METRICS
+    }
+    rms = [m["rms_error"] for m in metrics]
+    outcome["ratio_last_first"] = rms[-1] / rms[0] if rms and rms[0] > 0 else None
+    extras = [
+        {k: v for k, v in m.items() if k not in METRICS}
+        | ((t.extras.get("summary") or {}) if history is not None else {})
+        for m, t in zip(metrics, history.trials if history is not None else [], strict=True)
+    ]
+    outcome["trial_extras"] = json.dumps(extras, default=float) if any(extras) else None
+    return outcome
+
+
+def _failure(exc: BaseException) -> dict[str, Any]:
+    """The outcome of a task that the cluster could not run (a worker died, ...)."""
+    return {
+        "status": "exception",
+        "error_type": type(exc).__name__,
+        "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
+        "traceback": "".join(traceback.format_exception(exc)),
+        "trials_done": 0,
+        "metrics": {},
+    }
+
+
+@dataclass
+class SweepResult:
+    """A sweep's results folder, with what this call did.
+
+    Attributes:
+        out: the results folder.
+        spec: the sweep's spec.
+        ran: runs made by this call.
+        skipped: runs already on disk when it started (a resumed sweep).
+        total: runs in the spec.
+        interrupted: the call stopped early (Ctrl-C); the rows written so far are kept.
+    """
+
+    out: Path
+    spec: SweepSpec
+    ran: int = 0
+    skipped: int = 0
+    total: int = 0
+    interrupted: bool = False
+    _store: SweepStore | None = field(default=None, repr=False)
+
+    def _reader(self) -> SweepStore:
+        if self._store is None:
+            self._store = SweepStore(self.out, self.spec, write=False)
+        return self._store
+
+    def table(self) -> Any:
+        """Every row on disk as a :class:`pyarrow.Table`, in the spec's order."""
+        return self._reader().table()
+
+    def to_pandas(self) -> Any:
+        """The rows as a pandas DataFrame (needs pandas)."""
+        return self.table().to_pandas()
+
+    def counts(self) -> Counter:
+        """Rows by status (``complete``, ``error``, ``exception``, ``stopped: ...``)."""
+        return Counter(self.table().column("status").to_pylist())
+
+    def summary(self) -> str:
+        """What the sweep holds: runs by status, failures by type, the first few failures."""
+        table = self.table()
+        rows = table.select(["run", "status", "error_type", "error"]).to_pylist()
+        counts = Counter(r["status"] for r in rows)
+        types = Counter(r["error_type"] for r in rows if r["status"] in FAILED)
+        parts = [f"{n} {s}" for s, n in sorted(counts.items())]
+        missing = self.total - len(rows)
+        if missing:
+            parts.append(f"{missing} not run yet")
+        line = f"{self.total} runs in {self.out}: {', '.join(parts) or 'none'}"
+        if types:
+            line += f" (failures by type: {', '.join(f'{t} {n}' for t, n in types.items())})"
+        line += f"; {self.ran} run now, {self.skipped} already done."
+        lines = [line]
+        values = {r.index: r.values for r in self._reader().runs}
+        failed = [r for r in rows if r["status"] in FAILED]
+        for r in failed[:5]:
+            at = ", ".join(f"{k}={v!r}" for k, v in values[r["run"]].items())
+            lines.append(f"  run {r['run']} ({at}): {r['error']}")
+        if len(failed) > 5:
+            lines.append(f"  ... and {len(failed) - 5} more (the 'error' column).")
+        return "\n".join(lines)
+
+    def plot(self, path: str | Path | None = None) -> Any:
+        """The last/first RMS ratio against each swept axis (:func:`plot_sweep`)."""
+        from replearn.sweep.plot import plot_sweep
+
+        return plot_sweep(self, path)
+
+
+def run_sweep(
+    spec: str | Path | Mapping[str, Any] | SweepSpec,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    client: Any = None,
+    progress: bool = True,
+) -> SweepResult:
+    """Run every run of a sweep not yet in ``out``; rows are written as runs finish.
+
+    Args:
+        spec: a spec TOML file, its tables as a mapping, or a SweepSpec.
+        out: the results folder (a Parquet dataset; made if missing).
+        scheduler: the address of a running Dask scheduler (``tcp://host:8786``); None
+            starts a ``LocalCluster`` of ``workers`` processes, one thread each.
+        workers: local worker processes (default: one per core); not with ``scheduler``.
+        client: a ``dask.distributed.Client`` to use instead (neither of the above).
+        progress: a tqdm bar over the runs on stderr.
+
+    Returns:
+        The SweepResult (``.table()``, ``.summary()``, ``.plot(path)``).
+
+    Raises:
+        ReplearnError: a bad spec (before any run), another spec's ``out``, a bad option.
+        KeyboardInterrupt: Ctrl-C; the rows written are kept (``exc.result`` says how many).
+    """
+    spec = load_spec(spec)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise ReplearnError(f"--workers is a whole number >= 1; got {workers!r}.")
+    if workers is not None and workers < 1:
+        raise ReplearnError(f"--workers is a whole number >= 1; got {workers}.")
+    if sum(x is not None for x in (scheduler, workers, client)) > 1:
+        raise ReplearnError(
+            "give one of --scheduler (a running cluster) and --workers (a local one)."
+        )
+    store = SweepStore(out, spec)
+    result = SweepResult(Path(out), spec, total=len(store.runs), _store=None)
+    try:
+        done = store.done_keys()
+        todo = [r for r in store.runs if r.key not in done]
+        result.skipped = len(store.runs) - len(todo)
+        if todo:
+            _run(store, todo, result, scheduler, workers, client, progress)
+    finally:
+        store.close()
+    return result
+
+
+def _run(
+    store: SweepStore,
+    todo: list,
+    result: SweepResult,
+    scheduler: str | None,
+    workers: int | None,
+    client: Any,
+    progress: bool,
+) -> None:
+    from concurrent.futures import CancelledError
+
+    from dask.distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    cluster = own_client = None
+    bar = None
+    try:
+        if client is None:
+            if scheduler is not None:
+                try:
+                    own_client = Client(scheduler, timeout="10s")
+                except (OSError, TimeoutError) as exc:
+                    raise ReplearnError(
+                        f"--scheduler {scheduler}: cannot reach it ({exc}); start one with "
+                        "`dask scheduler` or leave --scheduler out to run here."
+                    ) from None
+            else:
+                cluster = LocalCluster(
+                    n_workers=workers or _cores(),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+                own_client = Client(cluster)
+            client = own_client
+        by_key = {}
+        futures = []
+        for run in todo:
+            future = client.submit(
+                run_one, run.config.to_dict(), key=f"replearn-sweep-{run.key}", pure=False
+            )
+            by_key[future.key] = run
+            futures.append(future)
+        bar = tqdm(
+            total=result.total,
+            initial=result.skipped,
+            unit="run",
+            desc="sweep",
+            file=sys.stderr,
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+        failed = 0
+        finished = as_completed(futures)
+        futures = []  # as_completed holds them; each is let go once written
+        for batch in finished.batches():
+            rows = []
+            cancelled = False
+            for future in batch:
+                run = by_key[future.key]
+                try:
+                    outcome = future.result()
+                except CancelledError:  # not the run's doing: no row, it runs next time
+                    cancelled = True
+                    continue
+                except Exception as exc:  # the task itself could not run (a worker died)
+                    outcome = _failure(exc)
+                rows.append(store.layout.row(run, outcome))
+                failed += outcome["status"] in FAILED
+                future.release()
+            if rows:
+                store.write(rows)
+            result.ran += len(rows)
+            bar.update(len(rows))
+            if failed:
+                bar.set_postfix(failed=failed, refresh=False)
+            if cancelled:
+                raise ReplearnError(
+                    "the Dask cluster cancelled the runs (it shut down or lost this client); "
+                    f"the {result.skipped + result.ran} finished rows are kept in "
+                    f"{store.path}: run the same command again to finish."
+                )
+    except KeyboardInterrupt as exc:
+        result.interrupted = True
+        exc.result = result  # type: ignore[attr-defined]
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        if own_client is not None:
+            own_client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def open_sweep(out: str | Path) -> SweepResult:
+    """The SweepResult of a results folder on disk (to read its table, or plot it)."""
+    store = SweepStore(out, write=False)
+    return SweepResult(Path(out), store.spec, total=len(store.runs), _store=store)
