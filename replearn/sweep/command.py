@@ -90,7 +90,9 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         )
     except KeyboardInterrupt as exc:
         result = getattr(exc, "result", None)
-        code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
+        # By name: under `python -m replearn.cli` the handler's class is __main__.Terminated.
+        term = isinstance(exc, Terminated) or type(exc).__name__ == Terminated.__name__
+        code, what = (143, "terminated") if term else (130, "interrupted")
         kept = ""
         if result is not None:
             kept = (
