@@ -4,8 +4,9 @@ Each cluster (a LocalCluster of processes, one thread each, as `replearn sweep` 
 started and warmed (replearn imported on every worker) before the clock; then the same
 16-run sweep is written to a fresh folder, alternating 1 and 2 workers ``--repeat`` times.
 Prints each measurement, the best throughput of each (runs/s) and their ratio (the target
-on a 2-core machine: at least 1.6x). The load of the machine is printed too: other
-processes on the cores lower the ratio.
+on a 2-core machine: at least 1.6x). Beside each time: the CPU time the workers got, as
+cores on average; where other processes hold the cores, 2 workers get less than 2 and the
+ratio falls with it (the machine's load average is printed at the end).
 
     python benchmarks/bench_sweep.py [--repeat 2]
 """
@@ -37,14 +38,21 @@ def _warm() -> None:
     import replearn.sweep.runner  # noqa: F401
 
 
-def measure(client, folder: Path) -> float:
+def _cpu() -> float:
+    return time.process_time()
+
+
+def measure(client, folder: Path) -> tuple[float, float]:
+    """Wall time of the sweep, and the CPU time its workers got meanwhile (s)."""
     from replearn.sweep import run_sweep
 
+    before = client.run(_cpu)
     start = time.perf_counter()
     result = run_sweep(SPEC, folder, client=client, progress=False)
     elapsed = time.perf_counter() - start
+    cpu = sum(client.run(_cpu).values()) - sum(before.values())
     assert result.ran == 16 and result.counts() == {"complete": 16}, result.summary()
-    return elapsed
+    return elapsed, cpu
 
 
 def main() -> None:
@@ -74,11 +82,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeat):
             for n in (1, 2):
-                elapsed = measure(clusters[n][1], Path(tmp) / f"w{n}-{k}.parquet")
+                elapsed, cpu = measure(clusters[n][1], Path(tmp) / f"w{n}-{k}.parquet")
                 times[n].append(elapsed)
                 print(
                     f"  {n} worker(s), round {k + 1}: 16 runs in {elapsed:.2f} s "
-                    f"({16 / elapsed:.2f} runs/s)"
+                    f"({16 / elapsed:.2f} runs/s); the workers got {cpu:.2f} CPU s, "
+                    f"{cpu / elapsed:.2f} cores on average"
                 )
     for cluster, client in clusters.values():
         client.close()

@@ -410,3 +410,13 @@ def test_killed_again_and_again_at_random_moments(cluster, tmp_path):
     assert resumed.num_rows == 24 == len(set(resumed.column("key").to_pylist()))
     reference = run_sweep(spec, tmp_path / "whole.parquet", client=client, progress=False)
     assert rows(resumed) == rows(reference.table())
+
+
+def test_what_a_trial_records_beside_the_figures_is_kept():
+    config = RunConfig(controller="pd-feedforward", trials=3, duration=0.2, payload_variation=0.1)
+    outcome = run_one(config.to_dict())
+    assert outcome["status"] == "complete" and outcome["trials_done"] == 3
+    extras = json.loads(outcome["trial_extras"])
+    assert [e["payload_change_kg"] for e in extras] == [
+        t["payload_change_kg"] for t in replearn.run(config).to_dict()["trials"]
+    ]

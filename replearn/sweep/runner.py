@@ -74,8 +74,13 @@ def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
         | ((t.extras.get("summary") or {}) if history is not None else {})
         for m, t in zip(metrics, history.trials if history is not None else [], strict=True)
     ]
-    outcome["trial_extras"] = json.dumps(extras, default=float) if any(extras) else None
+    outcome["trial_extras"] = json.dumps(extras, default=_plain) if any(extras) else None
     return outcome
+
+
+def _plain(value: Any) -> Any:
+    """numpy values and arrays as JSON keeps them; anything else as its text."""
+    return value.tolist() if hasattr(value, "tolist") else str(value)
 
 
 def _failure(exc: BaseException) -> dict[str, Any]:
