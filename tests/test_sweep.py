@@ -420,3 +420,40 @@ def test_what_a_trial_records_beside_the_figures_is_kept():
     assert [e["payload_change_kg"] for e in extras] == [
         t["payload_change_kg"] for t in replearn.run(config).to_dict()["trials"]
     ]
+
+
+@pytest.mark.parametrize(
+    ("sig", "code", "word"),
+    [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")],
+)
+def test_sigterm_or_ctrl_c_keeps_the_finished_rows_and_says_so(cluster, tmp_path, sig, code, word):
+    c, _ = cluster
+    spec = write(tmp_path, SPEC_KILL)
+    out = tmp_path / "t.parquet"
+    env = os.environ | {
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    }
+    command = [
+        sys.executable,
+        "-m",
+        "replearn.cli",
+        "sweep",
+        str(spec),
+        "--out",
+        str(out),
+        "--scheduler",
+        c.scheduler_address,
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 60
+    while not list(out.glob("part-*.parquet")):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    kept = pq.read_table(out).num_rows
+    assert f"replearn: {word}; {kept} of 24 runs kept in {out}" in err
