@@ -298,6 +298,8 @@ def _run(
                 )
     except KeyboardInterrupt as exc:
         result.interrupted = True
+        # Counted from the disk: the signal may land between a batch's rename and its count.
+        result.ran = len(store.done_keys()) - result.skipped
         exc.result = result  # type: ignore[attr-defined]
         raise
     finally:
