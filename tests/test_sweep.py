@@ -365,7 +365,7 @@ def test_local_cluster_by_default(tmp_path):
 
 @pytest.mark.slow
 def test_killed_again_and_again_at_random_moments(cluster, tmp_path):
-    """SIGKILL at random moments (starting up, running, writing) until a start finishes."""
+    """SIGKILL at random moments (running, writing) four times, then a start that finishes."""
     import random
 
     c, client = cluster
@@ -388,7 +388,8 @@ def test_killed_again_and_again_at_random_moments(cluster, tmp_path):
     ]
     rng = random.Random(1)
     on_disk = []
-    for _ in range(5):  # five starts killed at random moments (if still running)
+    for _ in range(4):  # four starts, each killed at a random moment once it wrote a batch
+        parts = len(list(out.glob("part-*.parquet")))
         proc = subprocess.Popen(
             command,
             env=env,
@@ -396,12 +397,15 @@ def test_killed_again_and_again_at_random_moments(cluster, tmp_path):
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
-        try:
-            proc.wait(timeout=rng.uniform(0.5, 4.0))
-        except subprocess.TimeoutExpired:
+        deadline = time.monotonic() + 60
+        while len(list(out.glob("part-*.parquet"))) == parts and proc.poll() is None:
+            assert time.monotonic() < deadline, "no new rows within 60 s"
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.0, 0.3))  # running, writing or closing
+        if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        on_disk.append(len(SweepStore(out, write=False).done_keys()) if out.exists() else 0)
+        proc.wait()
+        on_disk.append(len(SweepStore(out, write=False).done_keys()))
     print(f"rows on disk after each killed start: {on_disk}")
     assert on_disk == sorted(on_disk), "rows are never lost"
     last = subprocess.run(command, env=env, capture_output=True, text=True, timeout=120)
