@@ -22,6 +22,7 @@ from typing import Any, NoReturn
 
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.offline import add_learn_parser, run_learn
+from replearn.sweep.command import add_sweep_parser, run_sweep_command
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -254,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
     add_learn_parser(sub)
+    add_sweep_parser(sub)
     return parser
 
 
@@ -506,7 +508,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = ("run", "reproduce", "robots", "controllers", "learn")
+_COMMANDS = ("run", "reproduce", "robots", "controllers", "learn", "sweep")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -564,6 +566,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return _cmd_robots()
         if command == "learn":
             return run_learn(args)
+        if command == "sweep":
+            return run_sweep_command(args)
         return _cmd_controllers(args)
     except ReplearnError as exc:
         print(f"replearn: error: {' '.join(str(exc).split())}", file=sys.stderr)
