@@ -14,14 +14,14 @@ import json
 import os
 import signal
 import sys
-import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.errors import ReplearnError, ReplearnWarning, Terminated
 from replearn.offline import add_learn_parser, run_learn
+from replearn.outputs import check_output, write_atomically
 from replearn.sweep.command import add_sweep_parser, run_sweep_command
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
@@ -35,10 +35,6 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         print(f"replearn: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
         raise SystemExit(2)
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where the run is so that its finished trials are kept."""
 
 
 # -- value types of the flags ----------------------------------------------------------------
@@ -277,43 +273,6 @@ class _ProgressBar:
         print(line, end=end, file=sys.stderr, flush=True)
 
 
-def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) -> Path | None:
-    """An output path made ready before the first trial: its folder made, writable, not a folder.
-
-    Raises:
-        ReplearnError: the path is a folder, its folder cannot be made, or is not writable.
-    """
-    if path is None:
-        return None
-    p = Path(path)
-    if suffixes and p.suffix.lower() not in suffixes:
-        kinds = " or ".join(x[1:].upper() for x in suffixes)
-        raise ReplearnError(
-            f"{flag} {path}: the file is {kinds} by its suffix; name it {' or '.join(suffixes)}."
-        )
-    if p.is_dir():
-        raise ReplearnError(f"{flag} {path} is a folder; give a file name in it.")
-    try:
-        p.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ReplearnError(f"{flag} {path}: cannot make its folder ({exc.strerror}).") from None
-    if not os.access(p.parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise ReplearnError(f"{flag} {path}: not writable; choose another path.")
-    return p
-
-
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _show(history_or_case: Any, args: argparse.Namespace) -> None:
     """--plot, --html, --view for a History (or a CaseResult's runs).
 
@@ -400,9 +359,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from replearn.api import execute
 
     config = config_from_args(args)
-    json_path = _check_output(args.json, "--json")
-    _check_output(args.plot, "--plot", (".png", ".svg"))
-    _check_output(args.html, "--html", (".html",))
+    json_path = check_output(args.json, "--json")
+    check_output(args.plot, "--plot", (".png", ".svg"))
+    check_output(args.html, "--html", (".html",))
 
     def save(history: Any) -> None:
         if json_path is not None:
@@ -413,8 +372,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             config,
             progress=_ProgressBar(config.robot, args.quiet),
             on_trial=save,
-            save_memory=_check_output(args.save_memory, "--save-memory", (".npz",)),
-            export_feedforward=_check_output(
+            save_memory=check_output(args.save_memory, "--save-memory", (".npz",)),
+            export_feedforward=check_output(
                 args.export_feedforward, "--export-feedforward", (".csv",)
             ),
         )
@@ -444,9 +403,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from replearn.cases import case
 
-    json_path = _check_output(args.json, "--json")
-    _check_output(args.plot, "--plot", (".png", ".svg"))
-    _check_output(args.html, "--html", (".html",))
+    json_path = check_output(args.json, "--json")
+    check_output(args.plot, "--plot", (".png", ".svg"))
+    check_output(args.html, "--html", (".html",))
     kwargs: dict[str, Any] = {"progress": _ProgressBar(args.case, args.quiet)}
     if args.robot is not None:
         if not args.robot.strip():

@@ -17,3 +17,7 @@ class UnreachableError(ReplearnError):
 
     The retry loops that try a smaller path or another start catch this and nothing else.
     """
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the run is (as Ctrl-C is) so that its finished trials are kept."""

@@ -227,5 +227,6 @@ def test_run_flexible_from_the_command_line(tmp_path, capsys):
         )  # fmt: skip
         assert code == 0
     capsys.readouterr()
-    assert main(["run", "two_link_ch10", "--flexible", "1000", "--controller", "pd"]) == 2
-    assert "flexible" in capsys.readouterr().err
+    # a law made for another plant is refused with its reason (pd runs: through the adapter)
+    assert main(["run", "two_link_ch10", "--flexible", "1000", "--controller", "constrained"]) == 2
+    assert "constraint" in capsys.readouterr().err

@@ -135,7 +135,7 @@ def test_plant_from_option_defaults_and_warns(arm):
         plant_from_option(arm, "1e7,0.01")
 
 
-def test_rigid_only_controller_is_refused(arm):
+def test_a_law_made_for_another_plant_is_refused_with_its_reason(arm):
     plant = FlexiblePlant(arm, 1000.0, 0.1)
-    with pytest.raises(ReplearnError, match="flexible"):
-        learn(plant, make_controller("pd"), default_motion(arm, 0.1), arm, trials=1)
+    with pytest.raises(ReplearnError, match="constraint"):
+        learn(plant, make_controller("constrained"), default_motion(arm, 0.1), arm, trials=1)

@@ -65,7 +65,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     Prints the summary (runs by status, failures by type) on stdout. Ctrl-C: 130 (SIGTERM:
     143) with the finished rows kept.
     """
-    from replearn.cli import Terminated, _check_output
+    from replearn.errors import Terminated
+    from replearn.outputs import check_output
 
     try:
         import dask.distributed  # noqa: F401
@@ -79,7 +80,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     out = Path(args.out) if args.out else Path(args.spec).with_suffix(".parquet")
     if args.plot:
-        _check_output(args.plot, "--plot", (".png", ".svg"))
+        check_output(args.plot, "--plot", (".png", ".svg"))
     try:
         result = run_sweep(
             spec,
