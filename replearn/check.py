@@ -61,12 +61,23 @@ from replearn.trial_model import (
     linearise,
     model_plant,
     power_norm,
+    step_jacobian,
 )
 
 Operator = Callable[[np.ndarray], np.ndarray]
 
 #: within this of 1, a contraction is reported as slow.
 SLOW = 1e-3
+
+#: a norm this close above 1 is 1 (T = I to rounding where the loop or the Q-filter passes
+#: nothing): non-increasing, the monotone verdict.
+ROUNDING = 1e-12
+
+#: frozen postures along the motion for the fast norm, and points of its frequency grid.
+POSTURES = 5
+FREQUENCIES = 160
+#: samples along the motion at which the fast check takes the lifted diagonal blocks.
+DIAGONALS = 41
 
 #: why a law has no linear learning map, by name (others get a generic reason).
 REASONS = {
@@ -77,7 +88,7 @@ REASONS = {
     "neural-force": "its update trains a neural network, not a linear map of the error",
 }
 
-VERDICTS = ("converges monotonically", "converges", "diverges", "not checkable")
+VERDICTS = ("converges monotonically", "converges", "diverges", "not checkable", "may diverge")
 
 
 @dataclass(frozen=True)
@@ -117,13 +128,21 @@ class CheckResult:
         """One line."""
         if not self.checkable:
             return f"{self.law}: not checkable because {self.reason}."
-        slow = ""
-        if self.verdict != "diverges" and min(abs(1 - self.norm), abs(1 - self.radius)) < SLOW:
-            slow = " (slowly at the frequencies the loop barely passes)"
+        note = ""
+        d = self.details or {}
+        if self.verdict == "may diverge":
+            note = (
+                " (every eigenvalue of I - LG is 1: the update does not see the sampled "
+                "loop's one-step delay, and the frequency below grows, if at all, slowly and "
+                "after the first trials)"
+            )
+        elif self.verdict != "diverges" and min(abs(1 - self.norm), abs(1 - self.radius)) < SLOW:
+            note = " (slowly at the frequencies the loop barely passes)"
+        at = f" at {d['norm_at_hz']:.3g} Hz" if "norm_at_hz" in d and self.norm > 1 else ""
         return (
-            f"{self.law}: {self.verdict}{slow}: per-trial contraction ||I - LG|| = "
-            f"{self.norm:.6g}, spectral radius {self.radius:.6g} (nominal model, "
-            f"{self.seconds:.2f} s)."
+            f"{self.law}: {self.verdict}{note}: per-trial contraction ||I - LG|| = "
+            f"{_figure(self.norm)}{at}, spectral radius {_figure(self.radius)} (nominal "
+            f"model, {self.seconds:.2f} s)."
         )
 
 
@@ -134,7 +153,10 @@ def check(
     model: Robot,
     *,
     knowledge: PlantSpec = None,
+    exact: bool = False,
     iterations: int = 60,
+    postures: int = POSTURES,
+    frequencies: int = FREQUENCIES,
 ) -> CheckResult:
     """Predict, before any trial, whether ``controller``'s gains converge (module docstring).
 
@@ -147,32 +169,59 @@ def check(
         model: the nominal robot the law is given.
         knowledge: what the law is told of the plant (``Task.plant``; None for
             ``plant.spec``, as :func:`replearn.learn` does).
-        iterations: most power iterations for the norm.
+        exact: the lifted figures (power iteration on the whole trial model, the diagonal
+            blocks at every sample, Arnoldi with a Q-filter) instead of the fast ones.
+        iterations: most power iterations for the norm (``exact``).
+        postures: how many frozen postures along the motion (fast).
+        frequencies: points of the frequency grid, 0 to Nyquist (fast).
     """
     start = time.perf_counter()
     task = Task(trajectory, model, plant.spec if knowledge is None else knowledge)
     name = getattr(controller, "name", type(controller).__name__)
+    N = trajectory.steps
     try:
-        pair = learning_operator(controller, task)
+        if exact:
+            T0, Tt0 = learning_operator(controller, task)
+            frozen = frozen_operator(controller, task, np.arange(N), fresh=False)
+        else:
+            frozen = frozen_operator(
+                controller, task, np.union1d(_samples(N, postures), _samples(N, DIAGONALS))
+            )
     except NotCheckable as why:
         return CheckResult(name, "not checkable", reason=str(why))
-    T0, Tt0 = pair
-    shape = (trajectory.steps, model.dof)
-    D = getattr(controller, "kp", None)
-    D = np.ones(model.dof) if D is None else np.asarray(D, float)
+    details: dict[str, Any] = {}
+    if exact:
+        shape = (N, model.dof)
+        D = frozen.metric
 
-    def T(x):
-        return T0(x * D) / D
+        def T(x):
+            return T0(x * D) / D
 
-    def Tt(x):
-        return Tt0(x / D) * D
+        def Tt(x):
+            return Tt0(x / D) * D
 
-    norm = power_norm(T, Tt, shape, iterations)
-    radius, method = spectral_radius(T, shape)
-    if norm < 1.0:
+        norm = power_norm(T, Tt, shape, iterations)
+        how = "norm by power iteration on the lifted map"
+        radius, method = frozen.lifted_radius(np.arange(N), norm)
+        if radius is None:
+            radius, method = spectral_radius(T, shape)
+    else:
+        structured = frozen.qfilter is None
+        norm, freq_radius, where = frozen.frequency_norm(
+            _samples(N, postures), frequencies, radius=not structured
+        )
+        details.update(where)
+        how = f"norm from the frozen-time frequency response at {postures} postures"
+        radius, method = frozen.lifted_radius(_samples(N, DIAGONALS), norm)
+        if radius is None:
+            radius, method = freq_radius, "the frozen-time frequency response"
+    details["radius_method"] = method
+    if norm <= 1.0 + ROUNDING:
         verdict = VERDICTS[0]
     elif radius < 1.0:
         verdict = VERDICTS[1]
+    elif radius <= 1.0 + ROUNDING:
+        verdict = VERDICTS[4]  # marginal: every eigenvalue 1, and some frequency grows
     else:
         verdict = VERDICTS[2]
     return CheckResult(
@@ -180,10 +229,17 @@ def check(
         verdict,
         norm,
         radius,
-        reason=f"norm by power iteration, radius by {method}",
+        reason=f"{how}, radius by {method}",
         seconds=time.perf_counter() - start,
-        details={"radius_method": method},
+        details=details,
     )
+
+
+def _figure(x: float) -> str:
+    """A figure near 1 as 1 - d, where six digits would round it to 1."""
+    if x != 1.0 and abs(1.0 - x) < 1e-5:
+        return f"1 {'-' if x < 1 else '+'} {abs(1.0 - x):.2g}"
+    return f"{x:.6g}"
 
 
 class NotCheckable(Exception):
@@ -235,19 +291,19 @@ def learning_operator(controller: Controller, task: Task) -> tuple[Operator, Ope
     if isinstance(controller, PDFeedforward):
         controller.reset(task)
         G = _rigid_model(task, controller.kp, controller.kd)
-        beta = controller.options.beta
+        beta = controller.beta
 
-        def T(x):
-            return x + beta * G.feedback_change(x)
-
-        def Tt(x):
-            return x + beta * G.feedback_adjoint(x)
-
-        return T, Tt
+        return _wrapped(
+            lambda x: beta * G.feedback_change(x),
+            lambda x: beta * G.feedback_adjoint(x),
+            _forgetting(controller),
+            _qfilter(controller),
+        )
     if isinstance(controller, Arimoto):
         controller.reset(task)
         G = _rigid_model(task, controller.kp, controller.kd)
-        return _arimoto_operator(G, controller.Gamma, controller.Phi, task.dt)
+        inner, inner_t = _arimoto_operator(G, controller.Gamma, controller.Phi, task.dt)
+        return _wrapped(inner, inner_t, _forgetting(controller), _qfilter(controller))
     raise NotCheckable(
         REASONS.get(
             name,
@@ -268,7 +324,7 @@ def _rigid_model(task: Task, kp: np.ndarray, kd: np.ndarray) -> TrialModel:
 def _arimoto_operator(
     G: TrialModel, Gamma: np.ndarray, Phi: np.ndarray, dt: float
 ) -> tuple[Operator, Operator]:
-    """T = I + F - (Gamma D + Phi) dv/du for (2.3) with the velocity output."""
+    """T - I = F - (Gamma D + Phi) dv/du for (2.3) with the velocity output, and its adjoint."""
     n, half = G.dof, G.states // 2
 
     def corr(x):
@@ -286,13 +342,380 @@ def _arimoto_operator(
         wx[:-1, half : half + n] += gw
         return G.state_adjoint(wx)
 
+    def inner(x):
+        return G.feedback_change(x) + corr(x)
+
+    def inner_t(x):
+        return G.feedback_adjoint(x) + corr_t(x)
+
+    return inner, inner_t
+
+
+def _wrapped(
+    inner: Operator, inner_t: Operator, gamma: float, qf: Any
+) -> tuple[Operator, Operator]:
+    """(1 - gamma) I + Qf inner and its transpose (Qf symmetric: :mod:`replearn.qfilter`)."""
+
+    def f(x):
+        return x if qf is None else qf(x)
+
     def T(x):
-        return x + G.feedback_change(x) + corr(x)
+        return (1 - gamma) * x + f(inner(x))
 
     def Tt(x):
-        return x + G.feedback_adjoint(x) + corr_t(x)
+        return (1 - gamma) * x + inner_t(f(x))
 
     return T, Tt
 
 
-__all__ = ["CheckResult", "check", "learning_operator", "spectral_radius"]
+# -- the fast check: frozen-time frequency responses and the diagonal blocks ------------------
+@dataclass
+class Frozen:
+    """The law's learning map at sample i, frozen in time (see :func:`check`).
+
+    ``inner(i, z)`` gives the law's learning term T - (1 - gamma) I, before the Q-filter, as a
+    transfer matrix at the points z of the unit circle, (F, dof, dof); ``diagonal(i)`` its
+    lifted diagonal block (None when the law is not causal, i.e. T is not lower-triangular).
+    """
+
+    A: dict[int, np.ndarray]
+    B: dict[int, np.ndarray]
+    K: np.ndarray
+    dof: int
+    inner: Callable[[int, np.ndarray], np.ndarray]
+    diagonal: Callable[[int], np.ndarray] | None
+    gamma: float
+    qfilter: Any
+    metric: np.ndarray
+    dt: float
+    selfadjoint: bool = False
+    #: I + inner(i, z) computed directly where that keeps digits the sum would lose.
+    whole: Callable[[int, np.ndarray], np.ndarray] | None = None
+
+    def at(self, i: int, z: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """T(z) = (1 - gamma) I + q inner(z) at sample i, q the Q-filter's gain."""
+        eye = np.eye(self.dof)
+        q = q[:, None, None]
+        if self.whole is not None:
+            return (1.0 - self.gamma - q) * eye + q * self.whole(i, z)
+        return (1.0 - self.gamma) * eye + q * self.inner(i, z)
+
+    def frequency_norm(
+        self, indices: np.ndarray, count: int, radius: bool = True
+    ) -> tuple[float, float, dict[str, float]]:
+        """Max over postures and frequencies of ||D^-1 T(e^jw) D|| and of rho(T(e^jw)).
+
+        ``radius`` False: the second is not computed (0).
+
+        The grid: 0, then ``count - 1`` points spaced geometrically from one cycle per
+        trial to the Nyquist frequency pi (rad/sample).
+        """
+        N = max(self.B) + 1
+        w = np.concatenate([[0.0], np.geomspace(min(2 * np.pi / N, np.pi), np.pi, count - 1)])
+        z = np.exp(1j * w)
+        q = np.ones_like(w) if self.qfilter is None else self.qfilter.response(w)
+        D = self.metric
+        best, rho, where = -1.0, 0.0, {}
+        for i in indices:
+            T = self.at(int(i), z, q)
+            sig = np.linalg.svd(T / D[None, :, None] * D[None, None, :], compute_uv=False)[:, 0]
+            k = int(np.argmax(sig))
+            if sig[k] > best:
+                dt = self.dt
+                best = float(sig[k])
+                where = {"norm_at_hz": float(w[k] / (2 * np.pi * dt)), "norm_at_sample": int(i)}
+            if radius:
+                rho = max(rho, float(np.abs(np.linalg.eigvals(T)).max()))
+        return best, rho, where
+
+    def lifted_radius(self, indices: np.ndarray, norm: float) -> tuple[float | None, str]:
+        """Rho of the lifted T where its structure gives it exactly (else None).
+
+        A causal law without Q-filter (pd-feedforward, Arimoto's) has a block
+        lower-triangular T, whose eigenvalues are those of its diagonal blocks T_ii: the
+        largest spectral radius of these, at ``indices``. A law that is self-adjoint in the
+        kp metric (norm-optimal, gradient, without Q-filter): rho = the norm.
+        """
+        if self.qfilter is not None:
+            return None, ""
+        eye = np.eye(self.dof)
+        if self.diagonal is not None:
+            rho = max(
+                float(
+                    np.abs(np.linalg.eigvals((1 - self.gamma) * eye + self.diagonal(int(i)))).max()
+                )
+                for i in indices
+            )
+            return rho, f"the lifted diagonal blocks at {len(indices)} samples"
+        if self.selfadjoint:
+            return norm, "the norm (T is self-adjoint in the kp metric)"
+        return None, ""
+
+    def response(self, i: int, z: np.ndarray) -> np.ndarray:
+        """(zI - A_i)^-1 B_i, (F, ns, dof)."""
+        A, B = self.A[i], self.B[i]
+        ns = A.shape[0]
+        M = z[:, None, None] * np.eye(ns)[None] - A[None]
+        return np.linalg.solve(M, np.broadcast_to(B, (z.size, *B.shape)).astype(complex))
+
+
+def _samples(N: int, count: int) -> np.ndarray:
+    return np.unique(np.linspace(0, N - 1, min(count, N)).round().astype(int))
+
+
+def _frozen_rigid(task: Task, kp, kd, indices) -> tuple[dict, dict, np.ndarray]:
+    """A_i - B_i K and B_i of the rigid nominal model along q_d at the given samples only."""
+    plant, tr, robot = model_plant(task.model), task.trajectory, task.model
+    K = feedback_matrix(np.asarray(kp, float), np.asarray(kd, float), 2 * robot.dof)
+    A, B = {}, {}
+    for i in indices:  # desired_reference's (q_d, q_d') and inverse dynamics, at i only
+        x = np.concatenate([tr.q[i], tr.v[i]])
+        u = robot.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i])
+        Ai, Bi = step_jacobian(plant, x, u, task.dt)
+        A[int(i)], B[int(i)] = Ai - Bi @ K, Bi
+    return A, B, K
+
+
+def _frozen_model_ilc(controller: Any, task: Task, indices: np.ndarray, fresh: bool) -> Frozen:
+    """Norm-optimal's or gradient's :class:`Frozen` map.
+
+    ``fresh``: without resetting the law (its reset linearises the whole trial and finds
+    sigma = ||G kp|| by power iteration, several trials' worth on a Panda): the same loop,
+    weights and filter as its reset makes, with sigma the largest frozen-time gain
+    ||Q^1/2 G(e^jw) kp|| at the postures -- the lifted map's norm as the trial grows long
+    (within a few % of the law's own sigma; the verdict does not hinge on it). Without
+    ``reset``: the law's own figures, after its reset.
+    """
+    from replearn.controllers.gradient import Gradient
+    from replearn.controllers.norm_optimal import NormOptimal
+    from replearn.qfilter import make_qfilter
+    from replearn.trial_model import closed_loop
+
+    n, o = task.model.dof, controller.options
+    if fresh:
+        loop = closed_loop(task, o.kp, o.kd, o.bandwidth)
+        kp = loop.kp
+        Q = np.broadcast_to(np.asarray(o.q, float), (n,)).copy()
+        A, B = {}, {}
+        for i in indices:
+            Ai, Bi = step_jacobian(loop.plant, loop.x_ref[i], loop.u_ref[i], task.dt)
+            A[int(i)], B[int(i)] = Ai - Bi @ loop.K, Bi
+        K, qf = loop.K, make_qfilter(o.qfilter, task.dt, o.bandwidth)
+    else:
+        G = controller.model_1
+        A = {int(i): G.A[i] for i in indices}
+        B = {int(i): G.B[i] for i in indices}
+        kp, Q, K, qf = controller.kp, controller.Q, G.K, controller.qfilter
+
+    def gram(i, z):
+        Gz = fz.response(i, z)[:, :n, :]  # |z| = 1: the factor z of G cancels in G^H G
+        return np.einsum("fki,k,fkj->fij", Gz.conj(), Q, Gz)
+
+    if fresh:
+        w = np.concatenate([[0.0], np.geomspace(2 * np.pi / task.trajectory.steps, np.pi, 60)])
+        z = np.exp(1j * w)
+        fz = Frozen(A, B, K, n, lambda i, z: z, None, 0.0, None, kp, task.dt)
+        sigma = max(
+            float(np.linalg.svd(gram(i, z) * kp[None, :, None] * kp[None, None, :],
+                                compute_uv=False).max())
+            for i in _samples(task.trajectory.steps, POSTURES)
+            if int(i) in A
+        ) ** 0.5  # fmt: skip
+    else:
+        sigma = controller.sigma
+    if isinstance(controller, NormOptimal):
+        scale = sigma**2 / kp**2
+        S, R = o.s * scale, o.r * scale
+        W = S + R
+
+        def inner(i, z):
+            GQG = gram(i, z)
+            return -np.linalg.solve(GQG + np.diag(W), GQG + np.diag(R))
+
+        def whole(i, z):  # I - H^-1 (G^H Q G + R) = H^-1 S
+            return np.linalg.solve(
+                gram(i, z) + np.diag(W), np.broadcast_to(np.diag(S), (z.size, n, n))
+            )
+
+    elif isinstance(controller, Gradient):
+        Wg = 1.0 / kp**2
+        beta = (1.0 / sigma**2 if o.beta is None else o.beta) if fresh else controller.beta
+
+        def inner(i, z):
+            return -beta * gram(i, z) / Wg[None, :, None]
+
+    else:
+        raise NotCheckable(f"no frequency form of '{controller.name}'")
+    fz = Frozen(A, B, K, n, inner, None, o.forgetting, qf, kp, task.dt, selfadjoint=True)
+    if isinstance(controller, NormOptimal):
+        fz.whole = whole
+    return fz
+
+
+def _forgetting(controller: Controller) -> float:
+    return float(getattr(controller.options, "forgetting", 0.0) or 0.0)
+
+
+def _qfilter(controller: Controller) -> Any:
+    return getattr(controller, "qfilter", None)
+
+
+def frozen_operator(
+    controller: Controller, task: Task, indices: np.ndarray, fresh: bool = True
+) -> Frozen:
+    """The law's :class:`Frozen` map at the samples ``indices``.
+
+    ``fresh``: the law has not been reset on ``task`` (it is, but for norm-optimal and
+    gradient, see :func:`_frozen_model_ilc`); False: it has been (by
+    :func:`learning_operator`).
+
+    Raises:
+        NotCheckable: as :func:`learning_operator`.
+    """
+    name = getattr(controller, "name", "")
+    if name in REASONS:
+        raise NotCheckable(REASONS[name])
+    from replearn.controllers.arimoto import Arimoto
+    from replearn.controllers.norm_optimal import ModelILC
+    from replearn.controllers.pd_feedforward import PDFeedforward
+
+    n = task.model.dof
+    if isinstance(controller, ModelILC):
+        return _frozen_model_ilc(controller, task, indices, fresh)
+    if isinstance(controller, PDFeedforward):
+        if fresh:
+            controller.reset(task)
+        A, B, K = _frozen_rigid(task, controller.kp, controller.kd, indices)
+        beta = controller.beta
+
+        def inner(i, z):
+            return -beta * np.einsum("ks,fsj->fkj", K, fz.response(i, z))
+
+        def diagonal(i):
+            return np.zeros((n, n))  # fb_i does not see ff_i: the one-step delay
+
+        fz = Frozen(
+            A, B, K, n, inner, diagonal, _forgetting(controller), _qfilter(controller),
+            np.asarray(controller.kp, float), task.dt,
+        )  # fmt: skip
+        return fz
+    if isinstance(controller, Arimoto):
+        if fresh:
+            controller.reset(task)
+        A, B, K = _frozen_rigid(task, controller.kp, controller.kd, indices)
+        Gamma, Phi, dt = controller.Gamma, controller.Phi, task.dt
+        half = 2 * n // 2
+
+        def inner(i, z):
+            X = fz.response(i, z)
+            dv = X[:, half : half + n, :]  # dv_i; dv_{i+1} is z dv_i
+            lead = (z - 1.0)[:, None, None] * Gamma[i] / dt + z[:, None, None] * Phi[i]
+            return -np.einsum("ks,fsj->fkj", K, X) - lead @ dv
+
+        def diagonal(i):
+            return -(Gamma[i] / dt + Phi[i]) @ B[i][half : half + n]
+
+        fz = Frozen(
+            A, B, K, n, inner, diagonal, _forgetting(controller), _qfilter(controller),
+            np.asarray(controller.kp, float) if np.any(controller.kp) else np.ones(n), task.dt,
+        )  # fmt: skip
+        return fz
+    raise NotCheckable(
+        REASONS.get(
+            name,
+            f"its update is not a linear map of the last trial that replearn knows "
+            f"('{name}': adaptive within the trial, or nonlinear in the error)",
+        )
+    )
+
+
+#: the gain margin of a model-chosen learning gain: the gain could be 1 / (1 - 0.1) times
+#: larger and still be monotone on the nominal model.
+AUTO_MARGIN = 0.1
+
+
+def auto_gain(controller: Controller, task: Task, margin: float = AUTO_MARGIN) -> float:
+    """The learning gain the trial model chooses (``beta=auto``, ``gamma=auto``...).
+
+    The largest g whose predicted contraction sup_w ||D^-1 T_g(e^jw) D|| over the frozen
+    postures (:func:`check`'s fast norm) is <= 1, times 1 - ``margin``: the gain keeps a
+    gain margin of 1 / (1 - margin) of monotone convergence on the nominal model. T_g is
+    affine in g, (1 - gamma) I + Q(w) (F0 + g F1), so F0 and F1 are found once:
+
+    - pd-feedforward: g = beta, F0 = 0, F1 = F, the PD's change; called from its reset
+      (``controller.kp``, ``kd``, ``qfilter`` set);
+    - Arimoto's: g scales Gamma and Phi together (``controller.Gamma``, ``Phi`` at g = 1),
+      F0 = F, F1 = the correction.
+
+    No g in the search range is monotone (pd-feedforward on a coupled arm whose gravity
+    stiffness is of the order of kp: ||I - beta F|| > 1 at a few Hz for every beta): the
+    largest g whose worst frequency grows by at most ``margin`` per trial, and a
+    ReplearnWarning says so. ``controller.qfilter`` None: no filter.
+    """
+    import warnings
+
+    from replearn.controllers.arimoto import Arimoto
+    from replearn.errors import ReplearnWarning
+
+    N, n = task.trajectory.steps, task.model.dof
+    idx = _samples(N, POSTURES)
+    A, B, K = _frozen_rigid(task, controller.kp, controller.kd, idx)
+    w = np.concatenate([[0.0], np.geomspace(min(2 * np.pi / N, np.pi), np.pi, FREQUENCIES - 1)])
+    z = np.exp(1j * w)
+    qf = getattr(controller, "qfilter", None)
+    q = (np.ones_like(w) if qf is None else qf.response(w))[:, None, None]
+    gamma = _forgetting(controller)
+    probe = Frozen(A, B, K, n, lambda i, z: z, None, 0.0, None, np.ones(n), task.dt)
+    parts = []
+    arimoto = isinstance(controller, Arimoto)
+    for i in idx:
+        X = probe.response(int(i), z)
+        F = -np.einsum("ks,fsj->fkj", K, X)
+        if arimoto:
+            dv = X[:, n : 2 * n, :]
+            Gam, Phi = controller.Gamma[i], controller.Phi[i]
+            lead = (z - 1.0)[:, None, None] * Gam / task.dt + z[:, None, None] * Phi
+            parts.append((F, -lead @ dv))
+        else:
+            parts.append((np.zeros_like(F), F))
+    D = np.asarray(controller.kp, float)
+    D = D if np.all(D > 0) else np.ones(n)
+    eye = np.eye(n)
+
+    def norm(g: float) -> float:
+        worst = 0.0
+        for F0, F1 in parts:
+            T = (1.0 - gamma) * eye + q * (F0 + g * F1)
+            sig = np.linalg.svd(T / D[None, :, None] * D[None, None, :], compute_uv=False)
+            worst = max(worst, float(sig[:, 0].max()))
+        return worst
+
+    top = 2.0 if not arimoto else 4.0
+    grid = np.linspace(top / 40, top, 40)
+    norms = np.array([norm(g) for g in grid])
+    bound = 1.0 + ROUNDING
+    ok = np.flatnonzero(norms <= bound)
+    if ok.size == 0:
+        bound = 1.0 + margin
+        ok = np.flatnonzero(norms <= bound)
+        g = float(grid[ok[-1]]) if ok.size else float(grid[0])
+        warnings.warn(
+            f"{getattr(controller, 'name', '')}: no learning gain in (0, {top:g}] converges "
+            f"monotonically on the nominal model (smallest contraction {norms.min():.4g}); "
+            f"using {g:.3g}, the largest whose worst frequency grows by at most "
+            f"{margin:.0%} per trial.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
+        return g
+    lo = float(grid[ok[-1]])  # largest monotone grid point; bisect towards the next
+    hi = float(grid[ok[-1] + 1]) if ok[-1] + 1 < grid.size else lo
+    for _ in range(12):
+        if hi - lo <= 1e-3 * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if norm(mid) <= bound else (lo, mid)
+    return (1.0 - margin) * lo
+
+
+__all__ = ["CheckResult", "auto_gain", "check", "learning_operator", "spectral_radius"]

@@ -313,8 +313,8 @@ def _checked(owner: str, f: dataclasses.Field, value: Any) -> Any:
         return ReplearnError(f"{owner}: option {f.name} {what}; got {value!r}.")
 
     if value is None:
-        if f.default is None:
-            return None
+        if f.default is None or m["auto"]:
+            return None  # chosen by the law (``auto``)
         raise bad("cannot be None")
     if isinstance(value, str) and kind != "word":
         return _checked(owner, f, _from_text(owner, f, value))
@@ -396,6 +396,8 @@ def _from_text(owner: str, f: dataclasses.Field, text: str) -> Any:
         raise bad("is on or off (true/false, yes/no, 1/0)")
     if raw.lower() in ("auto", "none", "default") and f.default is None:
         return None
+    if raw.lower() == "auto" and m["auto"]:
+        return None  # a default that is a number, and "auto" the law's own choice
     parts = [p.strip() for p in raw.split(",")]
     try:
         numbers = [float(p) for p in parts]

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.signal import butter, lfilter
 
 from replearn.errors import ReplearnError
+from replearn.options import Options, number
 
 #: the default cutoff is this many times the PD bandwidth (see the module docstring).
 CUTOFF_PER_BANDWIDTH = 10.0
@@ -76,10 +77,53 @@ class QFilter:
         y = lfilter(b, a, np.asarray(x, float), axis=0)
         return lfilter(b, a, y[::-1], axis=0)[::-1].copy()
 
+    def response(self, w: np.ndarray) -> np.ndarray:
+        """|H(e^jw)|^2 of the two digital passes at w (rad/sample, 0..pi): Q's frequency gain."""
+        from scipy.signal import freqz
+
+        b, a = butter(self.order, self.cutoff * 2 * self.dt)
+        _, h = freqz(b, a, worN=np.asarray(w, float))
+        return np.abs(h) ** 2
+
     def gain(self, frequency: float | np.ndarray) -> np.ndarray:
         """|H(f)|^2 of the two passes at frequency f (Hz), analogue design."""
         f = np.asarray(frequency, float)
         return 1.0 / (1.0 + (f / self.cutoff) ** (2 * self.order))
+
+
+AUTO_CUTOFF = "10 bandwidth / 2 pi, at most 0.2 Nyquist; on by default with --noise"
+
+
+@dataclass(frozen=True)
+class FilterOptions(Options):
+    """The Q-filter and forgetting of a law that learns a feedforward (module docstring).
+
+    Both off by default, so that the thesis's laws run as printed; ``qfilter=auto`` is the
+    loop's cutoff (:func:`default_cutoff`), and :func:`replearn.api.execute` sets it when
+    the run has sensor noise and the user gave no ``qfilter``.
+    """
+
+    qfilter: float = number(
+        0.0,
+        unit="Hz",
+        help="zero-phase Q-filter cutoff on the learning update; 0 off, auto: the loop's",
+        auto=AUTO_CUTOFF,
+        low=0.0,
+    )
+    forgetting: float = number(
+        0.0, help="gamma: pull towards the first trial's feedforward each trial", low=0.0, high=1.0
+    )
+
+
+def make_qfilter(cutoff: float | None, dt: float, bandwidth: float) -> QFilter | None:
+    """The Q-filter of a law's ``qfilter`` option: None (auto) the default cutoff, 0 off."""
+    f = default_cutoff(dt, bandwidth) if cutoff is None else cutoff
+    return QFilter(f, dt) if f > 0 else None
+
+
+def apply_filter(qfilter: QFilter | None, x: np.ndarray) -> np.ndarray:
+    """Q x, or x when there is no filter."""
+    return x if qfilter is None else qfilter(x)
 
 
 def forget(u: np.ndarray, u_first: np.ndarray, gamma: float) -> np.ndarray:

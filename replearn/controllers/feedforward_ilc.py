@@ -15,12 +15,13 @@ from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.options import switch, word
 from replearn.plants.base import Measurement
+from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.trial import Trial
 
 
 @dataclass(frozen=True)
-class FeedforwardILCOptions(PDOptions):
-    """u_0 and the optional current-trial PD of the feedforward learning laws."""
+class FeedforwardILCOptions(PDOptions, FilterOptions):
+    """u_0, the optional current-trial PD, the Q-filter and forgetting of these laws."""
 
     owner = "controller (feedforward ILC)"
 
@@ -75,6 +76,8 @@ class FeedforwardILC(Controller):
             self.kp = self.kd = np.zeros(n)
         self.u = model_torque_along(task) if o.start == "model" else np.zeros((tr.steps, n))
         self._q, self._v = tr.q, tr.v
+        self.u_first = self.u.copy()
+        self.qfilter = make_qfilter(o.qfilter, tr.dt, o.bandwidth)
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """The optional PD (feedback) and the learned u_k(i) (feedforward)."""
@@ -92,8 +95,16 @@ class FeedforwardILC(Controller):
         with current-trial feedback the next feedforward must take over what the feedback
         gave (else the D-type, which would be exact, drifts by the feedback each trial);
         and a saturated command is not learned past what the robot could get.
+
+        With a Q-filter Q and forgetting gamma (off by default) the increment over the
+        learned command is filtered: u_{k+1} = u_k + Q(trial.u - u_k + correction) -
+        gamma (u_k - u_0); with both off that is the update above.
         """
-        self.u = trial.u + self.correction(trial)
+        if self.qfilter is None and not self.options.forgetting:
+            self.u = trial.u + self.correction(trial)
+            return
+        step = apply_filter(self.qfilter, trial.u - self.u + self.correction(trial))
+        self.u = self.u + step + forget(self.u, self.u_first, self.options.forgetting)
 
     @abstractmethod
     def correction(self, trial: Trial) -> np.ndarray:

@@ -13,12 +13,13 @@ from replearn.options import number, word
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant
 from replearn.plants.rigid import RigidPlant
+from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.trial import Trial
 
 
 @dataclass(frozen=True)
-class PDFeedforwardOptions(PDOptions):
-    """The PD's gains, the learning factor beta and H_1."""
+class PDFeedforwardOptions(PDOptions, FilterOptions):
+    """The PD's gains, the learning factor beta, H_1, the Q-filter and forgetting."""
 
     owner = "controller 'pd-feedforward'"
 
@@ -31,6 +32,8 @@ class PDFeedforwardOptions(PDOptions):
         high=2.0,
         low_open=True,
         high_open=True,
+        auto="the largest beta whose predicted per-trial contraction keeps a 10 % margin "
+        "(replearn.check.auto_gain)",
     )
     start: str = word(
         "zero",
@@ -44,7 +47,9 @@ class PDFeedforward(Controller):
     """u_i = T_i + H_i (2.16), T_i = -kp e - kd e' (PD), H_{i+1} = H_i + beta T_i (2.20).
 
     H is a torque per sample, learned between trials; the PD acts within each trial.
-    Options: :class:`PDFeedforwardOptions`.
+    Options: :class:`PDFeedforwardOptions`. With a Q-filter Q and forgetting gamma (both off
+    by default) the update is H_{i+1} = H_i + Q(beta T_i) - gamma (H_i - H_1).
+    ``beta=auto``: the trial model's choice (:func:`replearn.check.auto_gain`).
     """
 
     name = "pd-feedforward"
@@ -66,6 +71,13 @@ class PDFeedforward(Controller):
             for i in range(tr.steps):
                 self.H[i] = task.model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i])
         self._q, self._v = tr.q, tr.v
+        self.H_first = self.H.copy()
+        self.qfilter = make_qfilter(o.qfilter, tr.dt, o.bandwidth)
+        self.beta = o.beta
+        if self.beta is None:
+            from replearn.check import auto_gain
+
+            self.beta = auto_gain(self, task)
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """T_i (feedback) and H_i (feedforward)."""
@@ -73,4 +85,5 @@ class PDFeedforward(Controller):
 
     def learn(self, trial: Trial) -> None:
         """(2.20) with the feedback actually applied in the trial."""
-        self.H = self.H + self.options.beta * trial.u_feedback
+        step = apply_filter(self.qfilter, self.beta * trial.u_feedback)
+        self.H = self.H + step + forget(self.H, self.H_first, self.options.forgetting)

@@ -33,8 +33,9 @@ from replearn.controllers.base import Controller, Task
 from replearn.equations import expand
 from replearn.errors import ReplearnWarning
 from replearn.gains import inertia_along, per_joint, sampled_loop_radius
-from replearn.options import Gain, Options, joints, number, word
+from replearn.options import Gain, joints, number, word
 from replearn.plants.base import Measurement
+from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
@@ -98,8 +99,8 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
 
 
 @dataclass(frozen=True)
-class TwoModeOptions(Options):
-    """The gains of (4.11)-(4.27) and S_hat_0 (defaults: see :class:`TwoMode`)."""
+class TwoModeOptions(FilterOptions):
+    """The gains of (4.11)-(4.27), S_hat_0, the memory's Q-filter and forgetting."""
 
     owner = "controller 'two-mode'"
 
@@ -210,6 +211,8 @@ class TwoMode(Controller):
             )
         self._used = np.zeros((tr.steps, n))  # S_hat_{k-1}(t_i) as applied in trial k
         self._current = np.zeros((tr.steps, n))  # S_hat_k(t_i)
+        self.qfilter = make_qfilter(o.qfilter, tr.dt, w)
+        self._first: np.ndarray | None = None  # S_hat_0 as the first trial used it
 
     def start_trial(self, index: int) -> None:
         """Trial ``index`` fills S_hat_index from S_hat_{index - 1}."""
@@ -235,9 +238,20 @@ class TwoMode(Controller):
         return feedback, previous
 
     def learn(self, trial: Trial) -> None:
-        """Keep S_hat_k for the next trial (the repetitive operational mode)."""
-        if self.learns_across_trials:
+        """Keep S_hat_k for the next trial (the repetitive operational mode).
+
+        With a Q-filter Q and forgetting gamma (off by default): S_hat_k = S_hat_{k-1} +
+        Q(-K_L r_k) - gamma (S_hat_{k-1} - S_hat_0), the trial's learning step filtered.
+        """
+        if not self.learns_across_trials:
+            return
+        if self.qfilter is None and not self.options.forgetting:
             self.memory = self._current.copy()
+            return
+        if self._first is None:
+            self._first = self._used.copy()
+        step = apply_filter(self.qfilter, self._current - self._used)
+        self.memory = self._used + step + forget(self._used, self._first, self.options.forgetting)
 
     def record(self) -> dict[str, Any]:
         """S_hat_k over the trial (N m), and the RMS of the learning step K_L r_k."""
