@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from replearn.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.controllers.registry import make_controller
@@ -93,15 +96,30 @@ def run(
     )
 
 
-def execute(
-    config: RunConfig,
-    *,
-    robot: Robot | None = None,
-    model: Robot | None = None,
-    progress: Progress | None = None,
-    on_trial: OnTrial | None = None,
-) -> History:
-    """Run a RunConfig (``robot``/``model``: objects that stand for its names)."""
+@dataclasses.dataclass
+class Built:
+    """What a RunConfig makes before its first trial (:func:`build`)."""
+
+    plant: Any
+    law: Any
+    reference: Any
+    nominal: Robot
+    true_robot: Robot
+    setup: Any
+
+    @property
+    def trajectory(self) -> Any:
+        """The desired motion of the links."""
+        return getattr(self.reference, "trajectory", self.reference)
+
+
+def build(config: RunConfig, *, robot: Robot | None = None, model: Robot | None = None) -> Built:
+    """The plant, the law, the reference motion and the nominal model of a RunConfig.
+
+    Shared by :func:`execute` and ``replearn check``. With ``noise`` on, a law that has a
+    ``qfilter`` option and was given none gets ``qfilter=auto`` (the loop's cutoff,
+    :mod:`replearn.qfilter`): the law cannot see the noise itself.
+    """
     true_robot = robot or load_robot(
         config.robot, lock=config.lock, lock_gripper=config.lock_gripper
     )
@@ -133,7 +151,37 @@ def execute(
     plant = setup.plant
     if config.payload:
         plant = plant.with_robot(plant.robot.with_payload(config.payload))
-    law = make_controller(config.controller, setup.plant, **config.gains)
+    gains = dict(config.gains)
+    if config.noise and "qfilter" not in gains:
+        from replearn.controllers.registry import controller_class
+
+        if "qfilter" in {
+            f.name for f in dataclasses.fields(controller_class(config.controller).Options)
+        }:
+            gains["qfilter"] = None  # auto: the loop's cutoff
+    law = make_controller(config.controller, setup.plant, **gains)
+    return Built(plant, law, setup.reference, nominal, true_robot, setup)
+
+
+def execute(
+    config: RunConfig,
+    *,
+    robot: Robot | None = None,
+    model: Robot | None = None,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    on_check: Callable[[str], None] | None = None,
+) -> History:
+    """Run a RunConfig (``robot``/``model``: objects that stand for its names).
+
+    ``on_check``: called with :func:`replearn.check.check`'s one line before the first trial
+    when the law is checkable (``replearn run`` prints it); a predicted divergence is also
+    a ReplearnWarning then.
+    """
+    built = build(config, robot=robot, model=model)
+    plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
+    if on_check is not None:
+        _check_before(built, on_check)
     settings = TrialSettings(
         integrator=config.integrator,
         saturate=config.saturate,
@@ -149,7 +197,7 @@ def execute(
     history = learn(
         plant,
         law,
-        setup.reference,
+        built.reference,
         nominal,
         trials=config.trials,
         stop_rms=config.stop_rms,
@@ -161,6 +209,29 @@ def execute(
     )
     _describe(history, config, nominal, true_robot)
     return history
+
+
+def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
+    """The fast check's line, and a warning when it predicts divergence (none if it fails)."""
+    import warnings
+
+    from replearn.check import check
+    from replearn.errors import ReplearnWarning
+
+    try:
+        result = check(built.plant, built.law, built.trajectory, built.nominal)
+    except (ReplearnError, np.linalg.LinAlgError):
+        return  # a plant the trial model cannot linearise: no prediction, the run goes on
+    if not result.checkable:
+        return
+    on_check(f"check: {result.report()}")
+    if result.verdict == "diverges":
+        warnings.warn(
+            f"the trial model predicts that {result.law} diverges with these gains "
+            f"(spectral radius {result.radius:.4g}); `replearn check` says more.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
 
 
 def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: Robot) -> None:

@@ -138,7 +138,11 @@ class CheckResult:
             )
         elif self.verdict != "diverges" and min(abs(1 - self.norm), abs(1 - self.radius)) < SLOW:
             note = " (slowly at the frequencies the loop barely passes)"
-        at = f" at {d['norm_at_hz']:.3g} Hz" if "norm_at_hz" in d and self.norm > 1 else ""
+        at = (
+            f" at {d['norm_at_hz']:.3g} Hz"
+            if "norm_at_hz" in d and self.norm > 1 + ROUNDING
+            else ""
+        )
         return (
             f"{self.law}: {self.verdict}{note}: per-trial contraction ||I - LG|| = "
             f"{_figure(self.norm)}{at}, spectral radius {_figure(self.radius)} (nominal "
@@ -237,7 +241,9 @@ def check(
 
 def _figure(x: float) -> str:
     """A figure near 1 as 1 - d, where six digits would round it to 1."""
-    if x != 1.0 and abs(1.0 - x) < 1e-5:
+    if abs(1.0 - x) <= ROUNDING:
+        return "1"
+    if abs(1.0 - x) < 1e-5:
         return f"1 {'-' if x < 1 else '+'} {abs(1.0 - x):.2g}"
     return f"{x:.6g}"
 

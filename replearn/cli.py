@@ -1,4 +1,4 @@
-"""The command line: ``replearn run``, ``reproduce``, ``robots``, ``controllers``.
+"""The command line: ``replearn run``, ``check``, ``reproduce``, ``robots``, ``controllers``.
 
 A bare ``replearn`` (or ``replearn ROBOT ...``) is ``replearn run``. ``run``'s flags are
 read from :class:`replearn.config.RunConfig`'s fields; a run writes its JSON after every
@@ -221,6 +221,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_run_options(run)
 
+    chk = sub.add_parser(
+        "check", help="predict, before any trial, whether a law's gains converge on a robot"
+    )
+    _add_run_options(chk)
+    chk.add_argument(
+        "--exact", action="store_true", help="the lifted power iteration (slow) instead"
+    )
+
     rep = sub.add_parser("reproduce", help="run a thesis case study and check its claims")
     rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
     rep.add_argument("--robot", default=None, help="run the case on another robot")
@@ -317,7 +325,7 @@ def config_from_args(args: argparse.Namespace) -> Any:
     return base.with_changes(**given)
 
 
-_NOT_CONFIG = {"command", "config", "quiet", "json", "plot", "html", "view"}
+_NOT_CONFIG = {"command", "config", "quiet", "json", "plot", "html", "view", "exact"}
 
 
 def _header(history: Any) -> str:
@@ -377,7 +385,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
 
     try:
-        history = execute(config, progress=_ProgressBar(config.robot, args.quiet), on_trial=save)
+        history = execute(
+            config,
+            progress=_ProgressBar(config.robot, args.quiet),
+            on_trial=save,
+            on_check=print,
+        )
     except KeyboardInterrupt as exc:
         history = getattr(exc, "history", None)
         code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
@@ -398,6 +411,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise
     _finish(history, args, json_path)
     _show(history, args)
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    """``replearn check``: the trial model's prediction, one line per figure."""
+    from replearn.api import build
+    from replearn.check import check
+
+    built = build(config_from_args(args))
+    result = check(built.plant, built.law, built.trajectory, built.nominal, exact=args.exact)
+    if not result.checkable:
+        print(f"verdict: not checkable because {result.reason}")
+        return 0
+    print(f"per-trial contraction ||I - LG||: {result.norm:.6g}")
+    print(f"spectral radius rho(I - LG): {result.radius:.6g}")
+    print(f"verdict: {result.verdict}")
+    print(result.report())
     return 0
 
 
@@ -468,7 +498,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     return 0
 
 
-_COMMANDS = ("run", "reproduce", "robots", "controllers")
+_COMMANDS = ("run", "check", "reproduce", "robots", "controllers")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -520,6 +550,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
     try:
         if command == "run":
             return _cmd_run(args)
+        if command == "check":
+            return _cmd_check(args)
         if command == "reproduce":
             return _cmd_reproduce(args)
         if command == "robots":

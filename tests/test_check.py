@@ -1,0 +1,100 @@
+"""The convergence check: fast against exact, verdicts against runs, the CLI, auto gains."""
+
+import numpy as np
+import pytest
+
+from replearn import load_robot
+from replearn.check import check
+from replearn.cli import main
+from replearn.controllers import make_controller
+from replearn.learning import learn
+from replearn.plants import RigidPlant
+from replearn.trajectory import default_motion
+
+
+@pytest.fixture(scope="module")
+def two_link():
+    robot = load_robot("two_link_ch4")
+    return RigidPlant(robot), default_motion(robot, duration=1.0), robot.nominal(0.2)
+
+
+@pytest.mark.parametrize(
+    "law, gains",
+    [("pd-feedforward", {}), ("arimoto-pd", {}), ("arimoto-d", {"gamma": 2.5})],
+)
+def test_fast_and_exact_agree(two_link, law, gains):
+    """The frozen-time norm is between 2 % below and 10 % above the lifted one.
+
+    Above: the frozen-time H-infinity norm is the infinite-horizon map's, which a finite
+    (1 s) lifted map approaches from below, taken at the worst of 5 postures; the lifted
+    power iteration is itself a lower bound. Below by 2 % at most: 5 postures and 160
+    frequencies may miss the worst point by that much. The radius from the diagonal blocks
+    at 41 samples is within 1e-3 of the one at every sample (the blocks vary smoothly).
+    """
+    plant, tr, model = two_link
+    fast = check(plant, make_controller(law, **gains), tr, model)
+    exact = check(plant, make_controller(law, **gains), tr, model, exact=True)
+    assert fast.verdict == exact.verdict
+    assert 0.98 * exact.norm <= fast.norm <= 1.10 * exact.norm
+    assert fast.radius == pytest.approx(exact.radius, rel=1e-3, abs=1e-6)
+
+
+def test_model_ilc_fast_is_monotone_like_exact(two_link):
+    """Norm-optimal: T = H^-1 S is self-adjoint with eigenvalues in (0, 1]; the exact power
+    iteration (a lower bound) and the fast figure are both at most 1."""
+    plant, tr, model = two_link
+    fast = check(plant, make_controller("norm-optimal"), tr, model)
+    exact = check(plant, make_controller("norm-optimal"), tr, model, exact=True)
+    assert fast.verdict == exact.verdict == "converges monotonically"
+    assert exact.norm <= fast.norm + 1e-9
+
+
+def test_diverging_gain_is_said_and_the_run_grows(two_link):
+    """Gamma = 3.5: rho = 2.5 (the diagonal blocks, i.e. (2.3)'s own condition); the run
+    falls for a trial, then grows ~1.7x per trial (0.020 rad at trial 2, 0.87 at 10)."""
+    plant, tr, model = two_link
+    result = check(plant, make_controller("arimoto-d", gamma=3.5), tr, model)
+    assert result.verdict == "diverges" and result.radius > 2
+    with pytest.warns(Warning):
+        history = learn(plant, make_controller("arimoto-d", gamma=3.5), tr, model, trials=10)
+    rms = [m["rms_error"] for m in history.metrics()]
+    assert rms[-1] > 10 * min(rms)
+
+
+def test_cli_check_prints_a_line_per_figure(capsys):
+    code = main(["check", "two_link_ch4", "--controller", "arimoto-pd", "--duration", "1"])
+    out = capsys.readouterr().out.splitlines()
+    assert code == 0
+    assert out[0].startswith("per-trial contraction")
+    assert out[1].startswith("spectral radius")
+    assert out[2] == "verdict: converges monotonically"
+    assert main(["check", "two_link_ch4", "--controller", "no-such-law"]) == 2
+    assert (
+        main(["check", "two_link_ch4", "--controller", "pd-feedforward", "--gain", "beta=7"]) == 2
+    )
+    assert main(["check", "two_link_ch4", "--controller", "neural", "--duration", "1"]) == 0
+    assert "not checkable" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["two_link_ch4", "panda"])
+def test_beta_auto_keeps_its_margin(name):
+    """Beta=auto: the largest beta with the margin; on these arms no beta is monotone in
+    the kp metric (a diagonal PD on a coupled inertia, gravity stiffness of the order of
+    kp: ||I - beta F|| > 1 at a few Hz), so it is the largest whose worst frequency grows
+    by at most 10 % per trial, and a warning says so."""
+    robot = load_robot(name)
+    tr = default_motion(robot, duration=1.0)
+    law = make_controller("pd-feedforward", beta="auto")
+    with pytest.warns(Warning, match="monotonically"):
+        result = check(RigidPlant(robot), law, tr, robot.nominal(0.2))
+    assert 0 < law.beta < 2
+    assert result.norm <= 1.1 + 1e-6
+
+
+def test_qfilter_option_of_every_feedforward_law(two_link):
+    plant, tr, model = two_link
+    for law in ("pd-feedforward", "arimoto-pd", "discrete-time", "newton", "two-mode"):
+        c = make_controller(law, qfilter="auto", forgetting=0.01)
+        history = learn(plant, c, tr, model, trials=2)
+        assert np.isfinite(history.metrics()[-1]["rms_error"])
+        assert c.qfilter is not None
