@@ -130,7 +130,12 @@ class CheckResult:
             return f"{self.law}: not checkable because {self.reason}."
         note = ""
         d = self.details or {}
-        if self.verdict == "may diverge":
+        if self.verdict == "may diverge" and self.radius > 1 + ROUNDING:
+            note = (
+                " (with the Q-filter the radius is the frozen-time estimate, not the lifted "
+                "map's; check(..., exact=True), `replearn check --exact`, computes that)"
+            )
+        elif self.verdict == "may diverge":
             note = (
                 " (every eigenvalue of I - LG is 1: the update does not see the sampled "
                 "loop's one-step delay, and the frequency below grows, if at all, slowly and "
@@ -228,6 +233,10 @@ def check(
         verdict = VERDICTS[4]  # marginal: every eigenvalue 1, and some frequency grows
     else:
         verdict = VERDICTS[2]
+    if verdict == VERDICTS[2] and method == "the frozen-time frequency response":
+        # a Q-filter makes T non-causal: the frozen-time rho is an estimate, not the lifted
+        # map's (on the Panda with the noise's Q-filter it says 1.12 while the run falls)
+        verdict = VERDICTS[4]
     return CheckResult(
         name,
         verdict,
