@@ -20,6 +20,22 @@ conditions, Bristow, Tharayil and Alleyne 2006):
   stands out, above 1 or well below, is found in a few tens of steps);
 - rho(T) > 1: the trials diverge.
 
+That is ``check(..., exact=True)``. The default is fast (a few tenths of one simulated trial
+on the Panda, benchmarks/bench_check.py):
+
+- the norm: the frozen-time frequency response, max over 5 postures along the motion and
+  160 frequencies from 0 to Nyquist of ||D^-1 T(e^jw) D|| (T(z) from the sampled closed
+  loop (zI - A_i)^-1 B_i; the lifted G's Markov parameters C A^k B are those of
+  z C (zI - A)^-1 B, the one-step delay of a held command), the classical frequency-domain
+  monotone-convergence condition of ILC (Norrlof and Gunnarsson 2002) for long trials;
+- the radius, exactly where the structure gives it: a causal law without Q-filter has a
+  block lower-triangular T, whose eigenvalues are those of its diagonal blocks T_ii (at 41
+  samples): I - beta * 0 for pd-feedforward (fb_i does not see ff_i: rho = 1 - gamma), and
+  I - (Gamma_i / dt + Phi_i) C_v B_i for Arimoto's (the velocity sees u_i after one step:
+  (2.3)'s own condition); norm-optimal and gradient without Q-filter are self-adjoint in
+  the kp metric, so rho = the norm; with a Q-filter (non-causal) the frozen-time
+  max rho(T(e^jw)), an estimate, and a radius above 1 then says "may diverge".
+
 T per law (e is the link position error at samples 1..N, F = dfb/dff the change of the
 law's PD feedback that a feedforward change causes, also from the trial model):
 
