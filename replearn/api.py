@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from replearn.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
-from replearn.controllers.registry import make_controller
+from replearn.controllers.registry import controller_class, make_controller
 from replearn.errors import ReplearnError
 from replearn.history import History
 from replearn.learning import OnTrial, Progress, learn
@@ -23,6 +26,7 @@ from replearn.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from replearn.controllers.base import Controller
+    from replearn.plants.base import Plant
 
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
 
@@ -121,21 +125,35 @@ def run(
     )
 
 
-def execute(
+@dataclasses.dataclass
+class Built:
+    """What a RunConfig makes before its first trial (:func:`build`)."""
+
+    plant: Plant
+    law: Controller
+    reference: Reference
+    nominal: Robot
+    true_robot: Robot
+    notes: str | None = None
+
+    @property
+    def trajectory(self) -> Trajectory:
+        """The desired motion of the links."""
+        return self.reference.trajectory
+
+
+def build(
     config: RunConfig,
     *,
     robot: Robot | None = None,
     model: Robot | None = None,
-    progress: Progress | None = None,
-    on_trial: OnTrial | None = None,
     trajectory: Trajectory | None = None,
-    save_memory: str | Path | None = None,
-    export_feedforward: str | Path | None = None,
-) -> History:
-    """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
+) -> Built:
+    """The plant, the law, the reference and the nominal model of a RunConfig.
 
-    ``save_memory``: write the law's memory after the last trial (and its update from that
-    trial) to this NPZ; ``export_feedforward``: the next trial's feedforward as CSV.
+    Shared by :func:`execute`, ``replearn check`` and ``replearn learn``. With ``noise`` on,
+    a law that has a ``qfilter`` option and was given none gets ``qfilter=auto`` (the loop's
+    cutoff, :mod:`replearn.qfilter`): the law cannot see the noise itself.
     """
     true_robot = robot or load_robot(
         config.robot, lock=config.lock, lock_gripper=config.lock_gripper
@@ -191,8 +209,39 @@ def execute(
         plant = FrictionPlant(true_robot)
     if config.payload:
         plant = plant.with_robot(plant.robot.with_payload(config.payload))
-    law = make_controller(config.controller, setup.plant, **config.gains)
-    reference = setup.reference
+    gains = dict(config.gains)
+    if config.noise and "qfilter" not in gains:
+        if "qfilter" in controller_class(config.controller, setup.plant).Options.names():
+            gains["qfilter"] = None  # auto: the loop's cutoff
+    law = make_controller(config.controller, setup.plant, **gains)
+    return Built(plant, law, setup.reference, nominal, true_robot, notes)
+
+
+def execute(
+    config: RunConfig,
+    *,
+    robot: Robot | None = None,
+    model: Robot | None = None,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    on_check: Callable[[str], None] | None = None,
+    trajectory: Trajectory | None = None,
+    save_memory: str | Path | None = None,
+    export_feedforward: str | Path | None = None,
+) -> History:
+    """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
+
+    ``on_check``: called with :func:`replearn.check.check`'s one line before the first trial
+    when the law is checkable (``replearn run`` prints it); a predicted divergence is also
+    a ReplearnWarning then. ``save_memory``: write the law's memory after the last trial (and
+    its update from that trial) to this NPZ; ``export_feedforward``: the next trial's
+    feedforward as CSV.
+    """
+    built = build(config, robot=robot, model=model, trajectory=trajectory)
+    plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
+    reference = built.reference
+    if on_check is not None:
+        _check_before(built, on_check)
     prepare = None
     if config.memory is not None:
         memory_path = config.memory
@@ -215,7 +264,7 @@ def execute(
     history = learn(
         plant,
         law,
-        setup.reference,
+        reference,
         nominal,
         trials=config.trials,
         stop_rms=config.stop_rms,
@@ -227,8 +276,8 @@ def execute(
         prepare=prepare,
     )
     _describe(history, config, nominal, true_robot)
-    if notes is not None:
-        history.info["motion_notes"] = notes
+    if built.notes is not None:
+        history.info["motion_notes"] = built.notes
     if save_memory is not None or export_feedforward is not None:
         if history.status == "complete":
             law.learn(history.trials[-1])  # what the next trial would start from
@@ -240,6 +289,29 @@ def execute(
             table = feedforward_table(law, reference, len(history) + 1)
             write_table(export_feedforward, reference.trajectory.t, table, true_robot.joint_names)
     return history
+
+
+def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
+    """The fast check's line, and a warning when it predicts divergence (none if it fails)."""
+    import warnings
+
+    from replearn.check import check
+    from replearn.errors import ReplearnWarning
+
+    try:
+        result = check(built.plant, built.law, built.trajectory, built.nominal)
+    except (ReplearnError, np.linalg.LinAlgError):
+        return  # a plant the trial model cannot linearise: no prediction, the run goes on
+    if not result.checkable:
+        return
+    on_check(f"check: {result.report()}")
+    if result.verdict == "diverges":
+        warnings.warn(
+            f"the trial model predicts that {result.law} diverges with these gains "
+            f"(spectral radius {result.radius:.4g}); `replearn check` says more.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
 
 
 def user_motion(

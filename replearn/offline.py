@@ -76,31 +76,13 @@ def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
     Returns:
         (law, robot, reference, the number of trials the loaded memory has learnt from).
     """
-    from replearn.api import user_motion
+    from replearn.api import build
     from replearn.controllers.base import Task
-    from replearn.controllers.registry import make_controller
-    from replearn.loading import load_robot
     from replearn.memory import load_into
-    from replearn.reference import Reference
-    from replearn.scenarios import make_setup
 
-    robot = load_robot(config.robot, lock=config.lock)
-    motion, _ = user_motion(config, robot, None)
-    flags = config.plant.flags()
-    setup = make_setup(
-        robot,
-        trajectory="default" if motion is not None else config.trajectory,
-        duration=config.duration,
-        dt=config.dt,
-        **flags,
-    )
-    reference = Reference(motion) if motion is not None else setup.reference
-    if config.model is None:
-        nominal = robot.nominal(config.model_error)
-    else:
-        nominal = load_robot(config.model, lock=config.lock)
-    law = make_controller(config.controller, setup.plant, **config.gains)
-    law.reset(Task(reference, nominal, setup.plant.spec))
+    built = build(config)
+    law, robot, reference = built.law, built.true_robot, built.reference
+    law.reset(Task(reference, built.nominal, built.plant.spec))
     done = 0
     if config.memory is not None:
         done = int(load_into(config.memory, law, robot, reference.trajectory).get("trials", 0))
