@@ -126,7 +126,8 @@ def test_check_verdicts(two_link):
     print(grad.report())
     assert grad.converges
     # beta far above 2 / ||G||^2: the gradient law's check must say it diverges
-    wild = check(plant, Gradient(beta=50.0 / grad_scale(plant, tr, model)), tr, model)
+    # (without its Q-filter, where the radius is exact: T is self-adjoint, rho = the norm)
+    wild = check(plant, Gradient(beta=50.0 / grad_scale(plant, tr, model), qfilter=0), tr, model)
     print(wild.report())
     assert wild.verdict == "diverges" and wild.radius > 1
     neural = check(plant, make_controller("neural"), tr, model)

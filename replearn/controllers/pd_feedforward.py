@@ -32,7 +32,7 @@ class PDFeedforwardOptions(PDOptions, FilterOptions):
         low_open=True,
         high_open=True,
         auto="the largest beta whose predicted per-trial contraction keeps a 10 % margin "
-        "(replearn.check.auto_gain)",
+        "(replearn.frozen.auto_gain)",
     )
     start: str = word(
         "zero",
@@ -48,7 +48,7 @@ class PDFeedforward(Controller):
     H is a torque per sample, learned between trials; the PD acts within each trial.
     Options: :class:`PDFeedforwardOptions`. With a Q-filter Q and forgetting gamma (both off
     by default) the update is H_{i+1} = H_i + Q(beta T_i) - gamma (H_i - H_1).
-    ``beta=auto``: the trial model's choice (:func:`replearn.check.auto_gain`).
+    ``beta=auto``: the trial model's choice (:func:`replearn.frozen.auto_gain`).
     """
 
     name = "pd-feedforward"
@@ -75,7 +75,7 @@ class PDFeedforward(Controller):
         self.qfilter = make_qfilter(o.qfilter, tr.dt, o.bandwidth)
         self.beta = o.beta
         if self.beta is None:
-            from replearn.check import auto_gain
+            from replearn.frozen import auto_gain
 
             self.beta = auto_gain(self, task)
 
