@@ -53,6 +53,8 @@ def adapter_for(law: type[Controller], plant: Plant | type[Plant]) -> type[OverP
     kind = _kind(plant)
     if issubclass(kind, law.plants) or not issubclass(RigidPlant, law.plants):
         return None
+    if any(issubclass(kind, refused) for refused in law.refuses):
+        return None
     for plant_type, adapter in ADAPTERS.items():
         if issubclass(kind, plant_type):
             return adapter
@@ -65,7 +67,9 @@ def refusal(law: type[Controller], plant: Plant | type[Plant]) -> str | None:
     if issubclass(kind, law.plants) or adapter_for(law, kind) is not None:
         return None
     kinds = ", ".join(p.kind for p in law.plants)
-    why = getattr(law, "plant_reason", "") or f"it is written for {kinds} plants only"
+    refused = [why for t, why in law.refuses.items() if issubclass(kind, t)]
+    why = (refused[0] if refused else "") or getattr(law, "plant_reason", "")
+    why = why or f"it is written for {kinds} plants only"
     return (
         f"controller '{law.name}' does not run on a {kind.kind} plant: {why}. Pick another "
         "controller (`replearn controllers --plants`)."

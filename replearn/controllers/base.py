@@ -101,6 +101,9 @@ class Controller(ABC):
     #: why the law runs on no other plant (one line), for a law without RigidPlant in
     #: ``plants`` (no adapter carries it elsewhere; :func:`replearn.adapters.refusal`).
     plant_reason: ClassVar[str] = ""
+    #: plant types an adapter could carry this law to but that it does not run on, each with
+    #: the reason (a property of the law, measured).
+    refuses: ClassVar[dict[type[Plant], str]] = {}
     #: the thesis equations this law implements, ranges expanded ("(2.16)", "(2.17)", ...).
     equations: ClassVar[tuple[str, ...]] = ()
     #: where a law is not the thesis's, the literature it comes from (then ``equations``

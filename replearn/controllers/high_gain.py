@@ -50,6 +50,7 @@ from replearn.equations import expand
 from replearn.gains import per_joint, sampled_loop_radius
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
+from replearn.plants.contact import ContactPlant
 from replearn.trial import Trial
 
 
@@ -100,6 +101,10 @@ class HighGain(Controller):
     """
 
     name = "high-gain"
+    refuses = {
+        ContactPlant: "its acceleration feedback K e'' (2.6) acts on the wall's contact "
+        "dynamics along the normal: on the Panda the force error grew 45-fold over 10 trials"
+    }
     memory = ("m",)
     summary = (
         "high-gain learning u = m + Q - K q'' - L q' - P q, "
