@@ -225,3 +225,9 @@ def test_learning_beats_a_law_without_memory_on_a_constraint(law, without):
     }
     last = {name: h.trials[-1].metrics()["rms_error"] for name, h in runs.items()}
     assert last[law] < 0.5 * last[without]
+
+
+def test_a_law_that_does_not_work_on_a_plant_is_refused_with_what_was_measured():
+    with pytest.raises(ReplearnError, match="acceleration feedback") as info:
+        replearn.run("panda", controller="high-gain", wall="z<0.3", trials=1, duration=0.3)
+    assert "\n" not in str(info.value) and "wall" in str(info.value)
