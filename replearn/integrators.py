@@ -32,6 +32,18 @@ def semi_implicit_euler(plant: Plant, x: np.ndarray, u: np.ndarray, dt: float) -
     return out
 
 
+def split(step: Step, parts: int) -> Step:
+    """``step`` taken ``parts`` times over dt / parts, the command held throughout."""
+
+    def stepped(plant: Plant, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        h = dt / parts
+        for _ in range(parts):
+            x = step(plant, x, u, h)
+        return x
+
+    return stepped
+
+
 INTEGRATORS: dict[str, Step] = {"rk4": rk4, "euler": semi_implicit_euler}
 
 

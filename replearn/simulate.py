@@ -8,7 +8,7 @@ import numpy as np
 
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
-from replearn.integrators import integrator
+from replearn.integrators import integrator, split
 from replearn.plants.base import Plant
 from replearn.trajectory import Trajectory
 from replearn.trial import Trial
@@ -87,6 +87,9 @@ def run_trial(
     if hasattr(plant, "advance"):  # a plant that steps itself (MuJoCo's own RK4)
         step = type(plant).advance
     n, N, dt = plant.dof, trajectory.steps, trajectory.dt
+    parts = plant.substeps(dt) if hasattr(plant, "substeps") else 1
+    if parts > 1:  # a spring mode too fast for one step: the held command over equal parts
+        step = split(step, parts)
     initial_error = np.asarray(settings.initial_error, float)
     if initial_error.shape not in ((), (n,)):
         raise ReplearnError(

@@ -131,7 +131,7 @@ def test_plant_from_option_defaults_and_warns(arm):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         plant_from_option(arm, "1000,0.1")  # 195 rad/s: fine at 1 ms
-    with pytest.warns(ReplearnWarning, match="--dt"):
+    with pytest.warns(ReplearnWarning, match="integrated in 18 parts"):
         plant_from_option(arm, "1e7,0.01")
 
 

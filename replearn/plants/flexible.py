@@ -31,6 +31,12 @@ from replearn.gains import per_joint
 from replearn.plants.base import Measurement, Plant
 from replearn.robot import Robot
 
+#: w dt above which a fixed-step integrator of the springs is split (RK4 is stable to ~2.8).
+STABLE_STEP = 2.5
+
+#: w dt of each part once split.
+SUBSTEP_TARGET = 2.0
+
 
 @dataclass(frozen=True)
 class FlexibleJoints:
@@ -101,6 +107,7 @@ class FlexiblePlant(Plant):
         # Bound once: derivative() is the hot path (4 calls per RK4 step), one ABA each.
         self._model, self._data = robot.model, robot.data
         self._cfg = robot.configuration
+        self._fastest: float | None = None
 
     def __repr__(self) -> str:
         return (
@@ -191,3 +198,21 @@ class FlexiblePlant(Plant):
         spring = np.block([[K, -K], [-K, K]])
         w2 = np.linalg.eigvals(np.linalg.solve(inertia, spring)).real
         return float(np.sqrt(max(w2.max(), 0.0)))
+
+    def substeps(self, dt: float) -> int:
+        """How many equal steps the simulator splits a held command's dt into (1 usually).
+
+        A fixed-step integrator is unstable once the stiffest spring mode times the step
+        passes :data:`STABLE_STEP` (RK4's bound is about 2.8): the xArm7 with K = 3000 N m/rad
+        and J = 0.05 kg m^2 has a 4688 rad/s mode from its light wrist, 4.7 at dt = 1 ms, and
+        diverged within 10 ms under every law, PD alone included. Past that bound the step is
+        split so that each part has w dt_part <= :data:`SUBSTEP_TARGET` (some room for the
+        posture changing the mode along the motion); the command stays held over dt, so the
+        controller still runs at dt. Plants within the bound are integrated as before.
+        """
+        if dt <= 0.0:
+            return 1
+        if self._fastest is None:
+            self._fastest = self.fastest_frequency()
+        wdt = self._fastest * dt
+        return 1 if wdt <= STABLE_STEP else int(np.ceil(wdt / SUBSTEP_TARGET))

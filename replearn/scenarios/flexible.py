@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 
 from replearn.errors import ReplearnWarning
-from replearn.plants.flexible import FlexiblePlant
+from replearn.plants.flexible import STABLE_STEP, FlexiblePlant
 from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_flexible
 
@@ -15,9 +15,6 @@ from replearn.scenarios.grammar import parse_flexible
 #: sees at the robot's reference posture (our choice; the ch. 6 link has J / I = 0.13, and a
 #: geared motor's reflected inertia is usually of the order of its link's).
 DEFAULT_MOTOR_INERTIA_FRACTION = 0.5
-
-#: RK4 is stable for oscillations of frequency w while w dt < 2.8; we warn above this.
-_RK4_LIMIT = 2.5
 
 
 def default_motor_inertia(robot: Robot) -> np.ndarray:
@@ -35,18 +32,20 @@ def flexible_plant(robot: Robot, text: str) -> FlexiblePlant:
     Syntax: :func:`~replearn.scenarios.grammar.parse_flexible`.
 
     Without J, each motor gets :func:`default_motor_inertia`. Warns (ReplearnWarning) when the
-    springs are too stiff for RK4 at the default 1 ms step.
+    springs are too stiff for RK4 at the default 1 ms step (the
+    simulator then splits each step, :meth:`FlexiblePlant.substeps`).
     """
     stiffness, inertia, damping = parse_flexible(text, robot.dof)
     if inertia is None:
         inertia = default_motor_inertia(robot)
     plant = FlexiblePlant(robot, stiffness, inertia, damping)
     w = plant.fastest_frequency()
-    if w * 1e-3 > _RK4_LIMIT:
+    parts = plant.substeps(1e-3)
+    if parts > 1:
         warnings.warn(
             f"the stiffest joint mode of {robot.name} is {w:.0f} rad/s: RK4 at dt = 1 ms is "
-            f"unstable above {_RK4_LIMIT / 1e-3:.0f} rad/s. Use --dt {_RK4_LIMIT / w:.1e} or "
-            "less, a lower K or a larger J.",
+            f"unstable above {STABLE_STEP / 1e-3:.0f} rad/s, so each 1 ms step is integrated "
+            f"in {parts} parts (the command held; slower). A lower K or a larger J avoids it.",
             ReplearnWarning,
             stacklevel=2,
         )

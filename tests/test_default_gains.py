@@ -1,0 +1,54 @@
+"""Default gains that converge on any robot: the issue's runs, each with its cause checked
+on the nominal model (the long runs are slow-marked)."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from replearn import run
+from replearn.errors import ReplearnWarning
+from replearn.loading import load_robot
+from replearn.plants.flexible import FlexiblePlant
+from replearn.scenarios.flexible import flexible_plant
+
+
+def _quiet(robot, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ReplearnWarning)
+        return run(robot, **kw)
+
+
+# --- flexible joints too stiff for one RK4 step --------------------------------------
+
+
+def test_a_spring_mode_too_fast_for_dt_is_integrated_in_parts():
+    xarm = load_robot("xarm7")
+    with pytest.warns(ReplearnWarning, match="integrated in 3 parts"):
+        plant = flexible_plant(xarm, "3000,0.05")
+    assert plant.fastest_frequency() * 1e-3 > 2.8  # one RK4 step is unstable
+    assert plant.substeps(1e-3) == 3
+    assert plant.substeps(2e-4) == 1
+    # a plant within RK4's bound is integrated as before (the ch. 6 arm)
+    ch10 = load_robot("two_link_ch10")
+    assert FlexiblePlant(ch10, 3000.0, 0.05).substeps(1e-3) == 1
+
+
+def test_the_xarm7_on_stiff_springs_runs_with_pd():
+    # diverged at t = 7 ms under PD alone before the step was split (the plant, not the law)
+    h = _quiet("xarm7", flexible="3000,0.05", controller="pd", trials=1, duration=0.2)
+    assert h.status == "complete"
+    assert h.series("rms_error")[0] < 0.1  # PD alone: about 0.05 rad
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["xarm7", "kinova"])
+def test_flexible_adaptive_runs_and_carried_estimates_help(robot):
+    gains = {"carry_estimates": True}
+    if robot == "xarm7":  # the link target leaves the carried estimates unrewarded there
+        gains["motor_reference"] = "deflected"
+    h = _quiet(robot, flexible="3000,0.05", controller="flexible-adaptive", trials=5, gains=gains)
+    rms = h.series("rms_error")
+    assert h.status == "complete"
+    assert np.all(np.isfinite(rms))
+    assert rms[4] < rms[0]
