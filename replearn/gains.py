@@ -111,3 +111,35 @@ def sampled_loop_radius(
         )
         radius = max(radius, float(np.max(np.abs(np.linalg.eigvals(A)))))
     return radius
+
+
+#: the gain margin a model-chosen feedback keeps in the sampled loop (our choice): its gains
+#: could be 1.5 times larger (a 33 % lighter true inertia) and the loop still be stable.
+SAMPLED_GAIN_MARGIN = 1.5
+
+
+def sampled_scale(
+    M: np.ndarray,
+    kp: np.ndarray,
+    kv: np.ndarray,
+    ka: np.ndarray | None,
+    dt: float,
+    margin: float = SAMPLED_GAIN_MARGIN,
+    step: float = 0.8,
+    least: float = 0.05,
+) -> float:
+    """The factor (1, or lowered by ``step`` at a time) that keeps the sampled loop's margin.
+
+    1 when the loop of :func:`sampled_loop_radius` with every gain times ``margin`` has a
+    spectral radius below 1; else the largest ``step`` ** k (down to ``least``) for which the
+    scaled gains pass. Gains scaled by diag M ignore the coupling: on the xArm7 standing
+    upright its coaxial joints 1 and 3 share a small combined inertia, whose mode is much
+    faster than the bandwidth each joint was given.
+    """
+    scale = 1.0
+    while scale > least:
+        s = margin * scale
+        if sampled_loop_radius(M, s * kp, s * kv, None if ka is None else s * ka, dt) < 1.0:
+            return scale
+        scale *= step
+    return scale

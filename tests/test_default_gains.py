@@ -52,3 +52,38 @@ def test_flexible_adaptive_runs_and_carried_estimates_help(robot):
     assert h.status == "complete"
     assert np.all(np.isfinite(rms))
     assert rms[4] < rms[0]
+
+
+# --- high-gain: the sampled loop's margin on a coupled arm -----------------------------
+
+
+def _law_after_reset(robot, controller, **gains):
+    from replearn.api import build, config_of
+    from replearn.controllers.base import Task
+
+    b = build(config_of(robot, controller=controller, gains=gains))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ReplearnWarning)
+        b.law.reset(Task(b.reference, b.nominal, None))
+    return b.law, [str(w.message) for w in caught]
+
+
+def test_high_gain_lowers_its_default_alpha_only_where_the_sampled_loop_needs_it():
+    law, said = _law_after_reset("xarm7", "high-gain")
+    assert law.alpha_used < 1.5
+    assert any("default alpha lowered" in s for s in said)
+    assert law.condition < 1.0  # the loop it runs is stable on the nominal model
+    for robot in ("panda", "two_link_ch8"):  # the ch. 2 arms keep alpha = 2
+        law, said = _law_after_reset(robot, "high-gain")
+        assert law.alpha_used == 2.0 and not any("lowered" in s for s in said)
+
+
+def test_high_gain_keeps_an_alpha_the_user_gave():
+    law, said = _law_after_reset("xarm7", "high-gain", alpha=1.9)
+    assert law.alpha_used == 1.9 and not any("lowered" in s for s in said)
+
+
+@pytest.mark.slow
+def test_high_gain_converges_on_the_xarm7_with_default_gains():
+    rms = _quiet("xarm7", controller="high-gain", trials=10).series("rms_error")
+    assert rms[9] <= 0.1 * rms[0]

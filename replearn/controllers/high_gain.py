@@ -35,10 +35,18 @@ Readings and choices (ours, not the thesis's):
   w = 10 rad/s per joint, whatever the robot); alpha = 2. At alpha = 5 the diagonal
   velocity gain on the Panda's coupled inertia already makes the sampled loop unstable
   (radius 1.8; the check warns).
+- The guard (ours): with none of the gain options given, alpha is lowered by 20 % steps
+  until the sampled loop with every gain times 1.5 is stable on the nominal model
+  (:func:`replearn.gains.sampled_scale`), and a ReplearnWarning says so. Gains scaled by
+  diag M ignore the coupling: on the xArm7 standing upright (coaxial joints 1 and 3) the
+  default alpha = 2 has radius 1.31 and its error grew to 1.23 times trial 1's over ten
+  trials; alpha = 1.02 ends at 0.7 %. The thesis arms, the Panda, UR5 and Z1 pass at 2 as
+  they are (the ch. 2 figures); the Kinova gets 1.28.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +55,8 @@ from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import nominal_inertia_along
 from replearn.equations import expand
-from replearn.gains import per_joint, sampled_loop_radius
+from replearn.errors import ReplearnWarning
+from replearn.gains import SAMPLED_GAIN_MARGIN, per_joint, sampled_loop_radius, sampled_scale
 from replearn.options import Gain, Options, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant
@@ -94,6 +103,10 @@ class HighGainOptions(Options):
     )
 
 
+#: options that, when given, are the user's gains: the sampled-loop guard leaves them be.
+GAIN_OPTIONS = {"alpha", "kappa", "ka", "kv", "kp", "bandwidth"}
+
+
 class HighGain(Controller):
     """High-gain learning with acceleration, velocity and position gains (2.6)-(2.12).
 
@@ -128,7 +141,20 @@ class HighGain(Controller):
             K_bar = np.broadcast_to(np.diag(per_joint(o.ka, n, "ka")), M.shape).copy()
         L_bar = 2.0 * w * inertia if o.kv is None else per_joint(o.kv, n, "kv")
         P_bar = w**2 * inertia if o.kp is None else per_joint(o.kp, n, "kp")
-        self.K, self.L, self.P = o.alpha * K_bar, o.alpha * L_bar, o.alpha * P_bar
+        alpha = o.alpha
+        if not GAIN_OPTIONS & set(o.changed()):
+            a = o.alpha
+            alpha = a * sampled_scale(M, a * P_bar, a * L_bar, a * K_bar, tr.dt)
+            if alpha < o.alpha:
+                warnings.warn(
+                    f"high-gain: default alpha lowered from {o.alpha:g} to {alpha:.3g} so that "
+                    f"the sampled loop on {model.name} keeps a gain margin of "
+                    f"{SAMPLED_GAIN_MARGIN:g} at dt = {tr.dt:g} s; give alpha to override.",
+                    ReplearnWarning,
+                    stacklevel=3,
+                )
+        self.alpha_used = alpha
+        self.K, self.L, self.P = alpha * K_bar, alpha * L_bar, alpha * P_bar
         self.Q = model.gravity(tr.q[0])
         self.m = np.zeros((tr.steps, n))  # m_i - m_0, learned
         self.condition = sampled_loop_radius(M, self.P, self.L, self.K, tr.dt)
