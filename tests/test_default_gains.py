@@ -87,3 +87,27 @@ def test_high_gain_keeps_an_alpha_the_user_gave():
 def test_high_gain_converges_on_the_xarm7_with_default_gains():
     rms = _quiet("xarm7", controller="high-gain", trials=10).series("rms_error")
     assert rms[9] <= 0.1 * rms[0]
+
+
+# --- sadegh on the xArm7: its wrist learns slowly at the default 10 rad/s ---------------
+
+
+@pytest.mark.slow
+def test_sadegh_on_the_xarm7_reaches_ten_percent_at_bandwidth_15():
+    # The default (10 rad/s, the ch. 2 figures) ends at 0.119 of trial 1 there, its wrist
+    # joint 6 dominating; 15 rad/s keeps the sampled loop's margin (no warning) and passes.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReplearnWarning)
+        h = run("xarm7", controller="sadegh", trials=10, gains={"bandwidth": 15.0})
+    rms = h.series("rms_error")
+    assert rms[9] <= 0.1 * rms[0]
+
+
+# --- constrained on the Z1: the force memory ---------------------------------------------
+
+
+@pytest.mark.slow
+def test_constrained_force_error_on_the_z1_falls_below_fifteen_percent():
+    h = _quiet("z1", controller="constrained", constraint="plane:z=0.15", force=10.0, trials=10)
+    f = h.series("mean_abs_force_error")
+    assert f[9] <= 0.15 * f[0]
