@@ -33,6 +33,8 @@ from replearn.config import RunConfig
 from replearn.controllers.base import Controller, Task
 from replearn.errors import ReplearnError
 from replearn.history import History
+from replearn.loading import load_robot
+from replearn.robot import Robot
 from replearn.simulate import DivergenceError, TrialSettings, _diverged
 from replearn.trial import Trial
 
@@ -151,13 +153,13 @@ def run_batch(configs: Sequence[RunConfig], *, dynamics: str = "parallel") -> li
 class _Run:
     """One run's objects: what api.build made, its law reset, its History, its generator."""
 
-    def __init__(self, config: RunConfig) -> None:
+    def __init__(self, config: RunConfig, robot: Robot | None = None) -> None:
         from replearn.adapters import adapt
         from replearn.api import build
         from replearn.plants.rigid import RigidPlant
 
         self.config = config
-        built = build(config)
+        built = build(config, robot=robot)
         self.built = built
         plant = built.plant
         if type(plant) is not RigidPlant:
@@ -218,9 +220,16 @@ def simulate_batch(configs: Sequence[RunConfig], *, dynamics: str = "parallel") 
         raise ReplearnError(f"these runs do not batch: {reason}.")
     runs: list[_Run | None] = []
     outcomes: list[Outcome | None] = []
+    # One robot for the batch: the runs share robot, lock and lock_gripper (batch_key), and
+    # build() makes each run's payload and nominal model as new Robots from it.
+    first = configs[0]
+    try:
+        robot = load_robot(first.robot, lock=first.lock, lock_gripper=first.lock_gripper)
+    except ReplearnError as exc:
+        return [Outcome(None, exc) for _ in configs]
     for config in configs:
         try:
-            runs.append(_Run(config))
+            runs.append(_Run(config, robot))
             outcomes.append(None)
         except ReplearnError as exc:
             runs.append(None)
@@ -306,9 +315,11 @@ def _batched_trial(
     derivative = _dynamics([r.plant for r in runs], n, dynamics)
     step = _rk4 if settings.integrator == "rk4" else _euler
 
-    Q, V = np.empty((N + 1, B, n)), np.empty((N + 1, B, n))
-    QM, VM = (np.empty((N + 1, B, n)), np.empty((N + 1, B, n))) if NQ is not None else (Q, V)
-    U, FB, FF = np.empty((N, B, n)), np.empty((N, B, n)), np.empty((N, B, n))
+    # Run-major (B, N + 1, n): each run's series is a contiguous block, handed to its Trial
+    # as a view (no copy); the commands likewise (B, N, n).
+    Q, V = np.empty((B, N + 1, n)), np.empty((B, N + 1, n))
+    QM, VM = (np.empty((B, N + 1, n)), np.empty((B, N + 1, n))) if NQ is not None else (Q, V)
+    U, FB, FF = np.empty((B, N, n)), np.empty((B, N, n)), np.empty((B, N, n))
     limit = settings.divergence_limit
     limit2 = limit * limit
     dead = np.zeros(B, bool)
@@ -316,11 +327,11 @@ def _batched_trial(
         r.law.start_trial(index)
     for i in range(N + 1):
         q, v = x[:, :n], x[:, n:]
-        Q[i], V[i] = q, v
+        Q[:, i], V[:, i] = q, v
         if NQ is not None:
             q = q + NQ[i]
             v = v + NV[i]
-            QM[i], VM[i] = q, v
+            QM[:, i], VM[:, i] = q, v
         if i == N:
             break
         fb = -kp * (q - qd[i]) - kd * (v - vd[i])
@@ -328,7 +339,7 @@ def _batched_trial(
         u = fb + ff
         if effort is not None:
             u = np.minimum(np.maximum(u, least), effort)
-        FB[i], FF[i], U[i] = fb, ff, u
+        FB[:, i], FF[:, i], U[:, i] = fb, ff, u
         x = step(derivative, x, u, dt)
         s = np.einsum("ij,ij->i", x, x)
         if not (s < limit2).all():
@@ -347,19 +358,19 @@ def _batched_trial(
         if dead[b]:
             out.append(None)
             continue
-        fb_all, ff_all = FB[:, b].copy(), FF[:, b].copy()
+        fb_all, ff_all = FB[b], FF[b]
         saturated = 0
         if effort is not None:
             saturated = int(np.count_nonzero((np.abs(fb_all + ff_all) > effort[b]).any(axis=1)))
-        q_all, v_all = Q[:, b].copy(), V[:, b].copy()
+        q_all, v_all = Q[b], V[b]
         trial = Trial(
             index=index,
             desired=trajectory,
             q=q_all,
             v=v_all,
-            q_measured=QM[:, b].copy() if noisy[b] else q_all.copy(),
-            v_measured=VM[:, b].copy() if noisy[b] else v_all.copy(),
-            u=U[:, b].copy(),
+            q_measured=QM[b] if noisy[b] else q_all.copy(),
+            v_measured=VM[b] if noisy[b] else v_all.copy(),
+            u=U[b],
             u_feedback=fb_all,
             u_feedforward=ff_all,
             saturated_steps=saturated,
