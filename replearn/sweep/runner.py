@@ -1,8 +1,9 @@
-"""Running a sweep on Dask: one task per run, rows written as runs finish, resumable.
+"""Running a sweep on Dask: one task per run (or per batch), rows written as runs finish.
 
 :func:`run_sweep` expands the spec (every run checked first), opens the results folder
 (:class:`~replearn.sweep.store.SweepStore`), skips the runs with a row on disk, submits the
-rest (``client.submit``, one task per run) to a ``dask.distributed`` cluster (a
+rest (``client.submit``, one task per run, or per batch of runs that simulate in lockstep:
+:mod:`replearn.sweep.batched`) to a ``dask.distributed`` cluster (a
 ``LocalCluster`` of processes, one per core, by default; an existing one by its scheduler's
 address) and writes each batch that :func:`dask.distributed.as_completed` hands back.
 
@@ -26,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from replearn.errors import ReplearnError
+from replearn.sweep.batched import plan, run_group
 from replearn.sweep.spec import SweepSpec, load_spec
 from replearn.sweep.store import METRICS, SweepStore
 
@@ -44,18 +46,22 @@ def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
     from replearn.api import execute
     from replearn.config import RunConfig
 
-    history = None
-    outcome: dict[str, Any] = {"error_type": None, "error": None, "traceback": None}
     try:
-        history = execute(RunConfig.from_dict(config_data))
+        return outcome_of(execute(RunConfig.from_dict(config_data)))
+    except Exception as exc:
+        return outcome_of(getattr(exc, "history", None), exc)
+
+
+def outcome_of(history: Any, exc: BaseException | None = None) -> dict[str, Any]:
+    """The outcome (:func:`run_one`'s) of a run's History and the error that ended it."""
+    outcome: dict[str, Any] = {"error_type": None, "error": None, "traceback": None}
+    if exc is None:
         outcome["status"] = history.status
-    except ReplearnError as exc:
-        history = getattr(exc, "history", None)
+    elif isinstance(exc, ReplearnError):
         outcome.update(
             status="error", error_type=type(exc).__name__, error=" ".join(str(exc).split())
         )
-    except Exception as exc:  # a bug: kept in the row, with where it happened
-        history = getattr(exc, "history", None)
+    else:  # a bug: kept in the row, with where it happened
         outcome.update(
             status="exception",
             error_type=type(exc).__name__,
@@ -172,6 +178,8 @@ def run_sweep(
     workers: int | None = None,
     client: Any = None,
     progress: bool = True,
+    batch: int = 64,
+    batch_dynamics: str = "loop",
 ) -> SweepResult:
     """Run every run of a sweep not yet in ``out``; rows are written as runs finish.
 
@@ -183,6 +191,12 @@ def run_sweep(
         workers: local worker processes (default: one per core); not with ``scheduler``.
         client: a ``dask.distributed.Client`` to use instead (neither of the above).
         progress: a tqdm bar over the runs on stderr.
+        batch: runs that batch (:mod:`replearn.batch`: same robot and motion, pd or
+            pd-feedforward, ...) go in tasks of up to this many, simulated in lockstep; the
+            rows of a task are written when it finishes. 1: one task per run.
+        batch_dynamics: the batch's ABA (:func:`replearn.batch.run_batch`): 'loop' (rows
+            bit for bit those of single runs) or 'parallel' (abaInParallel, faster, equal to
+            rounding, ~1e-12).
 
     Returns:
         The SweepResult (``.table()``, ``.summary()``, ``.plot(path)``).
@@ -207,7 +221,8 @@ def run_sweep(
         todo = [r for r in store.runs if r.key not in done]
         result.skipped = len(store.runs) - len(todo)
         if todo:
-            _run(store, todo, result, scheduler, workers, client, progress)
+            batching = (batch, batch_dynamics)
+            _run(store, todo, result, scheduler, workers, client, progress, batching)
     finally:
         store.close()
     return result
@@ -221,6 +236,7 @@ def _run(
     workers: int | None,
     client: Any,
     progress: bool,
+    batching: tuple[int, str] = (64, "loop"),
 ) -> None:
     from concurrent.futures import CancelledError
 
@@ -251,11 +267,25 @@ def _run(
             client = own_client
         by_key = {}
         futures = []
-        for run in todo:
-            future = client.submit(
-                run_one, run.config.to_dict(), key=f"replearn-sweep-{run.key}", pure=False
-            )
-            by_key[future.key] = run
+        workers_now = len(client.scheduler_info().get("workers", {})) or 1
+        batch, dynamics = batching
+        for task in plan(todo, batch, workers_now):
+            if len(task) == 1:
+                future = client.submit(
+                    run_one,
+                    task[0].config.to_dict(),
+                    key=f"replearn-sweep-{task[0].key}",
+                    pure=False,
+                )
+            else:  # a batch: its rows are written together when it finishes
+                future = client.submit(
+                    run_group,
+                    [run.config.to_dict() for run in task],
+                    dynamics,
+                    key=f"replearn-batch-{task[0].key}-{len(task)}",
+                    pure=False,
+                )
+            by_key[future.key] = task
             futures.append(future)
         bar = tqdm(
             total=result.total,
@@ -273,16 +303,19 @@ def _run(
             rows = []
             cancelled = False
             for future in batch:
-                run = by_key[future.key]
+                task = by_key[future.key]
                 try:
-                    outcome = future.result()
-                except CancelledError:  # not the run's doing: no row, it runs next time
+                    outcomes = future.result()
+                except CancelledError:  # not the runs' doing: no row, they run next time
                     cancelled = True
                     continue
                 except Exception as exc:  # the task itself could not run (a worker died)
-                    outcome = _failure(exc)
-                rows.append(store.layout.row(run, outcome))
-                failed += outcome["status"] in FAILED
+                    outcomes = [_failure(exc)] * len(task)
+                if len(task) == 1 and isinstance(outcomes, dict):
+                    outcomes = [outcomes]
+                for run, outcome in zip(task, outcomes, strict=True):
+                    rows.append(store.layout.row(run, outcome))
+                    failed += outcome["status"] in FAILED
                 future.release()
             if rows:
                 store.write(rows)

@@ -1,0 +1,52 @@
+"""A sweep's runs that batch (:mod:`replearn.batch`), grouped into tasks of many runs.
+
+:func:`plan` groups the pending runs by :func:`replearn.batch.batch_key` and cuts each
+group into tasks of at most ``size`` runs (fewer, so that every worker gets one, when the
+group is small); a run that does not batch is a task of its own. :func:`run_group` is the
+task of a group: one :func:`replearn.batch.simulate_batch`, one outcome per run, the same
+outcome :func:`replearn.sweep.runner.run_one` makes of that run alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+
+def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
+    """The tasks: lists of sweep runs (``.config``), a batch or a single run each."""
+    from replearn.batch import group_runs
+
+    if size <= 1:
+        return [[run] for run in todo]
+    groups, alone = group_runs([run.config for run in todo])
+    tasks = [[todo[i]] for i in alone]
+    for group in groups:
+        if len(group) == 1:
+            tasks.append([todo[group[0]]])
+            continue
+        chunk = max(2, min(size, math.ceil(len(group) / max(1, workers))))
+        for start in range(0, len(group), chunk):
+            tasks.append([todo[i] for i in group[start : start + chunk]])
+    tasks.sort(key=lambda task: task[0].index)  # the spec's order, as the single runs go
+    return tasks
+
+
+def run_group(
+    configs_data: Sequence[Mapping[str, Any]], dynamics: str = "loop"
+) -> list[dict[str, Any]]:
+    """Run configs of one batch group (their ``to_dict`` forms) on a worker; an outcome each.
+
+    Should the batch itself fail (not a run's own error: those are the run's outcome), the
+    runs are made one at a time instead. ``dynamics``: :func:`replearn.batch.run_batch`'s.
+    """
+    from replearn.batch import simulate_batch
+    from replearn.config import RunConfig
+    from replearn.sweep.runner import outcome_of, run_one
+
+    try:
+        outcomes = simulate_batch([RunConfig.from_dict(d) for d in configs_data], dynamics=dynamics)
+    except Exception:
+        return [run_one(d) for d in configs_data]
+    return [outcome_of(o.history, o.error) for o in outcomes]

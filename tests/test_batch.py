@@ -1,0 +1,158 @@
+"""Batched runs (replearn.batch): equal to the same runs made one at a time, refusals, and
+the sweep's use of them."""
+
+import numpy as np
+import pytest
+
+import replearn
+from replearn.api import config_of
+from replearn.batch import batch_key, can_batch, group_runs, run_batch, why_not
+from replearn.errors import ReplearnError
+
+FIELDS = ("q", "v", "q_measured", "v_measured", "u", "u_feedback", "u_feedforward")
+
+
+def runs(robot):
+    """Six short runs differing in law, gains, model error, payload, seed and noise."""
+    table = [
+        ("pd-feedforward", True, 1, {"beta": 0.5}, 0.2, 0.0),
+        ("pd-feedforward", True, 2, {"beta": 0.9}, 0.1, 0.0),
+        ("pd-feedforward", False, 3, {"beta": 0.7}, 0.3, 0.5),
+        ("pd-feedforward", True, 7, {"beta": 1.1, "bandwidth": 15.0}, 0.0, 0.5),
+        ("pd", True, 4, {}, 0.2, 0.5),
+        ("pd", False, 5, {"kp": 50.0}, 0.0, 0.0),
+    ]
+    return [
+        config_of(
+            robot,
+            controller=c,
+            trials=2,
+            duration=0.3,
+            noise=nz,
+            seed=s,
+            gains=g,
+            model_error=me,
+            payload=pl,
+        )
+        for c, nz, s, g, me, pl in table
+    ]
+
+
+def difference(a, b):
+    assert a.status == b.status == "complete"
+    assert len(a) == len(b) == 2
+    assert a.to_dict().keys() == b.to_dict().keys()
+    d = 0.0
+    for ta, tb in zip(a.trials, b.trials, strict=True):
+        assert ta.saturated_steps == tb.saturated_steps
+        for f in FIELDS:
+            d = max(d, float(np.abs(getattr(ta, f) - getattr(tb, f)).max()))
+    for ma, mb in zip(a.metrics(), b.metrics(), strict=True):
+        assert ma.keys() == mb.keys()
+        d = max(d, max(abs(ma[k] - mb[k]) for k in ma))
+    return d
+
+
+@pytest.mark.parametrize("robot", ["two_link_ch4", "panda"])
+def test_a_batch_equals_the_runs_one_at_a_time(robot):
+    configs = runs(robot)
+    assert can_batch(configs)
+    alone = [replearn.run(c) for c in configs]
+    for dynamics, tolerance in (("parallel", 1e-9), ("loop", 0.0)):
+        batched = run_batch(configs, dynamics=dynamics)
+        for b, a, c in zip(batched, alone, configs, strict=True):
+            assert difference(b, a) <= tolerance, dynamics
+            assert b.config == c and b.to_dict()["seed"] == c.seed
+    # the seeds and the gains matter: the runs differ from each other
+    assert batched[0].series("rms_error") != batched[1].series("rms_error")
+
+
+def test_a_diverging_run_ends_alone_and_the_others_go_on():
+    good = config_of(
+        "two_link_ch4", controller="pd-feedforward", trials=3, duration=0.3, saturate=False
+    )
+    bad = good.with_changes(gains={"kp": 1e9, "kd": 1e-3})
+    with pytest.raises(ReplearnError) as raised:
+        replearn.run(bad)
+    g, b = run_batch([good, bad])
+    assert g.status == "complete" and len(g) == 3
+    assert b.status == f"diverged: {raised.value}"
+    assert len(b) == len(raised.value.history)
+
+
+def test_can_batch_refuses_what_it_cannot_batch():
+    base = config_of("two_link_ch4", controller="pd-feedforward", trials=2, duration=0.3)
+    refused = [
+        base.with_changes(controller="two-mode"),
+        base.with_changes(flexible="1e4,0.1"),
+        base.with_changes(payload_variation=0.1),
+        base.with_changes(friction=True),
+    ]
+    for c in refused:
+        assert batch_key(c) is None
+        assert not can_batch([base, c])
+        assert why_not([base, c]).startswith("run 1:")
+    other = [
+        base.with_changes(dt=5e-4),
+        base.with_changes(trials=3),
+        base.with_changes(robot="panda"),
+    ]
+    for c in other:
+        assert batch_key(c) is not None and not can_batch([base, c])
+        assert "differs from run 0" in why_not([base, c])
+    with pytest.raises(ReplearnError, match="do not batch"):
+        run_batch([base, refused[0]])
+    groups, alone = group_runs([base, refused[0], other[0], base.with_changes(seed=3)])
+    assert sorted(groups) == [[0, 3], [2]] and alone == [1]
+
+
+def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_path, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    pytest.importorskip("pyarrow")
+    from dask.distributed import Client, LocalCluster
+
+    import replearn.sweep.batched as batched
+    from replearn.sweep import run_sweep
+
+    spec = {
+        "base": {
+            "robot": "two_link_ch4",
+            "controller": "pd-feedforward",
+            "trials": 2,
+            "duration": 0.3,
+            "noise": True,
+        },
+        "grid": {
+            "gains.beta": [0.3, 0.9],
+            "seed": [0, 1],
+            "controller": ["pd-feedforward", "two-mode"],
+        },
+    }
+    tasks = []
+    real_plan = batched.plan
+
+    def spy(todo, size, workers=1):
+        out = real_plan(todo, size, workers)
+        tasks.append([len(t) for t in out])
+        return out
+
+    monkeypatch.setattr("replearn.sweep.runner.plan", spy)
+    with (
+        LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"
+        ) as c,
+        Client(c) as client,
+    ):
+        got = run_sweep(spec, tmp_path / "b.parquet", client=client, progress=False)
+        ref = run_sweep(spec, tmp_path / "s.parquet", client=client, progress=False, batch=1)
+    assert tasks[0].count(1) == 4 and sorted(tasks[0])[-1] == 4, "4 two-mode alone, 1 batch of 4"
+    assert set(tasks[1]) == {1}
+    drop = {"run", "key"}
+    a = got.table().sort_by("run").to_pylist()
+    b = ref.table().sort_by("run").to_pylist()
+    assert len(a) == len(b) == 8
+    for ra, rb in zip(a, b, strict=True):
+        assert ra["status"] == "complete"
+        assert {k: v for k, v in ra.items() if k not in drop} == {
+            k: v for k, v in rb.items() if k not in drop
+        }
