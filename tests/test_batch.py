@@ -145,7 +145,8 @@ def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_pa
     ):
         got = run_sweep(spec, tmp_path / "b.parquet", client=client, progress=False)
         ref = run_sweep(spec, tmp_path / "s.parquet", client=client, progress=False, batch=1)
-    assert tasks[0].count(1) == 4 and sorted(tasks[0])[-1] == 4, "4 two-mode alone, 1 batch of 4"
+    # 4 two-mode runs alone; the 4 pd-feedforward runs in 2 batches (4 tasks per worker)
+    assert sorted(tasks[0]) == [1, 1, 1, 1, 2, 2]
     assert set(tasks[1]) == {1}
     drop = {"run", "key"}
     a = got.table().sort_by("run").to_pylist()

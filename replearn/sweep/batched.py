@@ -1,10 +1,10 @@
 """A sweep's runs that batch (:mod:`replearn.batch`), grouped into tasks of many runs.
 
 :func:`plan` groups the pending runs by :func:`replearn.batch.batch_key` and cuts each
-group into tasks of at most ``size`` runs (fewer, so that every worker gets one, when the
-group is small); a run that does not batch is a task of its own. :func:`run_group` is the
-task of a group: one :func:`replearn.batch.simulate_batch`, one outcome per run, the same
-outcome :func:`replearn.sweep.runner.run_one` makes of that run alone.
+group into tasks of at most ``size`` runs (fewer, some :data:`TASKS_PER_WORKER` per
+worker, when the group is small); a run that does not batch is a task of its own.
+:func:`run_group` is the task of a group: one :func:`replearn.batch.simulate_batch`, one
+outcome per run, the outcome :func:`replearn.sweep.runner.run_one` makes of that run alone.
 """
 
 from __future__ import annotations
@@ -12,6 +12,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+#: a small group is cut into about this many tasks per worker (a large one into ``size``).
+TASKS_PER_WORKER = 4
 
 
 def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
@@ -26,7 +29,10 @@ def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
         if len(group) == 1:
             tasks.append([todo[group[0]]])
             continue
-        chunk = max(2, min(size, math.ceil(len(group) / max(1, workers))))
+        # Up to ``size`` runs, but some TASKS_PER_WORKER tasks per worker for a small group:
+        # the rows keep coming as the sweep goes (a kill loses at most a task per worker).
+        share = math.ceil(len(group) / (TASKS_PER_WORKER * max(1, workers)))
+        chunk = max(2, min(size, share))
         for start in range(0, len(group), chunk):
             tasks.append([todo[i] for i in group[start : start + chunk]])
     tasks.sort(key=lambda task: task[0].index)  # the spec's order, as the single runs go
