@@ -3,12 +3,12 @@
 64 Panda runs of 2 s at dt = 1 ms (RK4, sensor noise on) under pd-feedforward, differing in
 beta and seed, made as one batch (:func:`replearn.batch.run_batch`, both ABA variants) and,
 in the same process, a few of them one at a time with ``replearn.run`` (scaled: 64 single
-runs take too long here). Both are timed whole (build included) in CPU time of this process;
-the figure of merit is the per-trial cost per run of the batch over the single run's
-(target <= 0.3), with the largest difference between the batch's runs and the single runs
-(target <= 1e-9).
+runs take too long here). Both are timed whole (build included), interleaved, best CPU time
+of ``--repeat``; the figure of merit is the per-trial cost per run of the batch over the
+single run's (target <= 0.3), with the largest difference between the batch's runs and the
+single runs (target <= 1e-9).
 
-    PYTHONPATH=. python benchmarks/bench_batch.py [--runs 64] [--singles 4] [--trials 2]
+    PYTHONPATH=. python benchmarks/bench_batch.py [--runs 64] [--singles 4] [--repeat 2]
 """
 
 from __future__ import annotations
@@ -64,13 +64,22 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=2)
     parser.add_argument("--duration", type=float, default=2.0)
     parser.add_argument("--dt", type=float, default=1e-3)
+    parser.add_argument("--repeat", type=int, default=2, help="best CPU time of this many")
     args = parser.parse_args()
     cfgs = configs(args.runs, args.trials, args.duration, args.dt)
     picked = np.unique(np.linspace(0, args.runs - 1, args.singles).round().astype(int))
 
-    t0 = time.process_time()
-    singles = {int(k): replearn.run(cfgs[k]) for k in picked}
-    t_single = (time.process_time() - t0) / (len(picked) * args.trials)
+    best = {"single": np.inf, "parallel": np.inf, "loop": np.inf}
+    batches = {}
+    for _ in range(args.repeat):  # interleaved, best CPU time of each (as bench_trial.py)
+        t0 = time.process_time()
+        singles = {int(k): replearn.run(cfgs[k]) for k in picked}
+        best["single"] = min(best["single"], time.process_time() - t0)
+        for dynamics in ("parallel", "loop"):
+            t0 = time.process_time()
+            batches[dynamics] = run_batch(cfgs, dynamics=dynamics)
+            best[dynamics] = min(best[dynamics], time.process_time() - t0)
+    t_single = best["single"] / (len(picked) * args.trials)
 
     print(
         f"{args.runs} Panda runs of {args.duration:g} s at dt {args.dt * 1e3:g} ms, RK4, noise, "
@@ -79,9 +88,8 @@ def main() -> None:
     print(f"single run ({len(picked)} timed): {1e3 * t_single:8.1f} ms per trial")
     print(f"{'batch':<22}{'ms/trial/run':>13}{'ratio':>8}{'max diff':>11}  verdict")
     for dynamics in ("parallel", "loop"):
-        t0 = time.process_time()
-        histories = run_batch(cfgs, dynamics=dynamics)
-        t_batch = (time.process_time() - t0) / (args.runs * args.trials)
+        histories = batches[dynamics]
+        t_batch = best[dynamics] / (args.runs * args.trials)
         diff = max(difference(histories[k], h) for k, h in singles.items())
         ratio = t_batch / t_single
         ok = ratio <= TARGET_RATIO and diff <= TARGET_DIFF
