@@ -4,7 +4,7 @@
 group into tasks of at most ``size`` runs (fewer, some :data:`TASKS_PER_WORKER` per
 worker, when the group is small); a run that does not batch is a task of its own.
 :func:`run_group` is the task of a group: one :func:`replearn.batch.simulate_batch`, one
-outcome per run, the outcome :func:`replearn.sweep.runner.run_one` makes of that run alone.
+outcome per run, the outcome :func:`replearn.sweep.outcome.run_one` makes of that run alone.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def run_group(
     """
     from replearn.batch import simulate_batch
     from replearn.config import RunConfig
-    from replearn.sweep.runner import outcome_of, run_one
+    from replearn.sweep.outcome import outcome_of, run_one
 
     try:
         outcomes = simulate_batch([RunConfig.from_dict(d) for d in configs_data], dynamics=dynamics)

@@ -15,11 +15,9 @@ error's type and text and the figures of the trials finished before it.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import sys
-import traceback
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -28,77 +26,12 @@ from typing import Any
 
 from replearn.errors import ReplearnError
 from replearn.sweep.batched import plan, run_group
+from replearn.sweep.outcome import _failure, run_one
 from replearn.sweep.spec import SweepSpec, load_spec
-from replearn.sweep.store import METRICS, SweepStore
+from replearn.sweep.store import SweepStore
 
 #: statuses of a run that did not finish its trials.
 FAILED = ("error", "exception")
-
-
-def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
-    """Run one config (its :meth:`~replearn.config.RunConfig.to_dict` form) on a worker.
-
-    Returns:
-        The outcome: status, error type and text (None on success), the traceback of an
-        exception, the number of finished trials, the per-trial figures (lists) and
-        ``ratio_last_first`` (last trial's RMS error over the first's).
-    """
-    from replearn.api import execute
-    from replearn.config import RunConfig
-
-    try:
-        return outcome_of(execute(RunConfig.from_dict(config_data)))
-    except Exception as exc:
-        return outcome_of(getattr(exc, "history", None), exc)
-
-
-def outcome_of(history: Any, exc: BaseException | None = None) -> dict[str, Any]:
-    """The outcome (:func:`run_one`'s) of a run's History and the error that ended it."""
-    outcome: dict[str, Any] = {"error_type": None, "error": None, "traceback": None}
-    if exc is None:
-        outcome["status"] = history.status
-    elif isinstance(exc, ReplearnError):
-        outcome.update(
-            status="error", error_type=type(exc).__name__, error=" ".join(str(exc).split())
-        )
-    else:  # a bug: kept in the row, with where it happened
-        outcome.update(
-            status="exception",
-            error_type=type(exc).__name__,
-            error=f"{type(exc).__name__}: {exc}",
-            traceback="".join(traceback.format_exception(exc)),
-        )
-    metrics = history.metrics() if history is not None else []
-    outcome["trials_done"] = len(metrics)
-    outcome["metrics"] = {
-        k: [m.get(k) for m in metrics] if any(k in m for m in metrics) else None for k in METRICS
-    }
-    rms = [m["rms_error"] for m in metrics]
-    outcome["ratio_last_first"] = rms[-1] / rms[0] if rms and rms[0] > 0 else None
-    extras = [
-        {k: v for k, v in m.items() if k not in METRICS}
-        | ((t.extras.get("summary") or {}) if history is not None else {})
-        for m, t in zip(metrics, history.trials if history is not None else [], strict=True)
-    ]
-    outcome["trial_extras"] = json.dumps(extras, default=_plain) if any(extras) else None
-    return outcome
-
-
-def _plain(value: Any) -> Any:
-    """numpy values and arrays as JSON keeps them; anything else as its text."""
-    return value.tolist() if hasattr(value, "tolist") else str(value)
-
-
-def _failure(exc: BaseException) -> dict[str, Any]:
-    """The outcome of a task that the cluster could not run (a worker died, ...)."""
-    return {
-        "status": "exception",
-        "error_type": type(exc).__name__,
-        "error": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
-        "traceback": "".join(traceback.format_exception(exc)),
-        "trials_done": 0,
-        "metrics": {},
-    }
 
 
 @dataclass
