@@ -16,7 +16,7 @@ from typing import Any
 _NAMES = {
     "SweepResult": "replearn.sweep.runner",
     "open_sweep": "replearn.sweep.runner",
-    "run_one": "replearn.sweep.runner",
+    "run_one": "replearn.sweep.outcome",
     "run_sweep": "replearn.sweep.runner",
     "plot_sweep": "replearn.sweep.plot",
     "Run": "replearn.sweep.spec",
