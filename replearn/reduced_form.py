@@ -1,29 +1,7 @@
 """The McClamroch-Wang reduced form of a constrained robot, (5.8)-(5.28), for any constraint.
 
-Partition q into m constrained coordinates q_1 and n - m free ones q_2 (5.8), such that
-d phi / d q_1 is invertible. On phi(q) = 0, q_1 = Omega(q_2) (5.9), found here by Newton's
-method. The coordinates x = X(q) = (q_1 - Omega(q_2), q_2) (5.10), with inverse
-q = Q(x) = (x_1 + Omega(x_2), x_2) (5.11), put the surface at x_1 = 0 (5.23); q' = T x'
-(5.15) and q'' = T x'' + T' x' (5.16) with
-
-    T(x_2) = [[I_m, dOmega/dq_2], [0, I_{n-m}]],  dOmega/dq_2 = -(d phi/d q_1)^-1 d phi/d q_2
-
-((5.12)-(5.14); the printed "a^T" of (5.13) is dOmega/dq_2). The dynamics (5.1) become
-(5.17) A x'' + B x' + G = T^T (u + f) with A = T^T M T, B = T^T C T + T^T M T', G = T^T g
-(5.18), and E_2 T^T f = 0 (5.20): the constraint force acts on the m constrained rows only.
-
-Conventions here (ours, equivalent to the thesis's reordering): x keeps the joint order,
-x_j = q_j - Omega_j(q_2) for a constrained joint j and x_j = q_j for a free one, so T is n x n
-with T[c, c] = I, T[c, f] = dOmega/dq_2, T[f, f] = I and T[f, c] = 0. T is evaluated at the
-point Q(0, x_2) of the surface, as the Jacobian of Q (5.12) is: it depends on x_2 only, which
-is what makes (5.15) exact and Property 2 hold at every state, on the surface or off it.
-
-Property 1 (5.24)-(5.26): A a + B w + G = T^T [M v_1 + C(q, q') v_2 + g] = T^T Y*(q, q',
-v_1, v_2) theta with v_1 = T a + T' w, v_2 = T w. Y* is the Slotine-Li regressor; it is built
-from Pinocchio's joint-torque regressor Y(q, q', q'') (Y theta = M q'' + C(q, q') q' + g)
-using that Pinocchio's C is the Christoffel one, so C(q, a) b = C(q, b) a is a symmetric
-bilinear form and C(q, q') v_2 = [h(q' + v_2) - h(q' - v_2)] / 4 with h(w) = C(q, w) w. That
-is exact (no finite differences): Y* = Y(q, 0, v_1) + [Y(q, q' + v_2, 0) - Y(q, q' - v_2, 0)] / 4.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.reduced_form).
 """
 
 from __future__ import annotations

@@ -1,33 +1,7 @@
 """A rigid law over flexible joints: Spong's singular-perturbation (composite) control.
 
-The plant (6.1)-(6.2): M(q) q'' + C q' + g = K (theta - q), J theta'' + D theta' + K (theta - q)
-= u. Following Spong (1987, "Modeling and control of elastic joint robots", and the
-singular-perturbation design of Spong, Khorasani and Kokotovic 1987), the command is split
-into a slow part, designed for the rigid (reduced) model, and a fast part that makes the
-spring follow it:
-
-    u = tau_s + K_T (tau_s - K (theta - q)) + K_v (q' - theta') + D theta'
-
-- tau_s is the rigid law's torque (the slow control). Its model is the reduced model of the
-  slow manifold, (M~(q) + J_eff) q'' + C~ q' + g~ = tau_s: the nominal robot with the
-  motors' inertia J_eff = J / (1 + K_T) as armature (the inner law's Task.model).
-- K_v (q' - theta') is Spong's fast corrective term: it damps the spring's mode.
-- K_T (tau_s - K (theta - q)) is a feedback of the spring torque (joint-torque feedback, our
-  addition to Spong's K_T = 0 form): it raises the fast mode to sqrt(K (1 + K_T) / J) and
-  divides the motor inertia felt by the links by 1 + K_T. The motor-position form
-  theta_d = q + K^-1 tau_s with a motor PD is the same law (K_T K the motor PD's position
-  gain on theta_d - theta).
-
-On the slow manifold (fast mode settled) K (theta - q) = tau_s - J_eff q'': the links see the
-rigid robot with J_eff on its diagonal driven by tau_s, which is what the inner law was
-designed for. As K grows, theta -> q and the plant is the rigid robot itself (with J as
-armature); the inner law's own tracking is recovered.
-
-Gains (our choice; they need only K, J and dt, from Task.plant's FlexibleJoints): the fast
-mode is placed at ``fast_bandwidth`` (default 0.25 / dt, 250 rad/s at 1 ms, fast against
-the link loops, slow against the sample rate): K_T = max(0, w_f^2 J / K - 1); when the
-springs' own mode sqrt(K / J) is faster already, K_T = 0. K_v = 2 zeta J w_f with zeta =
-0.7, at most 0.5 J / dt so that the sampled velocity feedback stays stable.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.adapters.flexible).
 """
 
 from __future__ import annotations

@@ -1,37 +1,7 @@
 """A rigid law on a surface: motion along it from the law, force normal to it from a force loop.
 
-Both surfaces here (a holonomic constraint, a compliant wall) are handled by one pattern. The
-rigid law's joint torque tau is kept for the motion along the surface; along the surface's
-normal directions (the rows of the constraint's Jacobian J, or the wall normal's row
-J_n = n^T J_p of the touching frame) the command is replaced by a force:
-
-    u = tau + N^T mu,   mu chosen so that the nominal model's normal dynamics are the force
-                        loop's (below)
-
-which is the dynamically consistent projection of tau onto the surface's tangent space
-(P tau, with J M~^-1 P = 0 on the nominal model) plus the force command along N^T. The motion
-along the surface is the inner law's business (it is unchanged by N^T mu on a rigid
-constraint); the force normal to it is the force loop's:
-
-- Constraint (rigid, the KKT plant of (5.1), (5.7)): on the model, a command u gives the
-  multiplier lambda(u) = S^-1 (-J' q' - J M~^-1 (u - h~)), S = J M~^-1 J^T, and J^T mu shifts
-  it by -mu whatever M is. mu = lambda(tau) - lambda_c makes the command's force lambda_c:
-  lambda_c = lambda_d + m_k(t) + k_p e + c, e = lambda_d - lambda measured, c += k_i dt e.
-  The force read at t_i answers the command held over the previous step (a one-sample loop
-  of gain 1 on any model); the integral's default k_i dt = 0.5 puts its pole at 0.5.
-- Wall (compliant, (9.6), (9.20)): with Lambda = 1 / (J_n M~^-1 J_n^T), the frame's mass
-  along the normal, mu = F_c - Lambda J_n M~^-1 (tau - h~) makes the model's normal dynamics
-  Lambda x_n'' = F_c - F (the robot pushes with F_c, the wall back with F), with
-  F_c = F_d + m_k(t) + k_f e + c - D_n (x_n' - x_n,d'), e = F_d - F, c += k_i dt e. On the
-  wall F = K_e x_n: a mode sqrt((1 + k_f) K_e / Lambda), damped critically by D_n =
-  2 sqrt((1 + k_f) K_e Lambda) (at most 0.5 Lambda / dt).
-- Both learn the force across trials as (2.20) does the torque: the force memory
-  m_{k+1}(t) = m_k(t) + beta_f (k_p e + c)(t), the force loop's feedback of trial k
-  (``force_learning``; 0 for none).
-
-The inner law's torque along the normal is dropped (replaced by mu); what it learns of it
-has no effect. The sign convention of the force is each plant's: lambda > 0 presses on the
-surface (:mod:`replearn.constraints`), F >= 0 is the wall's push.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.adapters.force).
 """
 
 from __future__ import annotations

@@ -1,44 +1,7 @@
 """Arimoto's first-generation learning laws, D-, P- and PD-type (2.1)-(2.4), on any robot.
 
-The thesis states (2.3) for x' = f(t, x) + B u, y = C x with u_{k+1} = u_k + Gamma e_k',
-e_k = y_d - y_k, and asks for ||I - C B Gamma|| < 1. A robot, with x = (q, q'), has
-B = [0; M(q)^-1]. The output must have relative degree one for C B to be invertible, so, as
-in Arimoto's robot papers, **the output is the joint velocity**, y = q' (C = [0 I],
-C B = M^-1). Then
-
-- D-type: u_{k+1}(i) = u_k(i) + Gamma(i) (e_k(i+1) - e_k(i)) / dt, the acceleration error;
-- P-type: u_{k+1}(i) = u_k(i) + Phi(i) e_k(i+1), the velocity error;
-- PD-type: both terms.
-
-Sampling (our reading): the command u(i) is held over [t_i, t_{i+1}), so the first sample it
-moves is i + 1. The acceleration error is the forward difference of the measured velocity
-error over that interval, the acceleration that u(i) actually produced, and the P term uses
-e(i + 1). For the sampled plant the first Markov parameter is dv(i+1)/du(i) = dt M^-1 (to
-first order in dt), so the condition (2.3)-1 reads, evaluated on the nominal model M~ along
-q_d (2-norm, largest over the samples):
-
-    D:  ||I - M~^-1 Gamma||,   P: ||I - dt M~^-1 Phi||,   PD: ||I - M~^-1 (Gamma + dt Phi)||
-
-It is checked in :meth:`Arimoto.reset` and a :class:`ReplearnWarning` is issued before the
-first trial when it is not below 1.
-
-Current-trial feedback. As printed the law is open loop. Open loop, with u_0 the nominal
-inverse dynamics, a robot under a 0.2 model error drifts far from q_d in the first trial
-(RMS error 5.5 rad on the ch. 8 two-link arm, 4.2 rad on the Panda, 0.24 rad on the UR5:
-gravity acting on wrong masses, unopposed), where M(q) is nothing like M~(q_d) and the
-condition checked along q_d says nothing; the trials then diverge (trial 10: 6.0, 7.9 and
-1.4 rad). So every form runs by default with a PD on the current trial's error
-(``feedback=True``, PD of bandwidth 10 rad/s scaled by the inertia), the "previous plus
-current cycle" arrangement of the ILC literature; ``feedback=False`` gives the law as
-printed. u_k in the update is the command the robot got in trial k (feedforward plus
-feedback, after saturation): the correction estimates the whole torque that was missing, so
-the next feedforward takes over what the feedback gave; with Gamma = M the D-type is then
-exact on a pure inertia (u_{k+1} = M q_d'' + h(q_k, q_k')).
-
-The P-type's condition holds for any reasonable Phi, and it still grows the error when Phi
-is large: a velocity error integrates every past torque error, so the correction at sample
-i also re-corrects what the earlier samples caused. With the PD (kd = 2 w M) the trials
-contract at every frequency only for Phi below about 1.4 w M, hence phi = 5 /s by default.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.arimoto).
 """
 
 from __future__ import annotations

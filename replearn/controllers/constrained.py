@@ -1,36 +1,7 @@
 """Motion and force on a holonomic constraint, with parameters learned across trials (5.29)-(5.38).
 
-In the reduced coordinates x of :mod:`replearn.reduced_form` (x_1 = 0 on the surface, x_2 the
-free joints), per trial k and sample t (gains diagonal, one entry per joint):
-
-- e_m = x - x_d (5.29); e_f = int_0^t T^T (f - f_d) (5.30), f = J^T lambda (5.7)
-- v = x_d' - Lambda_1 e_m (5.31); z = v + Lambda_2 e_f; r = x' - z (5.32)
-- Y theta = A z' + B z + G (5.24)-(5.26), the reduced regressor at the measured state
-- theta_hat_k(t) = theta_hat_{k-1}(t) - K_L Y_k^T r_k (5.37)
-- T^T u = Y theta_hat_k - K_D r - T^T f_d ((5.33) + (5.34))
-
-Readings of the OCR and of the text, ours:
-
-- (5.34) is printed T^T u_f = A^ Lambda_2 e_f' + B^ Lambda_2 e_f - T^T f with f the measured
-  force. Cancelling the measured constraint force cannot be meant: on a rigid constraint
-  the force answers the command at once (lambda changes by -mu when u changes by J^T mu),
-  so u = ... - J^T lambda_measured makes the loop lambda <- lambda_0 + lambda, which
-  diverges. With -T^T f_d instead, the constrained rows of (5.17) give
-  A r' + (B + K_D) r = Y theta~ + T^T (f - f_d): its free rows are exactly (5.35), and its
-  constrained rows, where r_1 = -Lambda_2 e_f (x_1 = x_1' = 0 on the surface), are an
-  integral force loop that drives f to f_d. That is the reading used: the force law
-  feeds the desired force forward and corrects it through e_f.
-- e_f integrates the joint-space force f = J^T lambda (as (5.1) and (5.30) write it) mapped
-  to x by T^T; by (5.20) it is zero on the free coordinates, so Lambda_2 matters on the
-  constrained joints only (the thesis's Lambda_2 = [0.5 0.5] has one entry per joint).
-- K_D is what the case study calls kp = [10 5] (the only other gain of the law).
-- (5.37) is printed without its time argument. As in chapter 4 ((4.27), Theorem 5.1's
-  integral over [(k-1)T, kT] in (5.40)), theta_hat_k(t) is updated within trial k from the
-  value stored at the same t of trial k-1: an estimate per sample, whose change within the
-  trial, -K_L Y^T r, acts at once (a feedback Y K_L Y^T r) and is carried to the next trial.
-- The measured force enters z' (through e_f'), so the torque at t_i uses lambda(t_i) read
-  under the previous command: a one-sample loop whose gain is about Lambda_2 times the
-  inertia of the constrained joint; it must stay below 1 (see ``force_gain``).
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.constrained).
 """
 
 from __future__ import annotations

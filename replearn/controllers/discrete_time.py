@@ -1,36 +1,7 @@
 """The discrete-time learning law with the central difference of the error (2.23)-(2.26).
 
-The thesis writes the robot as x_{k+1} = psi(x_k) + phi(x_k) u_k, y_k = g(x_k) (2.23),
-with the command held over [t_k, t_{k+1}), and the law
-
-    u^{i+1}(t_k) = u^i(t_k) + L(y^i(t_k)) (e^i(t_{k+1}) - e^i(t_{k-1})) / 2       (2.24)
-
-under ||I - L G phi|| <= rho < 1 (2.25), G = dg/dx (2.26).
-
-Our readings:
-
-- Output y = q' (joint velocity), as for Arimoto's law (2.3): with it G phi = dt M^-1 (to
-  first order in dt) is invertible and the law is the sampled D-type with the central
-  difference (the error e = q_d' - q' is the velocity error, its central difference the
-  acceleration error times 2 dt). The position output, for which G phi = dt^2/2 M^-1, would
-  need L ~ 1/dt^2 and amplifies the zero-order hold's sampling zero at z = -1.
-- The factor 1/2. Of e(t_{k+1}) - e(t_{k-1}) only e(t_{k+1}) depends on u(t_k), so the
-  diagonal of the trial-to-trial (lifted) iteration is I - (1/2) L G phi; the printed
-  (2.25) drops the 1/2 (or, equivalently, it holds for the L of the law without the /2).
-  We check max_k ||I - (1/2) L_k G phi_k|| < 1 on the nominal model along q_d.
-- e(t_{-1}) := e(t_0) at the first sample (it is zero under the reset x_i(0) = x_d(0)).
-
-The learning operator (our choice; the thesis leaves L(.) open):
-L_k = (2 / dt) diag(gamma) M~(q_d(t_k)), so that (1/2) L G phi = diag(gamma) on the nominal
-model and the rate does not depend on dt. gamma = 0.5 (default) makes the low-frequency
-correction exact: both e(t_{k+1}) - e(t_k) and e(t_k) - e(t_{k-1}) are corrected at t_k
-(and again at the neighbouring samples), so the central difference counts each torque error
-twice; 0.5 halves it. The central difference is blind to an error alternating from sample to
-sample (the Nyquist frequency), which this law never removes.
-
-The dt-dependence of a discrete law: a fixed operator ``l`` (N m s/rad, per joint) may be
-given instead; then (1/2) L G phi = l dt / (2 M), so (2.25) holds only for dt < 4 M / l, and
-the rate 1 - l dt / (2 M) tends to 1 (no learning) as dt -> 0. The check warns accordingly.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.discrete_time).
 """
 
 from __future__ import annotations

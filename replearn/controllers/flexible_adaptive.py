@@ -1,28 +1,7 @@
 """Flexible joints with unknown link parameters, J and K: the adaptive law (6.34)-(6.45).
 
-The non-singular law of :mod:`replearn.controllers.flexible_nonsingular` with every model
-term replaced by an estimate that moves while the trial runs:
-
-- (6.6) Y1 theta1 = M v1' + C(q, q') v1 + g, Y1 from Pinocchio's joint-torque regressor, so
-  theta1 is Pinocchio's 10 inertial parameters per body (mass, first moments, inertia about
-  the joint frame), all of them or a named subset (the rest stay at the nominal model's);
-- (6.34)-(6.35) J v_eps' = Y2 theta2, Y2 = diag(v_eps'), theta2 = (J_1 .. J_n);
-- (6.36)-(6.37) K (q - theta) = Y3 theta3, Y3 = diag(q - theta), theta3 = (K_1 .. K_n).
-
-Law (6.38) u = -Kd r_eps + Y2 theta2^ - Y3 theta3^ + du, du_i = r1_i [Y3_i theta3^ +
-Y1_i theta1^] / r_eps_i (0 where r_eps_i = 0) (6.39); estimates (6.40):
-theta1^' = -Gamma1 Y1' r1, theta2^' = -Gamma2 Y2' r_eps, theta3^' = -Gamma3 Y3' (r1 - r_eps),
-integrated once per sample (explicit Euler) after the command is formed.
-
-Readings of the OCR: the Lyapunov function (6.41) prints ``r_z^T J r_z`` without the 1/2 and
-with a V' on its left; the V of (6.27) plus the three parameter terms is meant, and with it
-(6.42)-(6.45) follow. (6.43) prints ``Y3 th3~ - Y2 th2~`` for the motor residual; with
-th~ = th^ - th as defined it is ``Y2 th2~ - Y3 th3~``, which is what makes (6.40) cancel the
-cross terms in (6.44). r_z and r_e are the OCR's r_eps.
-
-Across trials (our addition, the two-mode idea of ch. 3 applied to ch. 6): with
-``carry_estimates`` trial k + 1 starts from the estimates at the end of trial k; without it
-every trial starts from the initial estimates, as the thesis's single run does.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.flexible_adaptive).
 """
 
 from __future__ import annotations

@@ -1,31 +1,7 @@
 """Flexible joints with K, J and the link model known: the non-singular law (6.16)-(6.33).
 
-The thesis's (6.1)-(6.2), in replearn's names (q the link, theta the motor angles):
-``M q'' + C q' + g + K (q - theta) = 0`` and ``J theta'' - K (q - theta) = u``.
-
-Signals, all rad/s (q_d the desired link motion, which the motor also aims at):
-
-- (6.3) e1 = q - q_d, v1 = q_d' - lambda1 e1, r1 = q' - v1 = e1' + lambda1 e1;
-- (6.4) e2 = theta - q_d, v2 = q_d' - lambda2 e2, r2 = theta' - v2;
-- (6.19)-(6.20) eps_i = alpha_i sgn(r2_i) int_{t-delta}^{t} |r1_i| (from 0 while t <= delta);
-- (6.16)-(6.18) v_eps = v2 - eps, r_eps = theta' - v_eps = r2 + eps.
-
-The law (6.29) u = -Kd r_eps + J v_eps' - K (q - theta) + du with
-du_i = r1_i [K_i (q_i - theta_i) + Y1_i theta1] / r_eps_i (0 where r_eps_i = 0) (6.25), where
-Y1 theta1 = M v1' + C(q, q') v1 + g (6.6) on the nominal model. Then
-V = r1' M r1 / 2 + r_eps' J r_eps / 2 has V' = -r_eps' Kd r_eps (6.33).
-
-Readings of the OCR: (6.24) prints ``-r_eps^T K_d r_eps``; the proof's (6.29) and (6.33) need
-``-K_d r_eps``, which we use. (6.23) prints eps' = alpha sgn(r2) (|r1(t)| - |r1(t1)|); the
-second term is there only once the window slides (t > delta, t1 = t - delta): before that t1 =
-0 is fixed and eps' = alpha sgn(r2) |r1(t)|. As (6.22) says, sgn(r2)' is taken as 0: eps jumps
-when r2 changes sign.
-
-What we measure (``replearn reproduce ch6``): the motor loop drives r_eps towards 0, which
-r2 + eps can only approach by r2 switching sign at every sample (a sliding mode on r2 = 0,
-also at dt = 50 us). There V' = -r_eps' Kd r_eps no longer holds (the jumps of sgn(r2) that
-(6.22) sets aside carry the motor equation), du switches sign with r_eps, and the link is
-left short of q_d by the spring's static deflection g(q)/K while the motor tracks q_d.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.flexible_nonsingular).
 """
 
 from __future__ import annotations

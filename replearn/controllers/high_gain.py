@@ -1,47 +1,7 @@
 """High-gain learning (Bondi, Aicardi), (2.5)-(2.12), on any robot.
 
-    u = m + Q - K q'' - L q' - P q                                   (2.6)
-    m_0 = K q_d'' + L q_d' + P q_d                                   (2.7)
-    m_i = m_{i-1} - (K e''_{i-1} + L e'_{i-1} + P e_{i-1}), e = q - q_d   (2.8)-(2.10)
-    K = alpha K_bar, L = alpha L_bar, P = alpha P_bar                (2.11)
-
-so the command of trial i is u_i = Q + (m_i - m_0) - (K e_i'' + L e_i' + P e_i): a
-feedforward Q + m_i - m_0 (what is learned) and a feedback on the error and its first two
-derivatives, which the trial after adds to the feedforward.
-
-Readings and choices (ours, not the thesis's):
-
-- Q. The text says "this requires Q = C[q_d(0)] and explains the assumption about the
-  knowledge of C(q_0)", after assuming only g(q_0) known: the robot must be held at rest at
-  q_d(0), so we read Q = g(q_d(0)), here from the nominal model.
-- Accelerations are not measured: they are differences of the measured velocity. Within a
-  trial only the backward difference (v(t_i) - v(t_{i-1})) / dt is known at t_i (the
-  acceleration over the previous interval, one sample late). At t_0 there is no previous
-  sample and the acceleration error is taken as 0 (q'' = q_d''(0)). Between trials the
-  learning update uses the forward difference (v(t_{i+1}) - v(t_i)) / dt, the acceleration
-  the command u(t_i) produced. With measurement noise these differences are mostly noise
-  (10 % of q_d' over 1 ms): the law needs clean velocities.
-- The one-sample delay bounds the acceleration gain: with a_i = M^-1 (... - K a_{i-1}), the
-  sampled loop is stable only if the spectral radius of M^-1 K is below 1. The thesis's
-  condition, alpha "sufficiently large" (2.12), cannot be checked; this one can, and caps
-  alpha: :meth:`HighGain.reset` computes the spectral radius of the whole sampled loop
-  (:func:`sampled_loop_radius`) on the nominal model along q_d and warns when it is >= 1.
-  It is necessary, not sufficient: the true inertia may be smaller than the model's, and
-  near 1 the loop rings at the sampling frequency into the effort limits (on the Panda with
-  a 0.2 model error, alpha * kappa = 0.75 already diverges), so keep alpha * kappa <= 0.3.
-- K_bar = kappa M~(q_d(t)), the nominal inertia along the desired motion (a diagonal K would
-  have to stay below M / 26 on the Panda, whose M is strongly coupled), kappa = 0.1;
-  L_bar = 2 w mean_t diag M~, P_bar = w^2 mean_t diag M~ (a critically damped PD of bandwidth
-  w = 10 rad/s per joint, whatever the robot); alpha = 2. At alpha = 5 the diagonal
-  velocity gain on the Panda's coupled inertia already makes the sampled loop unstable
-  (radius 1.8; the check warns).
-- The guard (ours): with none of the gain options given, alpha is lowered by 20 % steps
-  until the sampled loop with every gain times 1.5 is stable on the nominal model
-  (:func:`replearn.gains.sampled_scale`), and a ReplearnWarning says so. Gains scaled by
-  diag M ignore the coupling: on the xArm7 standing upright (coaxial joints 1 and 3) the
-  default alpha = 2 has radius 1.31 and its error grew to 1.23 times trial 1's over ten
-  trials; alpha = 1.02 ends at 0.7 %. The thesis arms, the Panda, UR5 and Z1 pass at 2 as
-  they are (the ch. 2 figures); the Kinova gets 1.28.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.high_gain).
 """
 
 from __future__ import annotations

@@ -1,44 +1,7 @@
 """Neural learning control of motion, thesis chapter 8: a teacher, then PD plus a learned model.
 
-The scheme of figs. 8.1-8.2, on any robot:
-
-- trial 1 is the teacher trial: computed torque (8.8) on the nominal model, with its own PD
-  (8.5)-(8.7) (:class:`replearn.controllers.computed_torque.ComputedTorque`);
-- after each trial the network (chapter 7) is retrained as an inverse-dynamics model on that
-  trial's data: inputs the measured q and q' and the desired q'' (the measured acceleration is
-  not available, section 8.4), target the torque applied, u. Each retraining continues from
-  the previous weights (a warm start);
-- in the next trial the network's output along the desired motion, N(q_d, q_d', q_d''), is
-  the feedforward beside a PD loop. It is computed once before the trial starts (the thesis:
-  "calculated beforehand off-line"), so the weights are fixed within a trial and only the PD
-  runs on line.
-
-What the thesis leaves open, and our choices:
-
-- the PD of the learning trials: kp = w^2 m_i, kd = 2 w m_i with m_i the largest inertia
-  joint i sees in the model along the motion
-  (:func:`replearn.gains.inertia_along`; :func:`replearn.gains.default_pd`'s
-  formula), w = 15 rad/s (:data:`DEFAULT_BANDWIDTH`);
-- the teacher's gains: (8.7) with the same w on every joint;
-- the training effort per trial: ``teacher_epochs`` = 60 epochs of the modified algorithm
-  after the teacher trial, then ``epochs`` = 20 per trial with the step constant of (7.20)
-  lowered to ``alpha`` = 0.3: with the default alpha = 1 every warm start would begin with a
-  hidden-layer step of fixed length 1, which throws away part of what was learnt;
-- at most ``samples`` = 1000 training samples per trial (every 2nd sample of a 2 s trial at
-  1 ms): it halves the training time; every 4th sample was measurably worse on the thesis
-  case;
-- zero-phase low-pass filtering of the training data, inputs and targets (``smooth`` = 10 Hz,
-  2nd-order Butterworth run forwards and backwards). Training happens between trials, so a
-  non-causal filter is available. Without it measurement noise defeats the scheme: the
-  command of a trial is the controller's own law, u = N(q_d) - kp (q_m - q_d) - kd (q_m' -
-  q_d'), a function of the *measured* state; with noisy q_m the network learns that law (the
-  slope -kp across the cloud of noisy samples around the path) instead of the robot, and its
-  output along q_d gives back the last feedforward: little is learnt. On the thesis case with
-  the thesis's 5 % / 10 % noise the sum of |e| fell only from 155 to about 95 (trials 2-9)
-  unfiltered; filtered it falls to 16, the level the same PD reaches with the exact inverse
-  dynamics under the same noise. The filter keeps the motion (the ch. 8 motion is below 1 Hz,
-  the PD's closed loop at 2.4 Hz); 5 Hz and 20 Hz did worse. ``smooth=0`` trains on the raw
-  data, as the thesis does.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.neural).
 """
 
 from __future__ import annotations

@@ -1,55 +1,7 @@
 """Neural learning control of flexible-joint robots, thesis chapter 10 (figs. 10.1-10.2).
 
-The ch. 8 scheme (:class:`replearn.controllers.neural.NeuralLearning`) on a flexible-joint
-robot (10.1), M(q1) q1'' + C q1' + g + K (q1 - q2) = 0, J q2'' - K (q1 - q2) = u, with q1 the
-link and q2 the motor angles (``Measurement.q`` and ``.motor_q``):
-
-- trial 1 is the teacher trial, (10.2)-(10.3): the rigid computed torque on the nominal model
-  with the motor inertia added to its diagonal, plus Kv (q1' - q2'), which damps the springs
-  (:class:`FlexibleTeacher`);
-- after each trial the network is retrained on that trial's (measured link q, link q', motor
-  q', desired q'') -> u (fig. 10.2): 8 inputs on a two-link arm, the thesis's N_{8,20,40,2};
-- in the next trial u = N(q_d, q_d', q2_d', q_d'') - kp e - kd e' + Kv (e' - e2'), with
-  e = q1 - q_d and e2 = q2 - q2_d: the network's output along the desired motion, computed
-  before the trial, beside the link PD of fig. 10.1 and the teacher's spring damping.
-
-Readings and choices (the thesis does not say):
-
-- (10.3) prints u_r = (M~(q) + J) v' + C~(q, q') v + g~(q). We read it as the rigid computed
-  torque (8.3)-(8.5) of the rigid limit of (10.1) (links and motors locked together, inertia
-  M + J): v' is the commanded acceleration q_d'' + kd (q_d' - q1') + kp (q_d - q1) and C~ v is
-  C~(q1, q1') q1'. Substituting (10.2) into the motor equation gives (10.4),
-  J e'' + Kv e' + K e = u_r - J q1'' with e = q2 - q1, as the thesis derives.
-- Kv = 2 sqrt(K J) per joint: it damps the fast subsystem (10.4) critically (its (10.6) only
-  asks Kv ~ 1 / eps when K ~ 1 / eps^2; ours satisfies it), capped at 0.5 J / dt on very
-  stiff joints, where the sampled damping loop would be unstable (:func:`spring_damping`).
-  The spring damping stays in the feedback of the learning trials: the link PD alone acts
-  on the far side of the spring and leaves the joint's oscillation undamped (on the ch. 10
-  arm the first learning trial diverged without it). There it acts on the departure of the
-  deflection rate q1' - q2' from its desired value q_d' - q2_d', so that the whole feedback
-  is 0 on the desired motion; with Kv (q1' - q2') as in (10.2) the feedback is not 0 there,
-  the network keeps learning it, and on the ch. 10 arm the error stalled at 45 % of the
-  teacher's instead of about 15 % (measured with the springs bent only for gravity at the
-  start, before trials started on the desired motion; the 9.9 % of the case now).
-- The PD of the learning trials is kp = w^2 (M~_ii + J_i), kd = 2 w (M~_ii + J_i) (the ch. 8
-  gains on the inertia the motor moves, M + J, as (10.3) does): on the Panda's wrist, where J
-  is ten times the link's inertia, the link-only gains left joint 7 worse after 8 trials than
-  under the teacher.
-- The training data are low-pass filtered at ``smooth`` = 5 Hz (the ch. 8 law's filter,
-  lower). This is the Q-filter of the learning: on the network's data the update is close to
-  "next feedforward = this trial's command", an iterative learning law whose error shrinks at
-  a frequency only where the closed loop's sensitivity |S| < 1. With the spring between
-  motor and link the loop has relative degree 3, and Bode's integral forces |S| > 1 in some
-  band: 3.8-7.8 Hz for the ch. 10 arm with J = 0.1 kg m^2 (peak 1.22 at 5.6 Hz). Content
-  there grows from trial to trial unless filtered out; content filtered out is not learnt.
-  At 10 Hz the ch. 10 error was 30 % of the teacher's after 8 learning trials, at 5 Hz 19 %,
-  at 2-3 Hz 22-30 % (with the springs bent only for gravity at the start; with the ILC reset
-  of the motors, at 5 Hz, 9.9 %).
-- The desired motor velocity q2_d' (the network's third input at control time; fig. 10.2 does
-  not say what it is) is the motor motion that holds the link on q_d in the model:
-  q2_d = q_d + K^-1 (M~ q_d'' + C~ q_d' + g~) (the link equation of (10.1)), differentiated.
-- K and J are what the plant's datasheet says (``Task.plant``'s ``stiffness`` and
-  ``motor_inertia``, set by ``--flexible`` and the ch. 10 case) unless given as options.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.neural_flexible).
 """
 
 from __future__ import annotations

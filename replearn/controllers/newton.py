@@ -1,37 +1,7 @@
 """The Newton (model-based) learning update (2.27)-(2.30) with the nominal model.
 
-For J(u_k) = 1/2 e_{k+1}^T Q e_{k+1} (2.27) the Newton step is
-
-    u_k^{i+1} = u_k^i - [grad_uu J]^-1 grad_u J = u_k^i + L_k^i e_{k+1}^i,
-    L_k^i = (G phi(x_k^i))^-1                                                      (2.30)
-
-which meets (2.25) with rho = 0. Output y = q' as for (2.3) and (2.24), so G phi = dt M^-1
-and L_k^i = M~(q_k^i) / dt from the nominal model at the measured state of trial i.
-
-Two forms (``step``):
-
-- ``'sample'``: (2.30) as printed. It is a *local* step: e_{k+1} holds the error that u_k
-  caused and also everything the earlier samples caused, which their own corrections
-  already remove; correcting it again at every sample over-corrects by the length of the
-  plant's velocity response in samples (about 0.74 / (w dt) under a PD of bandwidth w,
-  about N open loop). The diagonal of the trial-to-trial iteration is 0 (rho = 0), but its
-  off-diagonal part has norm >> 1 and the trials diverge: the thesis's own remark that "the
-  local analysis tells us little about the global feature of the algorithms".
-  :meth:`Newton.reset` computes that norm for a decoupled linear model of each joint and
-  warns when it is >= 1 (it always is at practical dt).
-- ``'trial'`` (default, our reading): Newton's step for the whole trial, J = sum_k (2.27).
-  The lifted response is lower triangular and its inverse, on the nominal model, is the
-  linearized inverse dynamics of the error: the part of e_{k+1} that u_k is responsible
-  for, given the measured state error at t_k. Per sample (e = desired - measured):
-
-      u_k^{i+1} = u_k^i + M~ (e'_{k+1} - e'_k) / dt + dtau~/dq' e'_k + dtau~/dq e_k
-
-  with the derivatives of the nominal RNEA (Pinocchio) at the measured q, q' of trial i
-  and q_d'' (the acceleration aimed at; a differenced measured acceleration would carry
-  the sensor noise). On an exact model this converges in one trial (rho = 0 for the whole
-  trial); the Arimoto D-type is this step without the two state terms.
-
-``gain`` scales the step (1 is Newton's); the check ||I - gain I|| < 1 needs 0 < gain < 2.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.newton).
 """
 
 from __future__ import annotations

@@ -1,30 +1,7 @@
 """Task-space inverse dynamics with force feedback on the nominal model: the ch. 9 teacher.
 
-With X = f(q) the frame's position (9.8), X' = J q' (9.9), X'' = J q'' + J' q' (9.10), the
-robot M q'' + h = u - J^T F_e (9.6)-(9.7) reads in task space (9.11)-(9.14)
-
-    D(X) X'' + H(X, X') = F - F_e,   D = J^-T M J^-1,   H = J^-T h - D J' q',
-
-and F = F_e + D f + H (9.16) turns it into X'' = f (9.15), with f the PD acceleration of
-(8.5): f = X_d'' + kv (X_d' - X') + kp (X_d - X). Readings and choices:
-
-- (9.14) prints H = J^-T h - D (J^T)^-1 J' X'; from (9.12) the term is D J' q' (the drift of
-  (9.10); J' q' = J' J^-1 X'), which is what is used.
-- The contact term. (9.16) compensates the contact force F_e itself (F_c in the print). A
-  measured F_e cancels the wall in the closed loop, which then holds the force by position
-  alone: a model error that moves the frame by delta along the normal changes the force by
-  K_e delta, large on a stiff wall. We write the term as F_d + kf (F_d - F) along the wall's
-  normal: the desired force, plus a P force feedback on the measured force F (the
-  "force feedback" of the ch. 9 scheme, fig. 9.2). kf = -1 is (9.16) as printed.
-- X_d is the frame's position along the desired joint motion, which a contact setup
-  (:mod:`replearn.plants.contact`) places F_d / K_e inside the wall, so the position and
-  force loops agree at the desired state.
-- Task coordinates are the world directions the frame's position can move in at the start
-  (x and z for the thesis's planar arm, whose plane is world x-z; all three for a spatial
-  arm), so J is square on the thesis arm and (9.14)-(9.16) apply as printed. On a redundant
-  robot D = (J M^-1 J^T)^-1, J^-T becomes the dynamically consistent J^+T = D J M^-1, and the
-  joints' null space gets the joint-space computed torque N^T M (q_d'' + kv e' + kp e),
-  N^T = I - J^T J^+T (our extension; it vanishes when J is square).
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.task_space_teacher).
 """
 
 from __future__ import annotations

@@ -1,35 +1,7 @@
 """The thesis's modified back-propagation, section 7.3: least squares output, secant hidden layers.
 
-One epoch is one pass of steps 2-4 of section 7.3.3 over the training data, k = 1, 2, ...
-For each k the output layer takes a recursive-least-squares step (7.25) (step 3), then the
-hidden layers take a step along an estimate of the gradient of the cost of all samples seen
-so far in the pass, J(k) of (7.11), kept up to date by the recursion (7.15)-(7.17) and scaled
-by the normalised step (7.20) (step 4).
-
-What is vectorised, and how it relates to the thesis:
-
-* The recursion runs over blocks of ``batch_size`` samples instead of single samples; the
-  block's squared error takes the place of e(k)^T e(k) in (7.13)-(7.15). ``batch_size=1`` is the
-  thesis's per-sample recursion exactly. With larger blocks, the samples of a block see the
-  hidden weights of the start of the block (the thesis moves them after every sample); the
-  error per epoch is nearly the same (the step (7.20) has a fixed length alpha / k, so the
-  distance travelled per pass grows only as the log of the number of steps) for a fraction of
-  the Python overhead.
-* Within a block, the RLS recursion (7.25) is applied in information form: with
-  R(k) = P(k)^-1 and r(k) = R(k) W(k), (7.25) is the same as R(k) = mu R(k-1) + h h^T,
-  r(k) = mu r(k-1) + h Y_s, W(k) = R(k)^-1 r(k), started from R(0) = I / gamma^2 (7.26) and
-  r(0) = R(0) W(0). A block of B samples is then one weighted product,
-  R <- mu^B R + H^T diag(mu^(B-1), ..., mu, 1) H, exactly B steps of (7.25) with forgetting
-  (not a batch fit without it), followed by one small Cholesky solve. This also keeps R
-  symmetric positive definite by construction, which the covariance form loses in floating
-  point when gamma is large.
-
-The defaults (alpha = 1, mu = 0.999, gamma = 1e3, batch_size = 50, in standardised units)
-were picked on a 2000-sample, 6-25-35-2 two-link inverse-dynamics fit: there alpha in
-[0.5, 2], mu in [0.995, 1] and batch_size in [25, 100] all reached a normalised MSE of 1e-2
-in 35-60 epochs. The step (7.20) has a fixed length whatever the gradient, so the error
-settles at a floor (a few 1e-3 there) instead of shrinking to zero; lower alpha to go lower,
-or to disturb a well-trained network less when warm-starting.
+Readings of the thesis, our choices and what was measured: ``docs/readings.md``
+(replearn.nn.modified).
 """
 
 from __future__ import annotations
