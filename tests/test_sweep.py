@@ -160,6 +160,9 @@ def test_plant_axes_change_the_plant():
         ("[base]\n[random]\ndraws = 3\nmodel_error = [0.5, 0.1]\n", "low <= high"),
         ("[base]\n[random]\nmodel_error = [0.1, 0.5]\n", "draws = N"),
         ("[base]\n[grid]\nseed = [1]\n[extra]\nx = 1\n", "unknown table"),
+        ("[base]\n[grid]\nseed = [1]\n[sweep]\nbatch = 0\n", "[sweep] batch is a whole"),
+        ("[base]\n[grid]\nseed = [1]\n[sweep]\nfast_dynamics = 1\n", "true or false"),
+        ("[base]\n[grid]\nseed = [1]\n[sweep]\nworkers = 2\n", "[sweep] has no setting"),
         ("[base\n", "not valid TOML"),
     ],
 )
@@ -183,6 +186,16 @@ def test_another_spec_on_the_same_out_is_refused(tmp_path, capsys):
     # The same spec written otherwise (comments, order) is the same sweep.
     same = write(tmp_path, "# again\n[grid]\nseed = [1, 2]\n[base]\ntrials = 2\n", "same.toml")
     SweepStore(out, load_spec(same)).close()
+
+
+def test_the_sweep_table_says_how_not_which_runs():
+    grid = {"base": {"trials": 2}, "grid": {"seed": [1, 2]}}
+    plain = load_spec(grid)
+    tuned = load_spec(grid | {"sweep": {"batch": 8, "fast_dynamics": True}})
+    assert (plain.batch, plain.fast_dynamics) == (None, None)
+    assert (tuned.batch, tuned.fast_dynamics) == (8, True)
+    assert tuned.fingerprint() == plain.fingerprint(), "the same runs: the same sweep"
+    assert [r.key for r in tuned.runs()] == [r.key for r in plain.runs()]
 
 
 def test_one_writer_at_a_time(tmp_path):
@@ -273,6 +286,81 @@ def test_sweep_on_a_cluster_matches_each_run_alone(cluster, tmp_path, capsys):
     fig = open_sweep(out).plot(tmp_path / "again.svg")
     gids = {line.get_gid() for ax in fig.axes for line in ax.lines}
     assert gids == {f"ratio_{a}_two_link_ch4" for a in ("gains.beta", "model_error", "seed")}
+
+
+#: 6 runs that batch (one robot, pd-feedforward): beta x seed, noise on.
+SPEC_BATCH = """
+[base]
+robot = "two_link_ch4"
+controller = "pd-feedforward"
+trials = 3
+duration = 0.3
+noise = true
+
+[grid]
+gains.beta = [0.3, 0.6, 0.9]
+seed = [0, 1]
+"""
+
+#: columns of per-trial figures (float lists) that rounding may change.
+FIGURES = (
+    "rms_error", "max_abs_error", "rms_velocity_error", "abs_sum_error",
+    "abs_sum_velocity_error", "feedback_share", "rms_command",
+)  # fmt: skip
+
+
+def test_batch_and_fast_dynamics_options(cluster, tmp_path, capsys, monkeypatch):
+    """--batch 1 gives the default's rows exactly; --fast-dynamics equal within 1e-9."""
+    import replearn.sweep.runner as runner
+
+    c, _ = cluster
+    sizes = []
+    real_plan = runner.plan
+
+    def spy(todo, size, workers=1):
+        sizes.append(size)
+        return real_plan(todo, size, workers)
+
+    monkeypatch.setattr(runner, "plan", spy)
+    spec = write(tmp_path, SPEC_BATCH)
+
+    def sweep(name, *flags, spec=spec):
+        out = tmp_path / name
+        argv = ["sweep", str(spec), "--out", str(out), "--scheduler", c.scheduler_address]
+        assert main([*argv, "--quiet", *flags]) == 0
+        assert "6 complete" in capsys.readouterr().out
+        return rows(pq.read_table(out))
+
+    default = sweep("default.parquet")
+    single = sweep("single.parquet", "--batch", "1")
+    fast = sweep("fast.parquet", "--fast-dynamics")
+    assert sizes == [runner.DEFAULT_BATCH, 1, runner.DEFAULT_BATCH]
+    assert single == default, "one run per task: the same rows, bit for bit"
+    assert all(r["status"] == "complete" for r in default)
+    alone = replearn.run(RunConfig.from_dict(json.loads(default[0]["config"])))
+    assert default[0]["rms_error"] == alone.series("rms_error"), "the default is exact"
+    assert close(fast, default) <= 1e-9
+    assert fast != default, "abaInParallel ran (it differs by rounding)"
+
+    # The spec's [sweep] table: its batch and fast_dynamics, the flags over them.
+    tuned = write(tmp_path, SPEC_BATCH + "\n[sweep]\nbatch = 2\nfast_dynamics = true\n", "t.toml")
+    from_table = sweep("tuned.parquet", spec=tuned)
+    assert sizes[-1] == 2 and from_table != default and close(from_table, default) <= 1e-9
+    flagged = sweep("flagged.parquet", "--batch", "3", "--no-fast-dynamics", spec=tuned)
+    assert sizes[-1] == 3 and flagged == default
+
+
+def close(got, ref):
+    """The largest difference of the per-trial figures; every other column equal."""
+    differ = 0.0
+    other = lambda r: {k: v for k, v in r.items() if k not in (*FIGURES, "ratio_last_first")}  # noqa: E731
+    for g, r in zip(got, ref, strict=True):
+        assert other(g) == other(r)
+        assert g["ratio_last_first"] == pytest.approx(r["ratio_last_first"], rel=1e-9, abs=0)
+        for k in FIGURES:
+            assert len(g[k]) == len(r[k]) == 3
+            differ = max(differ, *(abs(a - b) for a, b in zip(g[k], r[k], strict=True)))
+    return differ
 
 
 def test_a_failing_run_is_an_error_row(cluster, tmp_path, capsys):

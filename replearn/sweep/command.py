@@ -14,6 +14,8 @@ from typing import Any
 from replearn.errors import ReplearnError
 
 _EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow, tqdm)"
+#: --fast-dynamics / --no-fast-dynamics -> run_sweep's batch_dynamics.
+_DYNAMICS = {True: "parallel", False: "loop"}
 
 
 def _workers(text: str) -> int:
@@ -33,7 +35,8 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         help="many runs of a spec in parallel (Dask), rows into a Parquet folder, resumable",
         description="Run every config of a sweep spec (a [base] RunConfig and [grid] or "
         "[random] axes) on a Dask cluster, writing one row per finished run. Started again "
-        "with the same spec and --out, it runs only the runs that have no row yet.",
+        "with the same spec and --out, it runs only the runs that have no row yet. A [sweep] "
+        "table in the spec may set batch and fast_dynamics (the flags win over it).",
     )
     p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (TOML)")
     p.add_argument(
@@ -54,6 +57,22 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         "--plot",
         metavar="FILE.png",
         help="draw the last/first-trial RMS error ratio against each axis (PNG or SVG)",
+    )
+    p.add_argument(
+        "--batch",
+        type=_workers,
+        metavar="N",
+        help="most runs per task simulated in lockstep (runs of one robot and motion under "
+        "pd or pd-feedforward that differ only in numbers); 1 turns batching off (default: "
+        "the spec's [sweep] batch, else 64)",
+    )
+    p.add_argument(
+        "--fast-dynamics",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a batch's dynamics by Pinocchio's abaInParallel: faster, but its rows differ "
+        "from `replearn run`'s by rounding (~1e-12); the default is the exact pin.aba loop, "
+        "bit for bit (default: the spec's [sweep] fast_dynamics, else off)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -88,6 +107,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             workers=args.workers,
             progress=not args.quiet,
+            batch=args.batch,
+            batch_dynamics=None if args.fast_dynamics is None else _DYNAMICS[args.fast_dynamics],
         )
     except KeyboardInterrupt as exc:
         result = getattr(exc, "result", None)

@@ -32,6 +32,8 @@ from replearn.sweep.store import SweepStore
 
 #: statuses of a run that did not finish its trials.
 FAILED = ("error", "exception")
+#: most runs per lockstep task when neither the call nor the spec's ``[sweep]`` says.
+DEFAULT_BATCH = 64
 
 
 @dataclass
@@ -111,8 +113,8 @@ def run_sweep(
     workers: int | None = None,
     client: Any = None,
     progress: bool = True,
-    batch: int = 64,
-    batch_dynamics: str = "loop",
+    batch: int | None = None,
+    batch_dynamics: str | None = None,
 ) -> SweepResult:
     """Run every run of a sweep not yet in ``out``; rows are written as runs finish.
 
@@ -126,10 +128,12 @@ def run_sweep(
         progress: a tqdm bar over the runs on stderr.
         batch: runs that batch (:mod:`replearn.batch`: same robot and motion, pd or
             pd-feedforward, ...) go in tasks of up to this many, simulated in lockstep; the
-            rows of a task are written when it finishes. 1: one task per run.
+            rows of a task are written when it finishes. 1: one task per run. None: the
+            spec's ``[sweep] batch``, else :data:`DEFAULT_BATCH`.
         batch_dynamics: the batch's ABA (:func:`replearn.batch.run_batch`): 'loop' (rows
             bit for bit those of single runs) or 'parallel' (abaInParallel, faster, equal to
-            rounding, ~1e-12).
+            rounding, ~1e-12). None: 'parallel' if the spec's ``[sweep] fast_dynamics`` is
+            true, else 'loop'.
 
     Returns:
         The SweepResult (``.table()``, ``.summary()``, ``.plot(path)``).
@@ -143,6 +147,7 @@ def run_sweep(
         raise ReplearnError(f"--workers is a whole number >= 1; got {workers!r}.")
     if workers is not None and workers < 1:
         raise ReplearnError(f"--workers is a whole number >= 1; got {workers}.")
+    batching = _batching(spec, batch, batch_dynamics)
     if sum(x is not None for x in (scheduler, workers, client)) > 1:
         raise ReplearnError(
             "give one of --scheduler (a running cluster) and --workers (a local one)."
@@ -154,7 +159,6 @@ def run_sweep(
         todo = [r for r in store.runs if r.key not in done]
         result.skipped = len(store.runs) - len(todo)
         if todo:
-            batching = (batch, batch_dynamics)
             _run(store, todo, result, scheduler, workers, client, progress, batching)
     finally:
         store.close()
@@ -275,6 +279,21 @@ def _run(
             own_client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _batching(spec: SweepSpec, batch: Any, dynamics: Any) -> tuple[int, str]:
+    """The tasks' size and the batch's ABA: the call's, else the spec's, else the defaults."""
+    if batch is None:
+        batch = spec.batch if spec.batch is not None else DEFAULT_BATCH
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ReplearnError(f"--batch is a whole number >= 1 (1: no batching); got {batch!r}.")
+    if dynamics is None:
+        dynamics = "parallel" if spec.fast_dynamics else "loop"
+    if dynamics not in ("loop", "parallel"):
+        raise ReplearnError(
+            f"batch_dynamics is 'loop' (exact) or 'parallel' (--fast-dynamics); got {dynamics!r}."
+        )
+    return batch, dynamics
 
 
 def _cores() -> int:

@@ -17,11 +17,18 @@ The TOML form::
     seed = 1
     model_error = [0.0, 0.3]
 
+    [sweep]                     # how the runs are made (not what they are): optional
+    batch = 64                  # most runs per lockstep task (1: no batching)
+    fast_dynamics = false       # abaInParallel in a batch: equal to rounding (~1e-12)
+
 An axis is a field of :class:`~replearn.config.RunConfig` (``robot``, ``trials``,
 ``model_error``, ...), a gain as ``gains.NAME``, or the plant as ``flexible``,
 ``constraint``, ``wall`` (``false`` in a list: the rigid robot) and ``force``. Grid and
 random axes may be combined: every grid point runs with every draw (the same draws).
-Every run is made and checked before any runs, so a bad spec is one error.
+Every run is made and checked before any runs, so a bad spec is one error. The ``[sweep]``
+table says how the runs are made, not which: it is not part of the spec's fingerprint, so a
+sweep's folder can be finished with other settings (``--batch``, ``--fast-dynamics`` on the
+command line win over it).
 """
 
 from __future__ import annotations
@@ -48,6 +55,8 @@ PLANT_AXES = ("flexible", "constraint", "wall", "force")
 _NOT_AXES = {"gains", "plant"}
 #: the version of the spec's layout, kept in a sweep's manifest.
 SPEC_VERSION = 1
+#: the settings of the ``[sweep]`` table (how the runs are made).
+SWEEP_SETTINGS = ("batch", "fast_dynamics")
 
 
 def canonical_json(data: Any) -> str:
@@ -118,6 +127,10 @@ class SweepSpec:
         draws: number of random draws (0 without a ``[random]`` table).
         seed: the random draws' seed.
         source: where the spec was read from (for messages), or ''.
+        batch: the ``[sweep]`` table's most runs per lockstep task, or None (the default).
+        fast_dynamics: the ``[sweep]`` table's choice of abaInParallel in a batch, or None.
+            Neither is part of :meth:`to_dict` (nor the fingerprint): they do not change
+            which runs a sweep holds.
     """
 
     base: RunConfig
@@ -126,6 +139,8 @@ class SweepSpec:
     draws: int = 0
     seed: int = 0
     source: str = ""
+    batch: int | None = None
+    fast_dynamics: bool | None = None
 
     @property
     def axes(self) -> list[str]:
@@ -229,18 +244,20 @@ def _number(value: Any) -> bool:
 
 
 def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
-    """A SweepSpec from the TOML's tables (``base``, ``grid``, ``random``).
+    """A SweepSpec from the TOML's tables (``base``, ``grid``, ``random``, ``sweep``).
 
     Raises:
-        ReplearnError: an unknown table or axis, an empty list, a bad range, a bad run.
+        ReplearnError: an unknown table or axis, an empty list, a bad range, a bad run, a
+            bad ``[sweep]`` setting.
     """
     where = f"sweep{' ' + source if source else ''}"
-    unknown = sorted(set(data) - {"base", "grid", "random"})
+    unknown = sorted(set(data) - {"base", "grid", "random", "sweep"})
     if unknown:
         raise ReplearnError(
-            f"{where}: unknown table(s) {', '.join(unknown)}; a spec has [base], [grid] "
-            "and [random]."
+            f"{where}: unknown table(s) {', '.join(unknown)}; a spec has [base], [grid], "
+            "[random] and [sweep]."
         )
+    batch, fast_dynamics = _settings(data.get("sweep", {}), where)
     base_data = data.get("base", {})
     if not isinstance(base_data, Mapping):
         raise ReplearnError(f"{where}: [base] must be a table of RunConfig fields.")
@@ -304,7 +321,28 @@ def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
         raise ReplearnError(
             f"{where}: nothing to vary; add a [grid] (field = [values]) or a [random] table."
         )
-    return SweepSpec(base, grid, random, draws, seed, source)
+    return SweepSpec(base, grid, random, draws, seed, source, batch, fast_dynamics)
+
+
+def _settings(table: Any, where: str) -> tuple[int | None, bool | None]:
+    """The ``[sweep]`` table's ``batch`` and ``fast_dynamics`` (None where not given)."""
+    if not isinstance(table, Mapping):
+        raise ReplearnError(f"{where}: [sweep] must be a table (batch, fast_dynamics).")
+    unknown = sorted(set(table) - set(SWEEP_SETTINGS))
+    if unknown:
+        raise ReplearnError(
+            f"{where}: [sweep] has no setting {', '.join(unknown)}; it takes "
+            f"{' and '.join(SWEEP_SETTINGS)}."
+        )
+    batch = table.get("batch")
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise ReplearnError(
+            f"{where}: [sweep] batch is a whole number >= 1 (1: no batching); got {batch!r}."
+        )
+    fast = table.get("fast_dynamics")
+    if fast is not None and not isinstance(fast, bool):
+        raise ReplearnError(f"{where}: [sweep] fast_dynamics is true or false; got {fast!r}.")
+    return batch, fast
 
 
 def load_spec(spec: str | Path | Mapping[str, Any] | SweepSpec) -> SweepSpec:
