@@ -265,20 +265,64 @@ def build_parser() -> argparse.ArgumentParser:
 
 # -- progress, output files ------------------------------------------------------------------
 class _ProgressBar:
-    def __init__(self, label: str, quiet: bool) -> None:
-        self.label, self.quiet = label, quiet
-        self.tty = sys.stderr.isatty()
+    """A tqdm bar over the trials on stderr, the last trial's RMS error beside it.
+
+    Called after each trial with (trial, trials, its figures); a case of several runs (``replearn
+    reproduce``) gets a bar per run (``numbered``: "ch2, run 2"). Used as a context manager,
+    so the bar is closed (its line ended) before a table, an error or ``replearn:
+    interrupted`` is printed. ``quiet``: no bar.
+    """
+
+    #: tqdm's default layout with "trial k/n" (what the tests and a reader look for).
+    FORMAT = (
+        "{desc}: {percentage:3.0f}%|{bar}| trial {n_fmt}/{total_fmt} "
+        "[{elapsed}<{remaining}, {rate_fmt}{postfix}]"
+    )
+
+    def __init__(self, label: str, quiet: bool, numbered: bool = False) -> None:
+        self.label, self.quiet, self.numbered = label, quiet, numbered
+        self.runs = 0
+        self.bar: Any = None
 
     def __call__(self, k: int, n: int, metrics: dict[str, float]) -> None:
         if self.quiet:
             return
-        done = int(20 * k / n)
-        line = (
-            f"{self.label} [{'#' * done}{'.' * (20 - done)}] trial {k}/{n}  "
-            f"RMS e {metrics['rms_error']:.3e}"
-        )
-        end = "\r" if self.tty and k < n else "\n"
-        print(line, end=end, file=sys.stderr, flush=True)
+        if self.bar is not None and (k <= self.bar.n or n != self.bar.total):
+            self.close()  # the next run of a case
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.runs += 1
+            desc = f"{self.label}, run {self.runs}" if self.numbered else self.label
+            # Made after the first trial, which it counts as done before its clock starts
+            # (tqdm's rate and time left are of the trials it saw).
+            self.bar = tqdm(
+                total=n,
+                initial=k,
+                desc=desc,
+                unit="trial",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                bar_format=self.FORMAT,
+                postfix=f"RMS e {metrics['rms_error']:.3e}",
+            )
+        else:
+            self.bar.set_postfix_str(f"RMS e {metrics['rms_error']:.3e}", refresh=False)
+            self.bar.update(k - self.bar.n)
+        if k >= n:
+            self.close()
+
+    def close(self) -> None:
+        """End the bar's line (where it stands: a run stopped early keeps its count)."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def __enter__(self) -> _ProgressBar:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
 
 def _show(history_or_case: Any, args: argparse.Namespace) -> None:
@@ -375,17 +419,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if json_path is not None:
             write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
 
+    save_memory = check_output(args.save_memory, "--save-memory", (".npz",))
+    export = check_output(args.export_feedforward, "--export-feedforward", (".csv",))
     try:
-        history = execute(
-            config,
-            progress=_ProgressBar(config.robot, args.quiet),
-            on_trial=save,
-            save_memory=check_output(args.save_memory, "--save-memory", (".npz",)),
-            export_feedforward=check_output(
-                args.export_feedforward, "--export-feedforward", (".csv",)
-            ),
-            on_check=print,
-        )
+        with _ProgressBar(config.robot, args.quiet) as progress:  # closed before what follows
+            history = execute(
+                config,
+                progress=progress,
+                on_trial=save,
+                save_memory=save_memory,
+                export_feedforward=export,
+                on_check=print,
+            )
     except KeyboardInterrupt as exc:
         history = getattr(exc, "history", None)
         code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
@@ -432,14 +477,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     json_path = check_output(args.json, "--json")
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
-    kwargs: dict[str, Any] = {"progress": _ProgressBar(args.case, args.quiet)}
+    kwargs: dict[str, Any] = {}
     if args.robot is not None:
         if not args.robot.strip():
             raise ReplearnError("--robot is empty; give a robot name or a URDF path.")
         kwargs["robot"] = args.robot
     if args.trials is not None:
         kwargs["trials"] = args.trials
-    result = case(args.case)(**kwargs)
+    with _ProgressBar(args.case, args.quiet, numbered=True) as progress:
+        result = case(args.case)(progress=progress, **kwargs)
     print(result.report())
     if json_path is not None:
         result.write_json(json_path)
@@ -535,10 +581,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """A ReplearnWarning is advice to the user: one line, no source location."""
+    from tqdm import tqdm
+
     if issubclass(category, ReplearnWarning):
-        print(f"replearn: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        text = f"replearn: warning: {' '.join(str(message).split())}"
     else:
-        print(warnings.formatwarning(message, category, filename, lineno, line), file=sys.stderr)
+        text = warnings.formatwarning(message, category, filename, lineno, line)
+    tqdm.write(text, file=sys.stderr)  # on a line of its own, above a progress bar
 
 
 def _dispatch(command: str, args: argparse.Namespace) -> int:

@@ -122,6 +122,51 @@ def test_same_seed_same_json_twice(tmp_path, capsys):
 # -- listings ---------------------------------------------------------------------------------
 
 
+#: a run with its progress bar (QUICK without --quiet).
+SHOWN = ["two_link_ch8", "--trials", "3", "--duration", "0.5"]
+
+
+def test_the_progress_bar_is_tqdms_on_stderr_and_quiet_turns_it_off(capsys):
+    assert main(["run", *SHOWN]) == 0
+    out, err = capsys.readouterr()
+    assert "trial 3/3" in err and "100%" in err, "tqdm's bar over the trials"
+    last = replearn.api.run("two_link_ch8", trials=3, duration=0.5).series("rms_error")[-1]
+    assert f"RMS e {last:.3e}" in err, "the last trial's RMS error beside it"
+    assert err.endswith("\n") and "trial 3/3" not in out, "the bar ends its line, on stderr"
+    assert len(table_rows(out)) == 3
+    assert main(["run", *SHOWN, "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_an_interrupt_under_the_bar_keeps_the_table_and_says_so(capsys, monkeypatch):
+    from replearn import cli
+    from replearn.errors import ReplearnWarning
+
+    shown = cli._ProgressBar.__call__
+
+    def then_interrupt(self, k, n, metrics):
+        shown(self, k, n, metrics)
+        if k == 2:
+            import warnings
+
+            warnings.warn("said while the bar is drawn", ReplearnWarning, stacklevel=1)
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli._ProgressBar, "__call__", then_interrupt)
+    assert main(["run", *SHOWN]) == 130
+    out, err = capsys.readouterr()
+    assert len(table_rows(out)) == 2, "the finished trials' table"
+    assert "trial 2/3" in err
+    assert "replearn: warning: said while the bar is drawn" in err.splitlines()
+    assert err.endswith("\nreplearn: interrupted; 2 finished trial(s) kept.\n"), err
+
+
+def test_reproduce_draws_a_bar_per_run(capsys):
+    assert main(["reproduce", "ch2", "--trials", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "ch2, run 1" in err and "ch2, run 2" in err and "trial 2/2" in err
+
+
 def test_robots_lists_what_can_be_loaded(capsys):
     assert main(["robots"]) == 0
     out, _ = capsys.readouterr()

@@ -4,7 +4,7 @@
 config of a spec (:mod:`replearn.sweep.spec`) as a Dask task and writes a row per finished
 run into a Parquet folder (:mod:`replearn.sweep.store`); a killed sweep started again runs
 only the missing runs. Needs the ``sweep`` extra (``pip install replearn[sweep]``: dask
-distributed, pyarrow, tqdm); the names below are imported when first used, so
+distributed, pyarrow); the names below are imported when first used, so
 ``replearn --help`` works without it.
 """
 

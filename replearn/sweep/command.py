@@ -13,7 +13,7 @@ from typing import Any
 
 from replearn.errors import ReplearnError
 
-_EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow, tqdm)"
+_EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow)"
 #: --fast-dynamics / --no-fast-dynamics -> run_sweep's batch_dynamics.
 _DYNAMICS = {True: "parallel", False: "loop"}
 
@@ -90,7 +90,6 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     try:
         import dask.distributed  # noqa: F401
         import pyarrow  # noqa: F401
-        import tqdm  # noqa: F401
     except ImportError as exc:
         raise ReplearnError(f"replearn sweep needs {exc.name}: {_EXTRA}.") from None
     from replearn.sweep.runner import run_sweep
