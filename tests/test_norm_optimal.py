@@ -1,5 +1,7 @@
 """Norm-optimal and gradient ILC on the trial model, and the convergence check."""
 
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -9,8 +11,16 @@ from replearn.check import check
 from replearn.controllers import make_controller
 from replearn.controllers.base import Task
 from replearn.controllers.gradient import Gradient
-from replearn.controllers.norm_optimal import NormOptimal, cg_step, riccati_step
+from replearn.controllers.norm_optimal import (
+    CommandLQ,
+    NormOptimal,
+    cg_step,
+    limited_step,
+    qp_step,
+    riccati_step,
+)
 from replearn.controllers.pd_feedforward import PDFeedforward
+from replearn.errors import ReplearnWarning
 from replearn.plants import RigidPlant
 from replearn.simulate import run_trial
 from replearn.trajectory import default_motion
@@ -141,9 +151,9 @@ def grad_scale(plant, tr, model):
     return law.sigma**2 / 1.0
 
 
-def _limited(robot, fraction):
+def _limited(robot, fraction, tr=None):
     """The robot with effort limits at ``fraction`` of the peak inverse-dynamics torque."""
-    tr = default_motion(robot)
+    tr = default_motion(robot) if tr is None else tr
     peak = np.max(
         np.abs([robot.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)]),
         axis=0,
@@ -153,15 +163,107 @@ def _limited(robot, fraction):
     return robot.copy_with(model, f"{robot.name} (limited)"), tr
 
 
+def _first_limited_step(robot, duration, fraction=0.9):
+    """Trial 1 of norm-optimal (limits on) on the limited robot and its trial model."""
+    tr = default_motion(robot, duration=duration)
+    limited, _ = _limited(robot, fraction, tr)
+    law = NormOptimal(limits=True)
+    law.reset(Task(tr, limited.nominal(0.2)))
+    t1 = run_trial(RigidPlant(limited), law, tr)
+    G = trial_model(law.loop, tr, along=t1)
+    return law, G, t1.measured_error[1:], t1.u_feedforward, t1.u_feedback
+
+
+def _objective(law, G, e, du):
+    return float(np.sum(law.Q * (e + G.apply(du)) ** 2) + np.sum(law.W * du**2))
+
+
+def _command_ratio(law, G, u, fb, du):
+    """Max over samples and joints of |predicted total command| / effort limit."""
+    return float(np.max(np.abs(u + fb + du + G.feedback_change(du)) / law.effort))
+
+
+def test_command_lq_without_barrier_is_the_riccati_step(two_link):
+    law, G, e, u, fb = _first_limited_step(two_link, 0.3)
+    R = 0.1 * law.S
+    exact = riccati_step(G, e, u, law.Q, law.S + R, R)
+    _, du = CommandLQ(G, law.Q, law.S + R, np.zeros_like(u)).solve(e, R * u, np.zeros_like(u))
+    assert np.linalg.norm(du - exact) <= 1e-9 * np.linalg.norm(exact)
+
+
+def test_interior_point_step_is_the_qp_optimum_osqp_finds(two_link):
+    # a 0.3 s motion, small enough for OSQP to solve; limits at 90 % of its own peak torque
+    law, G, e, u, fb = _first_limited_step(two_link, 0.3)
+    unconstrained = riccati_step(G, e, u, law.Q, law.W, law.R)
+    du, info = limited_step(G, e, u, fb, law.Q, law.W, law.R, law.effort)
+    ref, ref_info = qp_step(G, e, u, fb, law.Q, law.W, law.R, law.effort, max_iter=20000)
+    J, J_ref = _objective(law, G, e, du), _objective(law, G, e, ref)
+    print("interior point:", info, "J", J, "| OSQP:", ref_info, "J", J_ref)
+    assert _command_ratio(law, G, u, fb, unconstrained) > 1.0  # the limits bind here
+    assert info["converged"] and info["iterations"] <= 30 and info["active"] > 0
+    assert _command_ratio(law, G, u, fb, du) <= 1.0 + 1e-9
+    assert ref_info["status"] == "solved"
+    assert abs(J - J_ref) <= 1e-5 * J_ref
+    assert np.linalg.norm(du - ref) <= 1e-2 * np.linalg.norm(ref)
+
+
+def test_interior_point_converges_on_a_whole_trial_where_osqp_stops(two_link):
+    law, G, e, u, fb = _first_limited_step(two_link, 2.0)
+    du, info = limited_step(G, e, u, fb, law.Q, law.W, law.R, law.effort)
+    print("2 s, 2000 samples:", info)
+    assert info["converged"] and info["iterations"] <= 30
+    assert _command_ratio(law, G, u, fb, du) <= 1.0 + 1e-9
+
+
 @pytest.mark.slow
-@pytest.mark.filterwarnings("ignore::replearn.errors.ReplearnWarning")
-def test_limits_never_command_outside_the_effort_limits(two_link):
+def test_limits_never_command_outside_the_effort_limits_and_reach_the_best(two_link):
+    """Two-link at 90 % of the torque its motion needs: norm-optimal within the limits falls
+    to the constrained optimum; pd-feedforward saturates every trial.
+
+    The best the limits allow, on the law's model along the last trial: the effort-limited
+    step with S almost zero (s = 1e-8: min ||e + G du|| over the box alone) predicts no
+    further fall, while the unconstrained optimum, which would fall far lower, needs
+    commands outside the limits.
+    """
     robot, tr = _limited(two_link, 0.9)
-    h = learn(RigidPlant(robot), NormOptimal(limits=True), tr, robot.nominal(0.2), trials=3)
+    model = robot.nominal(0.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReplearnWarning)  # no unconverged step
+        h = learn(RigidPlant(robot), NormOptimal(limits=True), tr, model, trials=6)
     effort = robot.limits.effort
-    for t in h.trials:
-        total = t.u_feedback + t.u_feedforward
-        assert np.all(np.abs(total) <= effort * (1 + 1e-9)), np.abs(total).max(axis=0)
+    ratio = [float(np.max(np.abs(t.u_feedback + t.u_feedforward) / effort)) for t in h.trials]
     rms = _rms(h)
-    print("limited two-link (90 % of the torque needed), RMS per trial:", rms)
-    assert rms[-1] < rms[0]
+    print("norm-optimal, limits: RMS", rms, "max |command| / limit", ratio)
+    # the plant's clip at the limits changes the command by rounding at most (it counts the
+    # samples where fb + ff lands one ulp beyond the bound the law clipped it to)
+    print("steps the plant clipped:", [t.saturated_steps for t in h.trials])
+    print("QP per step:", [t.extras.get("summary") for t in h.trials[1:]])
+    assert max(ratio) <= 1.0 + 1e-12
+    for t in h.trials:
+        assert np.max(np.abs(t.u - (t.u_feedback + t.u_feedforward))) <= 1e-9 * effort.max()
+    assert np.all(np.diff(rms) <= 1e-6 * rms[1:])
+    assert rms[-1] < 0.9 * rms[0]
+    # the best the limits allow
+    last = h.trials[-1]
+    law = NormOptimal(limits=True, s=1e-8)
+    law.reset(Task(tr, model))
+    G = trial_model(law.loop, tr, along=last)
+    e, u, fb = last.measured_error[1:], last.u_feedforward, last.u_feedback
+    best, info = limited_step(G, e, u, fb, law.Q, law.W, law.R, law.effort)
+    free = riccati_step(G, e, u, law.Q, law.W, law.R)
+    rms_best = float(np.sqrt(np.mean((e + G.apply(best)) ** 2)))
+    rms_free = float(np.sqrt(np.mean((e + G.apply(free)) ** 2)))
+    print(
+        f"last trial {rms[-1]:.4e}; constrained optimum on its model {rms_best:.4e} "
+        f"({info}); unconstrained {rms_free:.4e} at {_command_ratio(law, G, u, fb, free):.2f} "
+        "x the limit"
+    )
+    assert info["converged"]
+    assert rms_best >= 0.99 * rms[-1]
+    assert rms_free < 0.5 * rms[-1] and _command_ratio(law, G, u, fb, free) > 1.05
+    # pd-feedforward on the same robot clips every trial and tracks worse
+    pdff = learn(RigidPlant(robot), PDFeedforward(), tr, model, trials=6)
+    clipped = [t.saturated_steps for t in pdff.trials]
+    print("pd-feedforward: RMS", _rms(pdff), "steps clipped", clipped)
+    assert min(clipped) > 0.25 * tr.steps
+    assert np.all(_rms(pdff) > rms[-1])
