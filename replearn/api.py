@@ -142,6 +142,20 @@ class Built:
         return self.reference.trajectory
 
 
+def noise_defaults(law: type) -> dict[str, Any]:
+    """The options a law gets when the run has sensor noise and the user did not set them.
+
+    ``Options.noise_defaults`` where the law's options say (norm-optimal: the Q-filter at the
+    loop's cutoff and s = 1, :mod:`replearn.controllers.norm_optimal`); else ``qfilter=auto``
+    (the loop's cutoff, :mod:`replearn.qfilter`) for a law that has a ``qfilter`` option.
+    """
+    options = law.Options
+    given = getattr(options, "noise_defaults", None)
+    if given is not None:
+        return dict(given)
+    return {"qfilter": None} if "qfilter" in options.names() else {}
+
+
 def build(
     config: RunConfig,
     *,
@@ -152,8 +166,8 @@ def build(
     """The plant, the law, the reference and the nominal model of a RunConfig.
 
     Shared by :func:`execute`, ``replearn check`` and ``replearn learn``. With ``noise`` on,
-    a law that has a ``qfilter`` option and was given none gets ``qfilter=auto`` (the loop's
-    cutoff, :mod:`replearn.qfilter`): the law cannot see the noise itself.
+    a law gets its :func:`noise_defaults` for the options it was not given: the law cannot
+    see the noise itself.
     """
     true_robot = robot or load_robot(
         config.robot, lock=config.lock, lock_gripper=config.lock_gripper
@@ -210,9 +224,9 @@ def build(
     if config.payload:
         plant = plant.with_robot(plant.robot.with_payload(config.payload))
     gains = dict(config.gains)
-    if config.noise and "qfilter" not in gains:
-        if "qfilter" in controller_class(config.controller, setup.plant).Options.names():
-            gains["qfilter"] = None  # auto: the loop's cutoff
+    if config.noise:
+        for name, value in noise_defaults(controller_class(config.controller, setup.plant)).items():
+            gains.setdefault(name, value)
     law = make_controller(config.controller, setup.plant, **gains)
     return Built(plant, law, setup.reference, nominal, true_robot, notes)
 

@@ -30,6 +30,16 @@ Weights, chosen relative to the model so that no robot needs tuning (our choice)
   most, is slower). r = 0 by default: an R > 0 leaves a floor (it
   pulls the command towards zero, gravity torque included).
 
+Sensor noise (``--noise``): the measured error carries the noise, and at s = 1e-4 the step
+learns it in full each trial, so the learned torque carries the last trials' noise; with
+noise on, :func:`replearn.api.build` sets s = 1 (and the Q-filter at the loop's cutoff)
+unless the user gave them: a direction the loop passes at full gain is then learned half
+per trial, which averages the noise over the last few trials. Panda, ``--noise``, 30
+trials of 1 s, Q-filter on, mean RMS of the last 10 trials against the floor (computed
+torque on the true model, 6.70e-3 over its 30 trials, tests/test_noise_floor.py): s = 1e-4:
+1.49x, 1e-3: 1.22x, 1e-2: 0.98x, 1e-1: 0.68x, 1: 0.51x (below the floor from trial 2 on);
+a forgetting factor instead (0.3 at s = 1e-4) barely helps: 1.44x.
+
 Q-filter (:mod:`replearn.qfilter`): off by default here (``qfilter=0``; ``qfilter=auto`` is
 the model's cutoff): S already keeps the update out of what the model barely passes, and the
 filter's attenuation of the trial's first and last 1 / f_c costs accuracy (Panda, 20 % model
@@ -66,7 +76,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
@@ -111,6 +121,8 @@ class NormOptimalOptions(ModelILCOptions):
     """Norm-optimal ILC: weights relative to the model (module docstring)."""
 
     owner = "controller 'norm-optimal'"
+    #: with sensor noise (api.build): the Q-filter at the loop's cutoff and s = 1 (docstring)
+    noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "s": 1.0}
 
     qfilter: float | None = number(
         0.0,
@@ -121,7 +133,7 @@ class NormOptimalOptions(ModelILCOptions):
     )
     s: float = number(
         1e-4,
-        help="weight of the change of u, relative to ||G kp||^2 kp^-2 (S)",
+        help="weight of the change of u, relative to ||G kp||^2 kp^-2 (S); 1 with --noise",
         low=0.0,
         low_open=True,
     )
