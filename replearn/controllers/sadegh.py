@@ -27,6 +27,14 @@ Our choices (the thesis only says the bounds are "known" and delta "small"):
   w = 10 rad/s: lambda = w / 2, K_d = w I, K_L = w I, K_p = w^2 I / 2, sigma = K_d
   (N m s/rad per rad^2: the damping doubles at an error of 1 rad). Within the first trial
   this is a critically damped PD of bandwidth about w.
+- No automatic raise of w where the default learns slowly (the xArm7: trial 10 at 0.119 of
+  trial 1 at w = 10, 0.063 at w = 15): the sampled-loop rule the other laws use
+  (:data:`replearn.gains.SAMPLED_GAIN_MARGIN`, gains 1.5x and still stable) allows w = 15
+  on the ch. 2 arms (two_link_ch8, Panda, UR5: radius 0.99 up to w = 30), which would move
+  the ch. 2 figures, and forbids it on the xArm7 (radius 1.20 at w = 15 with the margin;
+  1.5x only at w = 10; 1.2x up to w = 15), the one arm that would need it; a predicted
+  per-trial contraction would need a trial-model operator for a law that learns within
+  the trial, which :mod:`replearn.check` does not give. ``--gain bandwidth=15`` there.
 """
 
 from __future__ import annotations
