@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from replearn.errors import ReplearnError, ReplearnWarning, Terminated
+from replearn.flags import positive_int
 from replearn.offline import add_learn_parser, run_learn
 from replearn.outputs import check_output, write_atomically
 from replearn.sweep.command import add_sweep_parser, run_sweep_command
@@ -71,16 +72,6 @@ def _gain(text: str) -> tuple[str, str]:
     if not value.strip():
         raise argparse.ArgumentTypeError(f"--gain {name.strip()}= needs a value (e.g. kp=100,50)")
     return name.strip().replace("-", "_"), value.strip()
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1; got {value}")
-    return value
 
 
 # -- the parser ------------------------------------------------------------------------------
@@ -249,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
     rep.add_argument("--robot", default=None, help="run the case on another robot")
     rep.add_argument(
-        "--trials", type=_positive_int, default=None, help="trials (default: the case's)"
+        "--trials", type=positive_int, default=None, help="trials (default: the case's)"
     )
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_view_options(rep)

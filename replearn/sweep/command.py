@@ -12,20 +12,11 @@ from pathlib import Path
 from typing import Any
 
 from replearn.errors import ReplearnError
+from replearn.flags import positive_int
 
 _EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow)"
 #: --fast-dynamics / --no-fast-dynamics -> run_sweep's batch_dynamics.
 _DYNAMICS = {True: "parallel", False: "loop"}
-
-
-def _workers(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1; got {value}")
-    return value
 
 
 def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
@@ -51,7 +42,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         help="run on this Dask cluster (default: a local cluster of processes, one per core)",
     )
     p.add_argument(
-        "--workers", type=_workers, metavar="N", help="local worker processes (default: cores)"
+        "--workers", type=positive_int, metavar="N", help="local worker processes (default: cores)"
     )
     p.add_argument(
         "--plot",
@@ -60,7 +51,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--batch",
-        type=_workers,
+        type=positive_int,
         metavar="N",
         help="most runs per task simulated in lockstep (runs of one robot and motion under "
         "pd or pd-feedforward that differ only in numbers); 1 turns batching off (default: "
