@@ -385,25 +385,20 @@ def test_a_failing_run_is_an_error_row(cluster, tmp_path, capsys):
     assert "no_such_robot" in stdout, "the failure is said, not only counted"
 
 
+def sweep_subprocess(spec, out, address) -> tuple[dict, list[str]]:
+    """The environment and command line of `replearn sweep SPEC --out OUT` on a cluster."""
+    env = os.environ | {
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
+    }
+    command = [sys.executable, "-m", "replearn.cli", "sweep", str(spec), "--out", str(out)]
+    return env, [*command, "--scheduler", address, "--quiet"]
+
+
 def test_killed_sweep_started_again_equals_an_uninterrupted_one(cluster, tmp_path):
     c, client = cluster
     spec = write(tmp_path, SPEC_KILL)
     out = tmp_path / "killed.parquet"
-    env = os.environ | {
-        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
-    }
-    command = [
-        sys.executable,
-        "-m",
-        "replearn.cli",
-        "sweep",
-        str(spec),
-        "--out",
-        str(out),
-        "--scheduler",
-        c.scheduler_address,
-        "--quiet",
-    ]
+    env, command = sweep_subprocess(spec, out, c.scheduler_address)
     proc = subprocess.Popen(
         command,
         env=env,
@@ -459,21 +454,7 @@ def test_killed_again_and_again_at_random_moments(cluster, tmp_path):
     c, client = cluster
     spec = write(tmp_path, SPEC_KILL)
     out = tmp_path / "killed.parquet"
-    env = os.environ | {
-        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
-    }
-    command = [
-        sys.executable,
-        "-m",
-        "replearn.cli",
-        "sweep",
-        str(spec),
-        "--out",
-        str(out),
-        "--scheduler",
-        c.scheduler_address,
-        "--quiet",
-    ]
+    env, command = sweep_subprocess(spec, out, c.scheduler_address)
     rng = random.Random(1)
     on_disk = []
     for _ in range(4):  # four starts, each killed at a random moment once it wrote a batch
@@ -522,21 +503,7 @@ def test_sigterm_or_ctrl_c_keeps_the_finished_rows_and_says_so(cluster, tmp_path
     c, _ = cluster
     spec = write(tmp_path, SPEC_KILL)
     out = tmp_path / "t.parquet"
-    env = os.environ | {
-        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])
-    }
-    command = [
-        sys.executable,
-        "-m",
-        "replearn.cli",
-        "sweep",
-        str(spec),
-        "--out",
-        str(out),
-        "--scheduler",
-        c.scheduler_address,
-        "--quiet",
-    ]
+    env, command = sweep_subprocess(spec, out, c.scheduler_address)
     proc = subprocess.Popen(
         command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
