@@ -41,7 +41,14 @@ def _setup(name, flexible=False, duration=1.0):
 
 
 @pytest.mark.parametrize(
-    "name, flexible", [("two_link_ch4", False), ("panda", False), ("panda", True)]
+    "name, flexible",
+    [
+        ("two_link_ch4", False),
+        ("panda", False),
+        ("panda", True),
+        ("ur5", False),
+        ("kinova", False),  # continuous joints: Pinocchio's q is (cos, sin), ours the angle
+    ],
 )
 def test_G_matches_finite_differences_of_simulated_trials(name, flexible):
     plant, tr, task, loop = _setup(name, flexible)
