@@ -43,7 +43,7 @@ def test_norm_optimal_gets_its_noise_defaults():
     assert law.options.s == 1.0 and law.options.qfilter is None
     given = build(config_of("panda", controller="norm-optimal", noise=True, gains={"s": 1e-3}))
     assert given.law.options.s == 1e-3
-    assert build(config_of("panda", controller="norm-optimal")).law.options.s == 1e-4
+    assert build(config_of("panda", controller="norm-optimal")).law.options.s == 1e-5
 
 
 @pytest.mark.slow

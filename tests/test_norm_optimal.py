@@ -59,10 +59,43 @@ def test_norm_optimal_panda_reaches_a_thousandth_by_trial_3(panda):
     assert rms[2] <= 1e-3 * rms[0]  # the issue's target
 
 
+# Trial 3 / trial 1 and trial 5 / trial 1 of the RMS error, measured at the default s (1e-5),
+# 20 % model error, the default motion (2 s), 5 trials: Panda 5.6e-4, 6.6e-5; UR5 2.0e-3,
+# 5.7e-5; xArm7 5.6e-3, 1.4e-4; Kinova 8.1e-2, 4.2e-3. The issue's bar (1e-3 by trial 3) is
+# met on the Panda only (by trial 4 on the UR5 and the xArm7, by trial 6 on the Kinova: 8.9e-4);
+# on the others the first trials are bound by the model's error in G (the nominal G predicts
+# trial 2 / trial 1 = 0.1-0.6 %, the true robot's secant the measured 2.7 %, 9.5 %, 43 %),
+# largest where gravity's stiffness is as large as kp (the module docstring). Bounds: the
+# measured ratio with about 25 % headroom.
+FOUR_ROBOTS = {
+    "panda": (1e-3, 1e-4),
+    "ur5": (2.5e-3, 1e-4),
+    "xarm7": (7e-3, 2e-4),
+    "kinova": (0.1, 5e-3),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(FOUR_ROBOTS))
+def test_norm_optimal_four_robots_fall_every_trial(name):
+    robot = load_robot(name)
+    h = learn(RigidPlant(robot), NormOptimal(), default_motion(robot), robot.nominal(0.2), trials=5)
+    rms = _rms(h)
+    third, fifth = FOUR_ROBOTS[name]
+    print(
+        f"{name} norm-optimal RMS per trial:", rms, "3/1:", rms[2] / rms[0], "5/1:", rms[4] / rms[0]
+    )
+    assert np.all(np.diff(rms) < 0)
+    assert rms[2] <= third * rms[0]
+    assert rms[4] <= fifth * rms[0]
+
+
 def test_riccati_and_cg_give_the_same_step(two_link):
     tr = default_motion(two_link, duration=0.5)
     task = Task(tr, two_link.nominal(0.2))
-    law = NormOptimal()
+    # s = 1e-4 (the default until it was 1e-5): at 1e-5 H is 10x worse conditioned and CG's
+    # 1e-10 residual leaves the step 1e-6 off; this checks the solvers, not the default.
+    law = NormOptimal(s=1e-4)
     law.reset(task)
     trial = run_trial(RigidPlant(two_link), law, tr)
     G = trial_model(law.loop, tr, along=trial)
@@ -167,7 +200,9 @@ def _first_limited_step(robot, duration, fraction=0.9):
     """Trial 1 of norm-optimal (limits on) on the limited robot and its trial model."""
     tr = default_motion(robot, duration=duration)
     limited, _ = _limited(robot, fraction, tr)
-    law = NormOptimal(limits=True)
+    # s = 1e-4 (the default until it was 1e-5), the step these cross-checks were measured on:
+    # at 1e-5 the interior point ends with no command within 1e-9 of a bound ("active" 0).
+    law = NormOptimal(limits=True, s=1e-4)
     law.reset(Task(tr, limited.nominal(0.2)))
     t1 = run_trial(RigidPlant(limited), law, tr)
     G = trial_model(law.loop, tr, along=t1)

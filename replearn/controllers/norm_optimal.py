@@ -23,14 +23,24 @@ Weights, chosen relative to the model so that no robot needs tuning (our choice)
   torque change is the "radians of error it would hold against the PD", so s and r are
   dimensionless and mean the same on a 1 kg and a 100 kg arm. At a singular value
   sigma_j of the scaled loop the nominal per-trial contraction is s / (s + (sigma_j /
-  sigma)^2): s = 1e-4 (the default) learns, in one trial, 99.99 % of what the loop passes
-  at full gain and half of what it passes at 1 % of it. Smaller s learns faster and leans
-  harder on the model (1e-5 reaches 7e-5 of the first trial's error by trial 5 on the Panda
-  under a 20 % model error, against 3e-4 for 1e-4; the Kinova, whose model error matters
-  most, is slower). r = 0 by default: an R > 0 leaves a floor (it
-  pulls the command towards zero, gravity torque included).
+  sigma)^2): s = 1e-5 (the default) learns, in one trial, all but 1e-5 of what the loop
+  passes at full gain and half of what it passes at 0.3 % of it. Smaller s learns faster
+  and leans harder on the model: the directions the model barely passes are learned too,
+  and there the true robot may answer otherwise. Measured on the true robots (20 % model
+  error, default motion, 2 s), s = 1e-5 falls every trial for 10 trials on the two-link,
+  Panda, UR5, xArm7 and Kinova, and its floor (trial 10) is about a quarter of s = 1e-4's
+  (Panda 1.8e-7 against 7.7e-7 rad, UR5 1.8e-7 / 7.4e-7, xArm7 1.8e-6 / 7.6e-6, Kinova
+  9.3e-7 / 4.0e-6); 1e-6 lowers trials 4-5 further but was not checked as long. The first
+  trials do not depend on s below 1e-4: there the per-trial contraction is the model's
+  error in G (the secant of the true robot's G predicts the measured trial 2 / trial 1 to
+  1 %; the nominal G predicts 0.1-0.6 %). It is largest where gravity's stiffness dg/dq is
+  as large as the PD's kp (xArm7, Kinova: kp^-1/2 dg/dq kp^-1/2 up to 1.08 and 0.86, 0.2-0.33
+  on the others), so that the loop's static gain, (kp + dg/dq)^-1, carries the model's error
+  many times over: trial 2 / trial 1 (norms) 0.024 Panda, 0.027 UR5, 0.095 xArm7, 0.43
+  Kinova. r = 0 by default: an R > 0 leaves a floor (it pulls the command towards zero,
+  gravity torque included).
 
-Sensor noise (``--noise``): the measured error carries the noise, and at s = 1e-4 the step
+Sensor noise (``--noise``): the measured error carries the noise, and at s = 1e-5 the step
 learns it in full each trial, so the learned torque carries the last trials' noise; with
 noise on, :func:`replearn.api.build` sets s = 1 (and the Q-filter at the loop's cutoff)
 unless the user gave them: a direction the loop passes at full gain is then learned half
@@ -43,7 +53,7 @@ a forgetting factor instead (0.3 at s = 1e-4) barely helps: 1.44x.
 Q-filter (:mod:`replearn.qfilter`): off by default here (``qfilter=0``; ``qfilter=auto`` is
 the model's cutoff): S already keeps the update out of what the model barely passes, and the
 filter's attenuation of the trial's first and last 1 / f_c costs accuracy (Panda, 20 % model
-error, trial 3: 1.7e-3 of trial 1's RMS error with the filter at its 16 Hz, 7.3e-4 without).
+error, trial 3: 1.8e-3 of trial 1's RMS error with the filter at its 16 Hz, 5.6e-4 without).
 
 Feedback: a PD of bandwidth 10 rad/s scaled by the inertia (:func:`replearn.controllers.pd.
 pd_gains`' defaults; on flexible joints the PD on the links plus spring damping, see
@@ -61,7 +71,7 @@ predicted change of the command: the box is on v itself, the model runs open loo
 problem with the barrier's Hessian added on v -- the Riccati recursion of :class:`Riccati`
 with the cross terms of ||v + K dx||_W^2 (:class:`CommandLQ`), O(N ns^3). Why an interior
 point: its iteration count does not depend on the conditioning, which here is poor
-(J's Hessian spans s = 1e-4 to the static gain of the loop, and the bound-active part of
+(J's Hessian spans s (1e-5 by default) to the static gain of the loop, and the bound-active part of
 v sees all of it); it converged in 10-17 iterations on every step we tried (the
 two-link of ch. 4 at 90 % of the torque its motion needs, 2000 samples: 12 iterations,
 1 s), and agrees with OSQP where OSQP converges (a 0.3 s motion: J within 4e-7). An ADMM
@@ -132,7 +142,7 @@ class NormOptimalOptions(ModelILCOptions):
         low=0.0,
     )
     s: float = number(
-        1e-4,
+        1e-5,
         help="weight of the change of u, relative to ||G kp||^2 kp^-2 (S); 1 with --noise",
         low=0.0,
         low_open=True,
