@@ -1,24 +1,7 @@
 """Runs of the same robot that differ only in numbers, simulated in lockstep as one batch.
 
-A single trial spends most of its time in Python (some 40 us of numpy per step whatever the
-dof); :func:`run_batch` pays that once per step for B runs: the states are a (B, 2n) array,
-the RK4 stages are vectorised over the batch, the PD + feedforward command of every run is
-one array expression (gains (B, n), feedforward tables (N, B, n)), and the dynamics of all B
-states are one call of Pinocchio's ``abaInParallel`` per true model (or a loop of ``pin.aba``:
-``dynamics="loop"``).
-
-What batches (:func:`batch_key`): the rigid Pinocchio plant under ``pd`` or
-``pd-feedforward`` on the same robot, motion, dt, duration, trials, integrator, saturation and
-initial error; the runs may differ in the gains, the model error (or model), the payload, the
-seed, the noise and stop_rms. Each run keeps its own law object (reset, learning between
-trials and the record are the law's own code), its own noise generator (drawn as
-:func:`replearn.simulate.run_trial` draws it) and its own :class:`~replearn.trial.Trial` per
-trial, so its History and figures are those of ``replearn.run(config)``.
-
-The results equal the single runs': bit for bit with ``dynamics="loop"`` (the same pin.aba
-and the same elementwise arithmetic in the same order); ``abaInParallel`` evaluates ABA in
-Pinocchio's WORLD convention where ``pin.aba`` uses LOCAL, a rounding-level difference
-(about 1e-15 relative per call; measured differences in q are far below 1e-9).
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.batch).
 """
 
 from __future__ import annotations

@@ -1,60 +1,7 @@
 """Will these gains converge on this robot? A check before any trial, from the trial model.
 
-A law whose update is linear in the last trial, u_{k+1} = u_k + L(trial k), drives the
-distance of its feedforward to the one that tracks exactly, du_k = u_k - u*, as
-
-    du_{k+1} = T du_k,   T = I - L G   (to first order),
-
-with G the trial model (:mod:`replearn.trial_model`) of the law's NOMINAL robot along the
-desired motion, closed with the law's own current-trial feedback. Then (the classical ILC
-conditions, Bristow, Tharayil and Alleyne 2006):
-
-- ||T|| < 1: du_k shrinks in norm every trial (monotone convergence). The norm is that of
-  the torque in units of the PD's stiffness, ||kp^-1 du|| (radians of error the PD would
-  hold against it; the metric of norm-optimal's S): the norm of D^-1 T D, D = diag(kp),
-  found by power iteration on its T^T T (a lower bound that converges from below);
-- rho(T) < 1: du_k -> 0 as k -> infinity (asymptotic convergence), perhaps after a
-  transient growth; rho (the same in any metric) as the largest Ritz value of a 40-step
-  Arnoldi on T (a lower bound: T is within 1e-6 of I on most of its space, a cluster that
-  ARPACK's restarted Arnoldi cannot resolve in reasonable time, while an eigenvalue that
-  stands out, above 1 or well below, is found in a few tens of steps);
-- rho(T) > 1: the trials diverge.
-
-That is ``check(..., exact=True)``. The default is fast (a few tenths of one simulated trial
-on the Panda, benchmarks/bench_check.py):
-
-- the norm: the frozen-time frequency response, max over 5 postures along the motion and
-  160 frequencies from 0 to Nyquist of ||D^-1 T(e^jw) D|| (T(z) from the sampled closed
-  loop (zI - A_i)^-1 B_i; the lifted G's Markov parameters C A^k B are those of
-  z C (zI - A)^-1 B, the one-step delay of a held command), the classical frequency-domain
-  monotone-convergence condition of ILC (Norrlof and Gunnarsson 2002) for long trials;
-- the radius, exactly where the structure gives it: a causal law without Q-filter has a
-  block lower-triangular T, whose eigenvalues are those of its diagonal blocks T_ii (at 41
-  samples): I - beta * 0 for pd-feedforward (fb_i does not see ff_i: rho = 1 - gamma), and
-  I - (Gamma_i / dt + Phi_i) C_v B_i for Arimoto's (the velocity sees u_i after one step:
-  (2.3)'s own condition); norm-optimal and gradient without Q-filter are self-adjoint in
-  the kp metric, so rho = the norm; with a Q-filter (non-causal) the frozen-time
-  max rho(T(e^jw)), an estimate, and a radius above 1 then says "may diverge".
-
-T per law (e is the link position error at samples 1..N, F = dfb/dff the change of the
-law's PD feedback that a feedforward change causes, also from the trial model):
-
-- pd-feedforward (2.20), H_{k+1} = H_k + beta fb_k:  T = I + beta F;
-- arimoto-d/-p/-pd (2.3) with u_k the applied command ff + fb:
-  T = I + F - (Gamma D + Phi) dv/du, D the forward difference of the velocity;
-- norm-optimal:  T = I - (G^T Q G + S + R)^-1 (G^T Q G + R);
-- gradient:  T = I - beta W^-1 G^T Q G;
-
-then (1 - gamma) I + Qf(T - I) with a Q-filter Qf and forgetting gamma. On the nominal model
-only: a model error changes G, which is why the bound is a prediction, not a guarantee.
-Laws whose update is not a linear map of the trial (neural networks, adaptive laws that
-learn within a trial, PD alone) get a result that says why they are not checkable.
-
-A high-frequency direction that the sampled loop barely passes (the first Markov
-parameter of a held torque on a position is dt^2 / 2 M^-1) is barely learned either: T is
-within 1e-6 of 1 there for every law, so "converges" can mean "converges very slowly at the
-highest frequencies"; :attr:`CheckResult.report` says so when rho or the norm are within
-1e-3 of 1.
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.check).
 """
 
 from __future__ import annotations
@@ -187,7 +134,7 @@ def check(
     postures: int = POSTURES,
     frequencies: int = FREQUENCIES,
 ) -> CheckResult:
-    """Predict, before any trial, whether ``controller``'s gains converge (module docstring).
+    """Predict, before any trial, whether ``controller``'s gains converge (docs/readings.md).
 
     Args:
         plant: the plant to be driven (only its type and its spec are used: the law knows
@@ -284,7 +231,7 @@ class NotCheckable(Exception):
 def spectral_radius(
     T: Operator, shape: tuple[int, int], steps: int = 40, seed: int = 0
 ) -> tuple[float, str]:
-    """Rho(T) as the largest |Ritz value| of a ``steps``-step Arnoldi (module docstring)."""
+    """Rho(T) as the largest |Ritz value| of a ``steps``-step Arnoldi (docs/readings.md)."""
     size = shape[0] * shape[1]
     m = min(steps, size)
     V = np.zeros((m + 1, size))

@@ -1,30 +1,7 @@
 """The Q-filter and the forgetting factor of the model-based learning laws (norm-optimal, gradient).
 
-A learning update u_{k+1} = u_k + du is made robust by two classical devices:
-
-- a **Q-filter**: du is low-pass filtered before it is added, so that what the trial model
-  gets wrong at high frequency (where its gain is small and the model error dominates) is
-  not learned and cannot accumulate from trial to trial. Ours is zero-phase: a Butterworth
-  filter (``scipy.signal.butter``) run forward and then backward in time, filtfilt's
-  scheme, whose gain is |H(f)|^2 = 1 / (1 + (f / f_c)^(2 order)) with no phase lag, so a
-  learned torque is not delayed. Unlike ``scipy.signal.filtfilt`` both passes start from
-  rest (no edge padding, no initial conditions fitted to the first sample): the filter is
-  then exactly Q = F^T F with F the causal filter's lower-triangular Toeplitz matrix,
-  symmetric with eigenvalues in [0, 1] -- it never amplifies, and :mod:`replearn.check`
-  can use it as its own adjoint. The price: the first and last ~1 / f_c of the increment
-  are attenuated (learned over more trials there). It filters the increment, not the
-  whole feedforward: the nominal inverse dynamics the law starts from is kept whole, and
-  the filter costs no accuracy on what the model already gets right (a filter on the
-  whole u_k would leave a floor of |1 - |H|^2| times the torque at each frequency).
-- a **forgetting factor** gamma in [0, 1): u_{k+1} = u_k + Q(du) - gamma (u_k - u_1), a pull
-  back towards the first trial's feedforward u_1 (the nominal inverse dynamics) that bounds
-  what noise can build up, at the price of a floor of the order of gamma times the learned
-  correction. 0 (off) by default.
-
-Default cutoff (:func:`default_cutoff`): ten times the PD loop's bandwidth, where the closed
-loop, which rolls off as (w_b / w)^2, has fallen to 1/100 of its static gain, so the trial
-model's inverse there is mostly model error; at most a fifth of the Nyquist frequency
-1 / (2 dt), so that the sampled filter keeps the shape of its analogue design.
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.qfilter).
 """
 
 from __future__ import annotations
@@ -38,14 +15,14 @@ from scipy.signal import butter, lfilter
 from replearn.errors import ReplearnError
 from replearn.options import Options, number
 
-#: the default cutoff is this many times the PD bandwidth (see the module docstring).
+#: the default cutoff is this many times the PD bandwidth (see docs/readings.md).
 CUTOFF_PER_BANDWIDTH = 10.0
 #: and at most this fraction of the Nyquist frequency.
 CUTOFF_PER_NYQUIST = 0.2
 
 
 def default_cutoff(dt: float, bandwidth: float) -> float:
-    """F_c, Hz: 10 bandwidth / (2 pi), at most 0.2 / (2 dt) (module docstring)."""
+    """F_c, Hz: 10 bandwidth / (2 pi), at most 0.2 / (2 dt) (docs/readings.md)."""
     return min(CUTOFF_PER_BANDWIDTH * bandwidth / (2 * math.pi), CUTOFF_PER_NYQUIST / (2 * dt))
 
 
@@ -96,7 +73,7 @@ AUTO_CUTOFF = "10 bandwidth / 2 pi, at most 0.2 Nyquist; on by default with --no
 
 @dataclass(frozen=True)
 class FilterOptions(Options):
-    """The Q-filter and forgetting of a law that learns a feedforward (module docstring).
+    """The Q-filter and forgetting of a law that learns a feedforward (docs/readings.md).
 
     Both off by default, so that the thesis's laws run as printed; ``qfilter=auto`` is the
     loop's cutoff (:func:`default_cutoff`), and :func:`replearn.api.execute` sets it when

@@ -22,7 +22,7 @@ def slotine_li_regressor(
     """Y*(q, q', a_ref, v_ref) with Y* theta = M(q) a_ref + C(q, q') v_ref + g(q), (n, 10 nb).
 
     theta is ``model.parameters`` (Pinocchio's order). Exact, from three joint-torque
-    regressors; see the module docstring.
+    regressors; see docs/readings.md.
     """
     zero = np.zeros_like(v)
     return model.regressor(q, zero, a_ref) + 0.25 * (

@@ -1,39 +1,7 @@
 """The trial model: how a change of the feedforward changes a whole trial's error, to first order.
 
-A trial of a learning law with a current-trial PD is, sample by sample,
-
-    x_{i+1} = F(x_i, u_i),   u_i = ff_i + fb_i,   fb_i = -kp (q_i - q_d,i) - kd (v_i - v_d,i),
-
-with F one step of the integrator (RK4 by default) with u_i held, q, v the link positions
-and velocities read from the state (positions first, :class:`replearn.plants.base.Plant`).
-Linearised around a reference trajectory (x_i, u_i) -- the last trial's, or the desired
-motion's with the model's inverse dynamics --
-
-    dx_{i+1} = A_i dx_i + B_i du_i,   du_i = dff_i - K dx_i,   dx_0 = 0 (the ILC reset),
-
-so the closed loop is dx_{i+1} = (A_i - B_i K) dx_i + B_i dff_i and the output, the link
-position error at samples 1..N, is dy_{i+1} = C dx_{i+1}. The lifted map
-``G: dff (N, dof) -> dy (N, dof)`` is lower block-triangular (N dof)^2; it is never formed:
-:class:`TrialModel` keeps (A_i - B_i K, B_i) per sample and applies G by the forward
-recursion above and G^T by the adjoint (backward) recursion
-
-    lam_N = C^T w_N,  g_i = B_i^T lam_{i+1},  lam_i = (A_i - B_i K)^T lam_{i+1} + C^T w_i,
-
-each O(N n^2) for n states, and O(N n^2) memory (a 7-dof Panda at 1 ms over 2 s: 2000
-matrices 14 x 14, 3 MB; the dense G would be 14000^2, 1.6 GB).
-
-Which model: the controller's NOMINAL robot (``Task.model``; the true plant is unknown to the
-law), made into the same kind of plant as the one driven (:func:`model_plant`): a rigid or a
-flexible-joint robot from what ``Task.plant`` tells of the joints.
-
-How A_i, B_i are found. Rigid and flexible plants: analytically, Pinocchio's
-``computeABADerivatives`` (d q''/dq, d q''/dq', M^-1) for the continuous-time Jacobian and
-the chain rule through the four RK4 stages (or the semi-implicit Euler step): exact to
-rounding, and 4 derivative calls per sample, where finite differences would need 2 (n + dof)
-full steps per sample and lose half the digits. Any other plant (contact, constrained, a
-user's): central finite differences of the whole step ``plant.project(step(x, u))``, checked
-against a step half as long (:func:`step_jacobian`), since those plants have
-non-smooth terms (a contact switches on) that an analytical rule would have to special-case.
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.trial_model).
 """
 
 from __future__ import annotations

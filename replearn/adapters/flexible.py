@@ -55,7 +55,7 @@ class MotorLoopOptions(JointKnowledgeOptions):
 def fast_loop_gains(
     stiffness: np.ndarray, motor_inertia: np.ndarray, dt: float, fast_bandwidth: float | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Default (K_T, K_v) per joint from K (N m/rad), J (kg m^2) and dt (module docstring)."""
+    """Default (K_T, K_v) per joint from K (N m/rad), J (kg m^2) and dt (docs/readings.md)."""
     w = FAST_MODE_DT / dt if fast_bandwidth is None else fast_bandwidth
     kt = np.maximum(0.0, w * w * motor_inertia / stiffness - 1.0)
     wf = np.sqrt(stiffness * (1.0 + kt) / motor_inertia)

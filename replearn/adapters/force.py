@@ -184,7 +184,7 @@ class OverWall(_ForceAdapter):
     def to_plant(
         self, i: int, y: Measurement, fb: np.ndarray, ff: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """u = tau + J_n^T (F_c - Lambda J_n M~^-1 (tau - h~)), F_c of the module docstring."""
+        """u = tau + J_n^T (F_c - Lambda J_n M~^-1 (tau - h~)), F_c of docs/readings.md."""
         model = self.task.model
         Jn = self.normal_row(y.q)
         M = model.mass_matrix(y.q)

@@ -108,7 +108,7 @@ class Arimoto(FeedforwardILC):
         self.phi = per_joint(o.phi, n, "phi") if use_p else np.zeros(n)
         self.Gamma = self._operator(M, self.gamma) if use_d else zero
         self.Phi = self._operator(M, self.phi) if use_p else zero
-        # I - C B (Gamma + dt Phi) with C B = M~^-1 per unit of the D term (module docstring).
+        # I - C B (Gamma + dt Phi) with C B = M~^-1 per unit of the D term (docs/readings.md).
         eye = np.eye(n)
         self.condition = max_norm(eye - np.linalg.solve(M, self.Gamma + dt * self.Phi))
         warn_if_fails(

@@ -96,7 +96,7 @@ class ConstrainedLearning(Controller):
             joints stays below 0.5 / dt.
         bandwidth: w of the defaults, rad/s.
         force_gain: Lambda_2 a_j of the default Lambda_2, in (0, 1): the gain of the
-            one-sample force loop (module docstring); 0.5 is our choice.
+            one-sample force loop (docs/readings.md); 0.5 is our choice.
         learning: the size of the default K_L relative to K_D; 0 learns nothing.
         force_bandwidth: rate of the force loop, rad/s; default 2 w, the rate at which r
             settles on the free joints (our choice).
@@ -233,7 +233,7 @@ class ConstrainedLearning(Controller):
         self._phi = np.zeros(N)
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
-        """(5.29)-(5.37) at sample i; see the module docstring."""
+        """(5.29)-(5.37) at sample i; see docs/readings.md."""
         if y.force is None:
             raise ReplearnError(
                 "controller 'constrained' needs the contact force measured; run it on a "

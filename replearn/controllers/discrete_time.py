@@ -59,7 +59,7 @@ class DiscreteTime(FeedforwardILC):
     options: DiscreteTimeOptions
 
     def reset(self, task: Task) -> None:
-        """Resolve L along q_d and check (2.25) (with the 1/2, see the module docstring)."""
+        """Resolve L along q_d and check (2.25) (with the 1/2, see docs/readings.md)."""
         super().reset(task)
         n, dt = task.model.dof, task.dt
         M = nominal_inertia_along(task)

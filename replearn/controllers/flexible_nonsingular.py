@@ -55,7 +55,7 @@ class SlidingWindow:
 
 
 class Signals(NamedTuple):
-    """The errors of one sample (rad, rad/s, rad/s^2), see the module docstring."""
+    """The errors of one sample (rad, rad/s, rad/s^2), see docs/readings.md."""
 
     r1: np.ndarray
     v1: np.ndarray

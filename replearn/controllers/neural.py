@@ -79,7 +79,7 @@ class NeuralLearning(Controller):
     """u_k = -kp e_k - kd e_k' + N_{k-1}(q_d, q_d', q_d''), N retrained after every trial.
 
     Trial 1 is computed torque (8.8) on the nominal model; N_k is the network after training on
-    trial k's (measured q, q', desired q'') -> u (fig. 8.2). See the module docstring for the
+    trial k's (measured q, q', desired q'') -> u (fig. 8.2). See docs/readings.md for the
     choices that are ours. Options: :class:`NeuralOptions` (the thesis's 6-25-35-2 network
     on a two-link arm by default; the first training uses the trainer's default alpha 1).
     """

@@ -123,7 +123,7 @@ class NeuralFlexibleOptions(NeuralOptions, JointKnowledgeOptions):
 class NeuralFlexible(NeuralLearning):
     """u_k = N_{k-1}(q_d, q_d', q2_d', q_d'') - kp e - kd e' + Kv (q1' - q2') (fig. 10.1).
 
-    Trial 1 is the teacher (10.2)-(10.3). See the module docstring for our choices.
+    Trial 1 is the teacher (10.2)-(10.3). See docs/readings.md for our choices.
     Options: :class:`NeuralFlexibleOptions`.
     """
 

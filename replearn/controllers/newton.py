@@ -66,7 +66,7 @@ def velocity_markov_tail(
 
 
 class Newton(FeedforwardILC):
-    """Newton's learning update (2.30) on the nominal model; see the module docstring.
+    """Newton's learning update (2.30) on the nominal model; see docs/readings.md.
 
     Options: :class:`NewtonOptions`.
     """
@@ -105,7 +105,7 @@ class Newton(FeedforwardILC):
             )
 
     def correction(self, trial: Trial) -> np.ndarray:
-        """Newton's step from trial i, per sample (see the module docstring)."""
+        """Newton's step from trial i, per sample (see docs/readings.md)."""
         model, tr = self.task.model, trial.desired
         dt, N = tr.dt, tr.steps
         q, v = trial.q_measured, trial.v_measured

@@ -1,85 +1,7 @@
 """Norm-optimal ILC (Amann, Owens and Rogers) on the trial model of any robot.
 
-Each trial the feedforward u_{k+1} minimises
-
-    J(u_{k+1}) = ||e_{k+1}||_Q^2 + ||u_{k+1} - u_k||_S^2 + ||u_{k+1}||_R^2,
-    e_{k+1} = e_k + G_k (u_{k+1} - u_k),
-
-with e the link position error at samples 1..N and G_k the trial model
-(:mod:`replearn.trial_model`) of the law's nominal model closed with its own current-trial
-PD, re-linearised along the last trial (the measured states and the commands the robot got).
-The minimiser solves the normal equations (G^T Q G + S + R) du = -(G^T Q e_k + R u_k); we
-solve them exactly by the classical Riccati recursion of the equivalent time-varying LQ
-problem (:func:`riccati_step`: O(N n^3), no (N n)^2 matrix), or by conjugate gradients on
-the normal equations with G and G^T applied by recursions (:func:`cg_step`, ``solver=cg``,
-a cross-check).
-
-Weights, chosen relative to the model so that no robot needs tuning (our choice):
-
-- Q = diag(q), 1/rad^2 per joint, 1 by default: every joint's error counts alike;
-- S = s sigma^2 diag(kp)^-2 and R = r sigma^2 diag(kp)^-2, with sigma = ||G_1 diag(kp)||,
-  the largest gain of the model's loop from a torque measured in units of the PD's
-  stiffness (about 1 for any robot, the static gain of the PD loop). Measured this way a
-  torque change is the "radians of error it would hold against the PD", so s and r are
-  dimensionless and mean the same on a 1 kg and a 100 kg arm. At a singular value
-  sigma_j of the scaled loop the nominal per-trial contraction is s / (s + (sigma_j /
-  sigma)^2): s = 1e-5 (the default) learns, in one trial, all but 1e-5 of what the loop
-  passes at full gain and half of what it passes at 0.3 % of it. Smaller s learns faster
-  and leans harder on the model: the directions the model barely passes are learned too,
-  and there the true robot may answer otherwise. Measured on the true robots (20 % model
-  error, default motion, 2 s), s = 1e-5 falls every trial for 10 trials on the two-link,
-  Panda, UR5, xArm7 and Kinova, and its floor (trial 10) is about a quarter of s = 1e-4's
-  (Panda 1.8e-7 against 7.7e-7 rad, UR5 1.8e-7 / 7.4e-7, xArm7 1.8e-6 / 7.6e-6, Kinova
-  9.3e-7 / 4.0e-6); 1e-6 lowers trials 4-5 further but was not checked as long. The first
-  trials do not depend on s below 1e-4: there the per-trial contraction is the model's
-  error in G (the secant of the true robot's G predicts the measured trial 2 / trial 1 to
-  1 %; the nominal G predicts 0.1-0.6 %). It is largest where gravity's stiffness dg/dq is
-  as large as the PD's kp (xArm7, Kinova: kp^-1/2 dg/dq kp^-1/2 up to 1.08 and 0.86, 0.2-0.33
-  on the others), so that the loop's static gain, (kp + dg/dq)^-1, carries the model's error
-  many times over: trial 2 / trial 1 (norms) 0.024 Panda, 0.027 UR5, 0.095 xArm7, 0.43
-  Kinova. r = 0 by default: an R > 0 leaves a floor (it pulls the command towards zero,
-  gravity torque included).
-
-Sensor noise (``--noise``): the measured error carries the noise, and at s = 1e-5 the step
-learns it in full each trial, so the learned torque carries the last trials' noise; with
-noise on, :func:`replearn.api.build` sets s = 1 (and the Q-filter at the loop's cutoff)
-unless the user gave them: a direction the loop passes at full gain is then learned half
-per trial, which averages the noise over the last few trials. Panda, ``--noise``, 30
-trials of 1 s, Q-filter on, mean RMS of the last 10 trials against the floor (computed
-torque on the true model, 6.70e-3 over its 30 trials, tests/test_noise_floor.py): s = 1e-4:
-1.49x, 1e-3: 1.22x, 1e-2: 0.98x, 1e-1: 0.68x, 1: 0.51x (below the floor from trial 2 on);
-a forgetting factor instead (0.3 at s = 1e-4) barely helps: 1.44x.
-
-Q-filter (:mod:`replearn.qfilter`): off by default here (``qfilter=0``; ``qfilter=auto`` is
-the model's cutoff): S already keeps the update out of what the model barely passes, and the
-filter's attenuation of the trial's first and last 1 / f_c costs accuracy (Panda, 20 % model
-error, trial 3: 1.8e-3 of trial 1's RMS error with the filter at its 16 Hz, 5.6e-4 without).
-
-Feedback: a PD of bandwidth 10 rad/s scaled by the inertia (:func:`replearn.controllers.pd.
-pd_gains`' defaults; on flexible joints the PD on the links plus spring damping, see
-:class:`replearn.trial_model.Loop`). u_1 is the nominal inverse dynamics along q_d.
-
-Effort limits (``limits=true``): the update becomes the bound-constrained QP
-
-    min J  subject to  -effort <= ff_k + du + fb_k - K dx(du) <= effort   (every sample),
-
-on the TOTAL command: feedforward plus the feedback the linear model predicts (fb_k the
-last trial's feedback, -K dx its predicted change). Solved by :func:`limited_step`, an
-interior point (Mehrotra's predictor-corrector) in the variable v = du - K dx, the
-predicted change of the command: the box is on v itself, the model runs open loop in v
-(dx_{i+1} = (A_i + B_i K) dx_i + B_i v_i, du = v + K dx), and every Newton step is the LQ
-problem with the barrier's Hessian added on v -- the Riccati recursion of :class:`Riccati`
-with the cross terms of ||v + K dx||_W^2 (:class:`CommandLQ`), O(N ns^3). Why an interior
-point: its iteration count does not depend on the conditioning, which here is poor
-(J's Hessian spans s (1e-5 by default) to the static gain of the loop, and the bound-active part of
-v sees all of it); it converged in 10-17 iterations on every step we tried (the
-two-link of ch. 4 at 90 % of the torque its motion needs, 2000 samples: 12 iterations,
-1 s), and agrees with OSQP where OSQP converges (a 0.3 s motion: J within 4e-7). An ADMM
-with the same Riccati du-step, tried first, had not reached a 1e-3 residual after 400
-iterations on the 2 s trial, and OSQP (``qp=osqp``, kept as a cross-check) stops at its
-iteration limit there, after which the unconstrained step clipped to the box is used.
-Because the true feedback differs from the predicted, the law also clips its feedforward
-at run time so that fb + ff stays within the limits: it never commands outside them.
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.norm_optimal).
 """
 
 from __future__ import annotations
@@ -128,7 +50,7 @@ class ModelILCOptions(PDOptions):
 
 @dataclass(frozen=True)
 class NormOptimalOptions(ModelILCOptions):
-    """Norm-optimal ILC: weights relative to the model (module docstring)."""
+    """Norm-optimal ILC: weights relative to the model (docs/readings.md)."""
 
     owner = "controller 'norm-optimal'"
     #: with sensor noise (api.build): the Q-filter at the loop's cutoff and s = 1 (docstring)
@@ -181,7 +103,7 @@ class ModelILC(Controller):
         self.u_first = self.u.copy()
         self.model_1: TrialModel = trial_model(self.loop, task.trajectory)
         kp = self.kp
-        # sigma = ||G diag(kp)||_Q: the scale of the weights (module docstring).
+        # sigma = ||G diag(kp)||_Q: the scale of the weights (docs/readings.md).
         sq = np.sqrt(self.Q)
         self.sigma = power_norm(
             lambda v: sq * self.model_1.apply(v * kp),

@@ -1,40 +1,7 @@
 """Sadegh's nonlinear repetitive law with a projected periodic feedforward (2.31)-(2.40).
 
-    u(t) = w_hat(t) - K_d r - K_p e - sigma r ||e||^2                 (2.36)-(2.37)
-    r = e' + lambda e,  e = q - q_d
-    w_hat*(t) = w_hat(t - T) - K_L r(t),  w_hat(t) = pi[w_hat*(t)]     (2.38)
-    pi: keep w_hat*_j if lower_j(t) - delta_j <= w_hat*_j <= upper_j(t) + delta_j,
-        else lower_j(t) (below) or upper_j(t) (above)                                 (2.39)
-
-w_hat estimates w_r(t) = M(q_d) q_d'' + C(q_d, q_d') q_d' + g(q_d) (2.32)-(2.33), the torque
-of the desired motion; it is learned per sample, t - T being the same sample of the last
-trial. The update uses the current r(t), so the learned part acts within the trial too.
-
-Our choices (the thesis only says the bounds are "known" and delta "small"):
-
-- Bounds (2.34): w~_r(t) of the nominal model (RNEA along q_d) plus or minus
-  ``margin`` * max_t |w~_rj| per joint, margin = 0.5. The true w_r differs from w~_r by the
-  model error times the torque of each body, which can be large where w~_rj(t) itself is
-  small (bodies' torques cancel), hence a margin on the joint's largest torque rather than on
-  w~_rj(t); 0.5 covers a 20 % model error with room for a payload change.
-- delta_j = 0.1 * margin * max_t |w~_rj|; the jump back from outside the band is as printed.
-- w_hat for the first trial: w~_r(t) (``start='model'``) or 0 (``start='zero'``, projected).
-- Convergence (2.40) asks for K_d, K_p, sigma "sufficiently large", which cannot be checked.
-  What can: the sampled loop of the feedback, -(K_d + K_L)(e' + lambda e) - K_p e held over
-  each step, must be stable on the nominal inertia along q_d (an upper bound on the gains
-  for the sample time); :meth:`Sadegh.reset` warns when its spectral radius is >= 1.
-- Gains from the inertia each joint sees, I_j = mean_t diag M~(q_d(t)), and a bandwidth
-  w = 10 rad/s: lambda = w / 2, K_d = w I, K_L = w I, K_p = w^2 I / 2, sigma = K_d
-  (N m s/rad per rad^2: the damping doubles at an error of 1 rad). Within the first trial
-  this is a critically damped PD of bandwidth about w.
-- No automatic raise of w where the default learns slowly (the xArm7: trial 10 at 0.119 of
-  trial 1 at w = 10, 0.063 at w = 15): the sampled-loop rule the other laws use
-  (:data:`replearn.gains.SAMPLED_GAIN_MARGIN`, gains 1.5x and still stable) allows w = 15
-  on the ch. 2 arms (two_link_ch8, Panda, UR5: radius 0.99 up to w = 30), which would move
-  the ch. 2 figures, and forbids it on the xArm7 (radius 1.20 at w = 15 with the margin;
-  1.5x only at w = 10; 1.2x up to w = 15), the one arm that would need it; a predicted
-  per-trial contraction would need a trial-model operator for a law that learns within
-  the trial, which :mod:`replearn.check` does not give. ``--gain bandwidth=15`` there.
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.controllers.sadegh).
 """
 
 from __future__ import annotations
@@ -102,7 +69,7 @@ def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.n
 
 
 class Sadegh(Controller):
-    """Nonlinear repetitive control with projection (2.36)-(2.39); see the module docstring.
+    """Nonlinear repetitive control with projection (2.36)-(2.39); see docs/readings.md.
 
     Options: :class:`SadeghOptions`.
     """
