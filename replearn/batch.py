@@ -18,7 +18,7 @@ from replearn.errors import ReplearnError
 from replearn.history import History
 from replearn.loading import load_robot
 from replearn.robot import Robot
-from replearn.simulate import DivergenceError, TrialSettings, _diverged
+from replearn.simulate import DivergenceError, TrialSettings, _diverged, clipped_steps
 from replearn.trial import Trial
 
 #: the laws whose command is vectorised here: PD feedback plus a per-sample feedforward.
@@ -342,9 +342,7 @@ def _batched_trial(
             out.append(None)
             continue
         fb_all, ff_all = FB[b], FF[b]
-        saturated = 0
-        if effort is not None:
-            saturated = int(np.count_nonzero((np.abs(fb_all + ff_all) > effort[b]).any(axis=1)))
+        saturated = 0 if effort is None else clipped_steps(fb_all + ff_all, effort[b])
         q_all, v_all = Q[b], V[b]
         trial = Trial(
             index=index,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.simulate import clipped_steps
 
 
 def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
@@ -145,7 +146,7 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
             y = y._replace(force=force[i].copy())
         fb[i], ff[i] = law.command(i, y)
     effort = robot.limits.effort
-    saturated = int(np.count_nonzero((np.abs(fb + ff) > effort).any(axis=1)))
+    saturated = clipped_steps(fb + ff, effort)
     trial = Trial(
         index=index,
         desired=tr,

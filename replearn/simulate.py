@@ -142,9 +142,7 @@ def run_trial(
         # x.x < limit^2 implies max|x| < limit (and is False for NaN): a cheap first test.
         if not x.dot(x) < limit2 and not np.abs(x).max() < limit:
             _diverged(plant, x, index, trajectory.t[i + 1])
-    saturated = 0
-    if effort is not None:
-        saturated = int(np.count_nonzero((np.abs(fb_all + ff_all) > effort).any(axis=1)))
+    saturated = 0 if effort is None else clipped_steps(fb_all + ff_all, effort)
     trial = Trial(
         index=index,
         desired=trajectory,
@@ -163,6 +161,11 @@ def run_trial(
     )
     trial.extras.update(controller.record())
     return trial
+
+
+def clipped_steps(command: np.ndarray, effort: np.ndarray) -> int:
+    """Steps of a (N, dof) command in which some joint asks more than its effort limit."""
+    return int(np.count_nonzero((np.abs(command) > effort).any(axis=1)))
 
 
 def _diverged(plant: Plant, x: np.ndarray, index: int, t: float) -> None:
