@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib
 import inspect
 import pkgutil
@@ -44,6 +45,12 @@ def register(cls: C) -> C:
 
 def controller_classes() -> dict[str, type[Controller]]:
     """Name -> class for every concrete controller: this package's and registered ones."""
+    return dict(sorted({**_package_classes(), **_REGISTERED}.items()))
+
+
+@functools.cache
+def _package_classes() -> dict[str, type[Controller]]:
+    """The laws of replearn/controllers/, found by importing its modules (once a process)."""
     found: dict[str, type[Controller]] = {}
     for info in pkgutil.iter_modules([str(Path(__file__).parent)]):
         if info.name in _SKIP or info.name.startswith("_"):
@@ -58,8 +65,7 @@ def controller_classes() -> dict[str, type[Controller]]:
                 and getattr(obj, "name", None)
             ):
                 found[obj.name] = obj
-    found.update(_REGISTERED)
-    return dict(sorted(found.items()))
+    return found
 
 
 def controller_class(name: str, plant: Plant | type[Plant] | None = None) -> type[Controller]:
