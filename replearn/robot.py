@@ -282,6 +282,25 @@ class Robot:
             )
         return self.copy_with(model, name or self.name)
 
+    def with_parameters(self, theta: np.ndarray, name: str | None = None) -> Robot:
+        """A copy whose bodies have the inertial parameters ``theta`` (:attr:`parameters`'s layout).
+
+        Not checked for physical consistency: a fitted vector may leave a body with a
+        negative mass or moment, which Pinocchio's algorithms still take (as long as M is
+        positive definite along the motion).
+        """
+        theta = np.asarray(theta, float)
+        bodies = self.model.njoints - 1
+        if theta.shape != (10 * bodies,):
+            raise ReplearnError(
+                f"{self.name}: need 10 inertial parameters per body ({10 * bodies}); got "
+                f"{theta.shape}."
+            )
+        model = pin.Model(self.model)
+        for j in range(1, bodies + 1):
+            model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[10 * (j - 1) : 10 * j])
+        return self.copy_with(model, name or f"{self.name} (fitted)")
+
     def nominal(self, model_error: float = 0.0, payload: float = 0.0) -> Robot:
         """The model a controller believes in: masses and inertias off by up to ``model_error``.
 

@@ -59,19 +59,17 @@ def test_norm_optimal_panda_reaches_a_thousandth_by_trial_3(panda):
     assert rms[2] <= 1e-3 * rms[0]  # the issue's target
 
 
-# Trial 3 / trial 1 and trial 5 / trial 1 of the RMS error, measured at the default s (1e-5),
-# 20 % model error, the default motion (2 s), 5 trials: Panda 5.6e-4, 6.6e-5; UR5 2.0e-3,
-# 5.7e-5; xArm7 5.6e-3, 1.4e-4; Kinova 8.1e-2, 4.2e-3. The issue's bar (1e-3 by trial 3) is
-# met on the Panda only (by trial 4 on the UR5 and the xArm7, by trial 6 on the Kinova: 8.9e-4);
-# on the others the first trials are bound by the model's error in G (the nominal G predicts
-# trial 2 / trial 1 = 0.1-0.6 %, the true robot's secant the measured 2.7 %, 9.5 %, 43 %),
-# largest where gravity's stiffness is as large as kp (the module docstring). Bounds: the
-# measured ratio with about 25 % headroom.
+# Trial 3 / trial 1 and trial 5 / trial 1 of the RMS error at the defaults (s = 1e-5, the
+# model fitted to each trial, two Gauss-Newton steps on it), 20 % model error, the default
+# motion (2 s), 5 trials, measured: Panda 1.1e-4, 6.2e-5; UR5 9.6e-5, 5.6e-5; xArm7 2.5e-4,
+# 1.4e-4; Kinova 1.2e-4, 6.6e-5. The third-trial bound is the issue's (1e-3); the fifth-trial
+# one the measured with headroom. On the nominal G alone (identify=false, model_steps=1)
+# trial 3 was 5.6e-4, 2.0e-3, 5.6e-3, 8.1e-2.
 FOUR_ROBOTS = {
     "panda": (1e-3, 1e-4),
-    "ur5": (2.5e-3, 1e-4),
-    "xarm7": (7e-3, 2e-4),
-    "kinova": (0.1, 5e-3),
+    "ur5": (1e-3, 1e-4),
+    "xarm7": (1e-3, 2e-4),
+    "kinova": (1e-3, 1e-4),
 }
 
 
@@ -302,3 +300,24 @@ def test_limits_never_command_outside_the_effort_limits_and_reach_the_best(two_l
     print("pd-feedforward: RMS", _rms(pdff), "steps clipped", clipped)
     assert min(clipped) > 0.25 * tr.steps
     assert np.all(_rms(pdff) > rms[-1])
+
+
+def test_gauss_newton_steps_on_the_model_take_the_first_step_s_nonlinearity_out():
+    """Kinova, 1 s: trial 2 with one linear step and with two steps on the fitted model.
+
+    From trial 3 on the model's own prediction of the next trial (e_k + y(u + du) - y(u))
+    is what the robot does, to 1 %.
+    """
+    robot = load_robot("kinova")
+    tr = default_motion(robot, duration=1.0)
+    out = {}
+    for steps in (1, 2):
+        law = NormOptimal(model_steps=steps)
+        h = learn(RigidPlant(robot), law, tr, robot.nominal(0.2), trials=4)
+        out[steps] = h
+    rms = {k: np.array([t.metrics()["rms_error"] for t in h.trials]) for k, h in out.items()}
+    print("Kinova RMS, one step:", rms[1], "two:", rms[2])
+    assert rms[2][1] < 0.1 * rms[1][1]
+    for t in out[2].trials[2:]:
+        measured = np.sqrt(np.mean(t.measured_error[1:] ** 2))
+        assert abs(t.extras["predicted_rms_next"] - measured) <= 0.01 * measured

@@ -6,6 +6,7 @@ Readings, our choices and what was measured: ``docs/readings.md``
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -16,13 +17,23 @@ import scipy.sparse as sp
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.identify import Fit, fit_parameters
 from replearn.options import Gain, integer, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
 from replearn.qfilter import QFilter, default_cutoff, forget
 from replearn.trial import Trial
-from replearn.trial_model import Loop, TrialModel, closed_loop, power_norm, trial_model
+from replearn.trial_model import (
+    Loop,
+    TrialModel,
+    closed_loop,
+    linearise,
+    model_plant,
+    power_norm,
+    simulate_reference,
+    trial_model,
+)
 
 
 @dataclass(frozen=True)
@@ -30,6 +41,8 @@ class ModelILCOptions(PDOptions):
     """What the model-based laws share: the PD, the error weight, filter, forgetting, limits."""
 
     owner = "controller 'norm-optimal'"
+    #: with sensor noise (api.build): the Q-filter at the loop's cutoff, no fit to noisy rates
+    noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "identify": False}
 
     q: Gain = joints(1.0, unit="1/rad^2", help="weight of each joint's position error (Q)")
     qfilter: float | None = number(
@@ -43,6 +56,11 @@ class ModelILCOptions(PDOptions):
         0.0, help="gamma: pull towards u_1 each trial, u += -gamma (u - u_1)", low=0.0, high=1.0
     )
     relinearise: bool = switch(True, help="re-linearise the trial model along each last trial")
+    identify: bool = switch(
+        True,
+        help="with relinearise: fit the model's inertial parameters to each last trial "
+        "(regressor least squares) and linearise the fitted model; off with --noise",
+    )
     limits: bool = switch(
         False, help="keep the total command within the URDF's effort limits (a QP)"
     )
@@ -54,7 +72,7 @@ class NormOptimalOptions(ModelILCOptions):
 
     owner = "controller 'norm-optimal'"
     #: with sensor noise (api.build): the Q-filter at the loop's cutoff and s = 1 (docstring)
-    noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "s": 1.0}
+    noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "s": 1.0, "identify": False}
 
     qfilter: float | None = number(
         0.0,
@@ -71,6 +89,12 @@ class NormOptimalOptions(ModelILCOptions):
     )
     r: float = number(0.0, help="weight of u itself, relative like s (R); leaves a floor", low=0)
     solver: str = word("riccati", ("riccati", "cg"), help="exact Riccati recursion, or CG")
+    model_steps: int = integer(
+        2,
+        help="Gauss-Newton steps per update on the model's own trials (riccati, no limits); "
+        "1: the linear step",
+        low=1,
+    )
     qp: str = word(
         "interior",
         ("interior", "osqp"),
@@ -117,6 +141,9 @@ class ModelILC(Controller):
         if o.limits and self.effort is None:
             raise ReplearnError(f"{self.name}: limits=true but the URDF gives no effort limits.")
         self._extras: dict[str, Any] = {}
+        self.fit: Fit | None = None
+        self._fit_refused = False  # said once per run
+        self._prediction: np.ndarray | None = None
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """The loop's feedback and the learned feedforward (clipped so the sum is in limits)."""
@@ -127,26 +154,55 @@ class ModelILC(Controller):
         return fb, ff
 
     def trial_model_of(self, trial: Trial) -> TrialModel:
-        """G along the finished trial (or along q_d when relinearise is off)."""
-        if self.options.relinearise:
-            return trial_model(self.loop, self.task.trajectory, along=trial)
-        return self.model_1
+        """G along the finished trial (or along q_d when relinearise is off).
+
+        With ``identify``, G is that of the model fitted to the trial
+        (:func:`replearn.identify.fit_parameters`) where the fit explains its torques, else
+        of the nominal model.
+        """
+        if not self.options.relinearise:
+            return self.model_1
+        loop = self.loop_k = self.loop
+        if self.options.identify:
+            self.fit = fit_parameters(self.task.model, trial, self.task.plant)
+            if self.fit.used:
+                loop = dataclasses.replace(loop, plant=model_plant(self.fit.robot, self.task.plant))
+                self.loop_k = loop
+            elif not self._fit_refused:
+                self._fit_refused = True
+                warnings.warn(
+                    f"{self.name}: the model fitted to trial {trial.index} is not used "
+                    f"({self.fit.why}); the update linearises the nominal model "
+                    "(--gain identify=false skips the fit).",
+                    ReplearnWarning,
+                    stacklevel=3,
+                )
+        return trial_model(loop, self.task.trajectory, along=trial)
 
     def learn(self, trial: Trial) -> None:
         """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied."""
         G = self.trial_model_of(trial)
         e = trial.measured_error[1:]
         u_k = trial.u_feedforward
+        self._prediction = None
         du = self.step(G, e, u_k, trial)
+        exact = self.qfilter is None and self.options.forgetting == 0
         if self.qfilter is not None:
             du = self.qfilter(du)
         du = du + forget(u_k, self.u_first, self.options.forgetting)
         self.u = u_k + du
-        predicted = e + G.apply(du)
+        # the model's own prediction where a step refined it (and nothing changed it since)
+        predicted = self._prediction if exact and self._prediction is not None else e + G.apply(du)
         self._extras = {
             "predicted_rms_next": float(np.sqrt(np.mean(predicted**2))),
             "rms_this": float(np.sqrt(np.mean(e**2))),
         }
+        if self.fit is not None:
+            self._extras["model_fit"] = {
+                "used": self.fit.used,
+                "residual": self.fit.residual,
+                "nominal_residual": self.fit.start_residual,
+            }
         qp = getattr(self, "_qp", None)
         if qp is not None:
             # the step that made the next trial: iterations, duality gap, commands at a bound
@@ -229,7 +285,35 @@ class NormOptimal(ModelILC):
         if self.options.solver == "cg":
             du, self._cg = cg_step(G, e, u, self.Q, self.W, self.R, self.options.cg_iterations)
             return du
-        return riccati_step(G, e, u, self.Q, self.W, self.R)
+        du = riccati_step(G, e, u, self.Q, self.W, self.R)
+        if self.options.model_steps > 1:
+            du = self.refine(du, e, u)
+        return du
+
+    def refine(self, du: np.ndarray, e: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Gauss-Newton on J with the model's own trials in place of e_k + G du.
+
+        e_{k+1}(du) = e_k + y(u + du) - y(u), y the model's closed-loop trial (the fitted
+        model where the fit is used); each step re-linearises along y(u + du) and adds the
+        minimiser of J's quadratic model there (r = S du + R (u + du)).
+        """
+        loop, tr = self.loop_k, self.task.trajectory
+        n = self.task.model.dof
+
+        def positions(ff: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            X, U = simulate_reference(loop.plant, tr, ff, loop.K, loop.x_ref)
+            return X, U, X[1:, :n]
+
+        _, _, y_k = positions(u)
+        for _ in range(self.options.model_steps - 1):
+            X, U, y = positions(u + du)
+            G = linearise(loop.plant, X, U, loop.K, tr.dt)
+            e_next = e + y - y_k
+            r = self.S * du + self.R * (u + du)
+            step = Riccati(G, self.Q, self.W).solve(e_next, r)
+            du = du + step
+            self._prediction = e_next + G.apply(step)
+        return du
 
     def learning_operator(self, G: TrialModel):
         """T = I - H^-1 (G^T Q G + R), H = G^T Q G + S + R (then filter and forgetting)."""

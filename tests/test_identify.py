@@ -1,0 +1,140 @@
+"""The model fitted to a trial (replearn.identify) and norm-optimal's use of it."""
+
+import numpy as np
+import pytest
+
+from replearn import learn, load_robot
+from replearn.controllers.base import Task
+from replearn.controllers.norm_optimal import NormOptimal
+from replearn.controllers.pd import PD
+from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.identify import FIT_TOLERANCE, fit_parameters
+from replearn.plants import RigidPlant
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
+from replearn.plants.friction import FrictionPlant
+from replearn.simulate import run_trial
+from replearn.trajectory import default_motion
+
+
+def _relative(a, b):
+    return float(np.linalg.norm(a - b) / np.linalg.norm(b))
+
+
+def _dynamics_error(model, true, trial):
+    """Largest relative error of M and of g over five samples of the trial."""
+    worst_M = worst_g = 0.0
+    zero = np.zeros(true.dof)
+    for i in np.linspace(0, trial.q.shape[0] - 1, 5).astype(int):
+        q = trial.q[i]
+        worst_M = max(worst_M, _relative(model.mass_matrix(q), true.mass_matrix(q)))
+        g_true = true.nonlinear_effects(q, zero)
+        worst_g = max(worst_g, _relative(model.nonlinear_effects(q, zero), g_true))
+    return worst_M, worst_g
+
+
+def _pd_trial(plant, model, tr):
+    law = PD()
+    law.reset(Task(tr, model))
+    return run_trial(plant, law, tr)
+
+
+def test_with_parameters_gives_back_the_same_dynamics(panda):
+    copy = panda.with_parameters(panda.parameters)
+    q, v, a = np.full(7, 0.3), np.full(7, -0.2), np.full(7, 0.5)
+    assert np.allclose(copy.inverse_dynamics(q, v, a), panda.inverse_dynamics(q, v, a), atol=1e-12)
+    with pytest.raises(ReplearnError, match="10 inertial parameters per body"):
+        panda.with_parameters(np.ones(3))
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova"])
+def test_one_trial_gives_the_true_dynamics_back(name):
+    true = load_robot(name)
+    nominal = true.nominal(0.2)
+    tr = default_motion(true, duration=1.0)
+    trial = _pd_trial(RigidPlant(true), nominal, tr)
+    fit = fit_parameters(nominal, trial)
+    M_fit, g_fit = _dynamics_error(fit.robot, true, trial)
+    M_nom, g_nom = _dynamics_error(nominal, true, trial)
+    print(
+        f"{name}: residual {fit.residual:.1e} (nominal {fit.start_residual:.1e}); M off by "
+        f"{M_fit:.1e} (nominal {M_nom:.1e}), g by {g_fit:.1e} (nominal {g_nom:.1e})"
+    )
+    assert fit.used and fit.why == ""
+    assert fit.residual < 1e-6 < fit.start_residual
+    assert M_fit < 1e-3 * M_nom
+    assert g_fit < 3e-2 * g_nom
+
+
+def test_flexible_joints_are_fitted_from_the_spring_torque(panda):
+    nominal = panda.nominal(0.2)
+    joints = FlexibleJoints(np.full(7, 1e4), np.full(7, 0.1), np.zeros(7))
+    plant = FlexiblePlant(panda, joints.stiffness, joints.motor_inertia, joints.damping)
+    tr = default_motion(panda, duration=1.0)
+    law = NormOptimal()
+    law.reset(Task(tr, nominal, joints))
+    trial = run_trial(plant, law, tr)
+    fit = fit_parameters(nominal, trial, joints)
+    M_fit, _ = _dynamics_error(fit.robot, panda, trial)
+    M_nom, _ = _dynamics_error(nominal, panda, trial)
+    print(
+        f"flexible Panda: residual {fit.residual:.1e}; M off by {M_fit:.1e} (nominal {M_nom:.1e})"
+    )
+    assert fit.used
+    assert M_fit < 0.1 * M_nom  # measured 0.054: the spring torque moves within a sample
+    with pytest.raises(ReplearnError, match="motor positions"):
+        fit_parameters(nominal, _pd_trial(RigidPlant(panda), nominal, tr), joints)
+
+
+def test_torques_a_rigid_model_cannot_explain_leave_the_nominal_model():
+    robot = load_robot("two_link_ch4")
+    nominal = robot.nominal(0.2)
+    tr = default_motion(robot, duration=1.0)
+    plant = FrictionPlant(robot, damping=np.zeros(2), friction=np.full(2, 2.0))
+    trial = _pd_trial(plant, nominal, tr)
+    fit = fit_parameters(nominal, trial)
+    print(f"Coulomb friction 2 N m: residual {fit.residual:.1e}; {fit.why}")
+    assert not fit.used and fit.robot is nominal
+    assert fit.residual > FIT_TOLERANCE
+    assert "explains the trial's torques" in fit.why
+
+
+@pytest.mark.parametrize("name", ["two_link_ch4", "kinova"])
+def test_norm_optimal_learns_faster_on_the_fitted_model(name):
+    """Trial 2 / trial 1 with and without the fit; the fit is used from trial 1 on."""
+    robot = load_robot(name)
+    tr = default_motion(robot, duration=1.0)
+    out = {}
+    for identify in (True, False):
+        h = learn(
+            RigidPlant(robot), NormOptimal(identify=identify), tr, robot.nominal(0.2), trials=3
+        )
+        rms = np.array([t.metrics()["rms_error"] for t in h.trials])
+        out[identify] = rms
+        fits = [t.extras.get("model_fit") for t in h.trials[1:]]
+        assert all((f is not None and f["used"]) if identify else f is None for f in fits)
+    print(f"{name}: RMS with the fit {out[True]}, without {out[False]}")
+    assert out[True][2] < 0.5 * out[False][2]
+    assert np.all(np.diff(out[True]) < 0)
+
+
+def test_the_fit_is_off_with_sensor_noise_unless_asked():
+    """Accelerations by differences of noisy rates would bias the fit (api.noise_defaults)."""
+    from replearn.api import build, config_of
+
+    assert build(config_of("two_link_ch4", controller="norm-optimal")).law.options.identify
+    noisy = build(config_of("two_link_ch4", controller="norm-optimal", noise=True)).law
+    assert noisy.options.identify is False
+    asked = config_of(
+        "two_link_ch4", controller="norm-optimal", noise=True, gains={"identify": True}
+    )
+    assert build(asked).law.options.identify is True
+
+
+def test_a_fit_that_is_not_used_is_said_once():
+    robot = load_robot("two_link_ch4")
+    plant = FrictionPlant(robot, damping=np.zeros(2), friction=np.full(2, 2.0))
+    tr = default_motion(robot, duration=0.5)
+    with pytest.warns(ReplearnWarning, match="fitted to trial 1 is not used") as said:
+        h = learn(plant, NormOptimal(), tr, robot.nominal(0.2), trials=3)
+    assert sum("fitted to trial" in str(w.message) for w in said) == 1
+    assert [t.extras["model_fit"]["used"] for t in h.trials[1:]] == [False, False]
