@@ -89,17 +89,71 @@ def test_high_gain_converges_on_the_xarm7_with_default_gains():
     assert rms[9] <= 0.1 * rms[0]
 
 
-# --- sadegh on the xArm7: its wrist learns slowly at the default 10 rad/s ---------------
+# --- sadegh: the default bandwidth is raised where gravity stiffens a joint ---------------
+
+
+def test_sadegh_slow_contraction_of_the_default_gains():
+    from replearn.controllers.sadegh import CONTRACTION, slow_contraction
+
+    w, inertia = 10.0, np.array([2.0, 0.01])
+    kd = kl = w * inertia
+    kp, lam = 0.5 * w**2 * inertia, np.full(2, 0.5 * w)
+    # without gravity 2/3 a trial; with gravity as stiff as K_p, 3/4 (the default's bound)
+    assert np.allclose(slow_contraction(kd, kp, kl, lam, np.zeros(2)), 2.0 / 3.0)
+    assert np.allclose(slow_contraction(kd, kp, kl, lam, kp), CONTRACTION)
+    assert np.all(slow_contraction(kd, kp, kl, lam, 2 * kp) > CONTRACTION)
+    assert np.all(slow_contraction(kd, kp, kl, lam, -kp) < 2.0 / 3.0)
+
+
+def _sadegh_contraction(law, task):
+    from replearn.controllers.sadegh import slow_contraction
+    from replearn.gains import gravity_stiffness_along
+
+    k_g = gravity_stiffness_along(task.model, task.trajectory.q)
+    return slow_contraction(law.kd, law.kp, law.kl, law.lam, k_g)
+
+
+@pytest.mark.parametrize("robot", ["xarm7", "panda", "ur5", "kinova", "two_link_ch8"])
+def test_sadegh_raises_its_bandwidth_only_where_gravity_stiffens_a_joint_more_than_kp(robot):
+    from replearn.api import build, config_of
+    from replearn.controllers.base import Task
+    from replearn.controllers.sadegh import BASE_BANDWIDTH, CONTRACTION
+
+    b = build(config_of(robot, controller="sadegh", model_error=0.2))
+    task = Task(b.reference, b.nominal, None)
+    law = b.law
+    law.reset(task)
+    at_base = make_sadegh(bandwidth=BASE_BANDWIDTH)
+    at_base.reset(task)
+    before = _sadegh_contraction(at_base, task)
+    if np.max(before) <= CONTRACTION:  # the ch. 2 arms and the Kinova: the gains of before
+        assert law.bandwidth_used == BASE_BANDWIDTH
+        assert np.array_equal(law.kd, at_base.kd) and np.array_equal(law.kp, at_base.kp)
+    else:  # the xArm7's wrist joint 6
+        assert law.bandwidth_used > BASE_BANDWIDTH
+        assert np.max(_sadegh_contraction(law, task)) <= CONTRACTION + 1e-9
+    assert law.condition < 1.0
+    assert (robot == "xarm7") == (law.bandwidth_used > BASE_BANDWIDTH)
+
+
+def make_sadegh(**options):
+    from replearn.controllers.registry import make_controller
+
+    return make_controller("sadegh", **options)
+
+
+def test_sadegh_keeps_a_bandwidth_the_user_gave():
+    law, _ = _law_after_reset("xarm7", "sadegh", bandwidth=10.0)
+    assert law.bandwidth_used == 10.0
 
 
 @pytest.mark.slow
-def test_sadegh_on_the_xarm7_reaches_ten_percent_at_bandwidth_15():
-    # The default (10 rad/s, the ch. 2 figures) ends at 0.119 of trial 1 there, its wrist
-    # joint 6 dominating; 15 rad/s keeps the sampled loop's margin (no warning) and passes.
+def test_sadegh_on_the_xarm7_reaches_ten_percent_with_default_gains():
+    # 10 rad/s everywhere ended at 0.119 of trial 1, the wrist joint 6 (gravity stiffness
+    # 1.7 K_p) learning 0.79 a trial; the raised default keeps the sampled loop's margin.
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReplearnWarning)
-        h = run("xarm7", controller="sadegh", trials=10, gains={"bandwidth": 15.0})
-    rms = h.series("rms_error")
+        rms = run("xarm7", controller="sadegh", trials=10, model_error=0.2).series("rms_error")
     assert rms[9] <= 0.1 * rms[0]
 
 

@@ -173,7 +173,7 @@ DEFAULTS = {
     "newton": {"step": "trial", "gain": 1.0, "start": "model", "feedback": True},
     "discrete-time": {"gamma": 0.5, "l": None, "bandwidth": 10.0},
     "high-gain": {"alpha": 2.0, "kappa": 0.1, "bandwidth": 10.0},
-    "sadegh": {"margin": 0.5, "start": "model", "bandwidth": 10.0, "sigma": None},
+    "sadegh": {"margin": 0.5, "start": "model", "bandwidth": None, "sigma": None},
     "two-mode": {"bandwidth": 15.0, "start": "model", "beta": None},
     "constrained": {"force_gain": 0.5, "learning": 2.0, "bandwidth": 10.0},
     "task-space": {"bandwidth": 10.0, "kf": None},

@@ -15,7 +15,12 @@ from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import model_torque_along, nominal_inertia_along
 from replearn.equations import expand
-from replearn.gains import per_joint, sampled_loop_radius
+from replearn.gains import (
+    SAMPLED_GAIN_MARGIN,
+    gravity_stiffness_along,
+    per_joint,
+    sampled_loop_radius,
+)
 from replearn.options import Gain, Options, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.trial import Trial
@@ -57,9 +62,81 @@ class SadeghOptions(Options):
     start: str = word(
         "model", ("model", "zero"), help="w_hat of the first trial", equation="(2.38)"
     )
-    bandwidth: float = number(
-        10.0, unit="rad/s", help="w of the default gains", low=0.0, low_open=True
+    bandwidth: float | None = number(
+        None,
+        unit="rad/s",
+        help="w of the default gains",
+        low=0.0,
+        low_open=True,
+        auto="10, raised to sqrt(2 K_g,j / I_j) where gravity stiffens a joint more than K_p",
     )
+
+
+#: w of the default gains where gravity does not stiffen a joint more than K_p, rad/s (the
+#: thesis gives none; the ch. 2 figures are at 10).
+BASE_BANDWIDTH = 10.0
+
+#: the per-trial contraction of the slow error that the default bandwidth keeps on every
+#: joint (our choice): (3/4)^9 = 0.075 over ten trials, inside the ch. 2 bar of 0.10.
+CONTRACTION = 0.75
+
+
+def slow_contraction(
+    kd: np.ndarray, kp: np.ndarray, kl: np.ndarray, lam: np.ndarray, k_g: np.ndarray
+) -> np.ndarray:
+    """The factor by which one trial of (2.36)-(2.38) shrinks a slow error, per joint.
+
+    Frozen at a posture, decoupled, and quasi-static (e'' = 0, r = e' + lambda e ~ lambda e on
+    the slow part of the error), the arm M e'' + K_g e = w_hat - w_r - K_d r - K_p e gives
+    w~_k = (K_d lambda + K_p + K_g) e_k for w~_k = w_hat_k - w_r, and (2.38),
+    w_hat_k = w_hat_{k-1} - K_L r_k, gives w~_k = w~_{k-1} - K_L lambda e_k, so
+
+        e_k / e_{k-1} = (K_d lambda + K_p + K_g) / ((K_d + K_L) lambda + K_p + K_g).
+
+    Args:
+        kd: K_d of (2.36), (dof,), N m s/rad.
+        kp: K_p of (2.36), (dof,), N m/rad.
+        kl: K_L of (2.38), (dof,), N m s/rad.
+        lam: lambda of r = e' + lambda e, (dof,), 1/s.
+        k_g: gravity stiffness d g_j / d q_j, (dof,), N m/rad
+            (:func:`replearn.gains.gravity_stiffness_along`).
+    """
+    held = kd * lam + kp + k_g
+    return held / (held + kl * lam)
+
+
+def default_bandwidth(task: Task, M: np.ndarray, inertia: np.ndarray) -> float:
+    """w of the default gains: :data:`BASE_BANDWIDTH`, raised where gravity slows learning.
+
+    With the default gains (K_d = K_L = w I_j, K_p = w^2 I_j / 2, lambda = w / 2),
+    :func:`slow_contraction` is (w^2 + g_j) / (1.5 w^2 + g_j) with g_j = K_g,j / I_j: 2/3
+    without gravity, and at most :data:`CONTRACTION` = 3/4 while w^2 >= 2 g_j, i.e.
+    K_p >= K_g,j. A joint that hangs from a heavy posture (the xArm7's wrist joint 6:
+    K_g / I = 83 s^-2 at its largest) holds its error by gravity's stiffness rather than by
+    the feedback's, r is small and w_hat learns slowly (0.79 a trial at w = 10, as
+    measured). So w = max(10, sqrt(2 max_j K_g,j / I_j)), K_g,j the largest gravity
+    stiffness along q_d on the nominal model; the raise is stepped back (by 20 %, not below
+    10) until the sampled loop keeps the gain margin
+    :data:`~replearn.gains.SAMPLED_GAIN_MARGIN`. Where gravity softens a joint (K_g < 0)
+    the error falls faster than 2/3 and w stays 10.
+
+    Args:
+        task: the desired motion and the nominal model.
+        M: nominal inertia along the motion, (N, dof, dof).
+        inertia: I_j, the joint inertia the default gains are scaled by, (dof,).
+    """
+    k_g = gravity_stiffness_along(task.model, task.trajectory.q)
+    w = max(BASE_BANDWIDTH, float(np.sqrt(2.0 * np.max(np.maximum(k_g, 0.0) / inertia))))
+
+    def keeps_margin(w: float) -> bool:
+        kv = 2.0 * w * inertia
+        kp = 0.5 * w**2 * inertia + 0.5 * w * kv
+        s = SAMPLED_GAIN_MARGIN
+        return sampled_loop_radius(M, s * kp, s * kv, None, task.dt) < 1.0
+
+    while w > BASE_BANDWIDTH and not keeps_margin(w):
+        w = max(BASE_BANDWIDTH, 0.8 * w)
+    return w
 
 
 def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.ndarray):
@@ -89,9 +166,11 @@ class Sadegh(Controller):
         """Resolve the gains, the bounds of w_r along q_d and the first w_hat."""
         super().reset(task)
         o = self.options
-        n, w = task.model.dof, o.bandwidth
+        n = task.model.dof
         M = nominal_inertia_along(task)
         inertia = np.mean(np.diagonal(M, axis1=1, axis2=2), axis=0)
+        w = default_bandwidth(task, M, inertia) if o.bandwidth is None else o.bandwidth
+        self.bandwidth_used = w
 
         def gain(value: Gain | None, default: np.ndarray, name: str, **kw: Any) -> np.ndarray:
             return default if value is None else per_joint(value, n, name, **kw)
