@@ -42,16 +42,26 @@ def test_the_xarm7_on_stiff_springs_runs_with_pd():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot", ["xarm7", "kinova"])
-def test_flexible_adaptive_runs_and_carried_estimates_help(robot):
-    gains = {"carry_estimates": True}
-    if robot == "xarm7":  # the link target leaves the carried estimates unrewarded there
-        gains["motor_reference"] = "deflected"
-    h = _quiet(robot, flexible="3000,0.05", controller="flexible-adaptive", trials=5, gains=gains)
+@pytest.mark.parametrize(
+    ("robot", "flexible"), [("xarm7", "3000,0.05"), ("kinova", "3000,0.05"), ("panda", "1e4,0.1")]
+)
+def test_flexible_adaptive_with_default_options_is_helped_by_carried_estimates(robot, flexible):
+    # the default motor target q_d + K^-1 Y1 theta1 ('deflected'); the thesis's q_d left the
+    # carried estimates unrewarded: on the xArm7 trial 5 was 3.5 times trial 1
+    kw = dict(flexible=flexible, controller="flexible-adaptive", model_error=0.2, trials=5)
+    h = _quiet(robot, gains={"carry_estimates": True}, **kw)
     rms = h.series("rms_error")
     assert h.status == "complete"
     assert np.all(np.isfinite(rms))
     assert rms[4] < rms[0]
+    # without carrying, every trial is trial 1, which the default target also tracks better
+    fresh = _quiet(robot, trials=1, **{k: v for k, v in kw.items() if k != "trials"})
+    thesis = _quiet(
+        robot, gains={"motor_reference": "link"}, trials=1,
+        **{k: v for k, v in kw.items() if k != "trials"},
+    )  # fmt: skip
+    assert fresh.series("rms_error")[0] == rms[0]
+    assert rms[0] < thesis.series("rms_error")[0]
 
 
 # --- high-gain: the sampled loop's margin on a coupled arm -----------------------------

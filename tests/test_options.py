@@ -173,6 +173,7 @@ DEFAULTS = {
     "newton": {"step": "trial", "gain": 1.0, "start": "model", "feedback": True},
     "discrete-time": {"gamma": 0.5, "l": None, "bandwidth": 10.0},
     "high-gain": {"alpha": 2.0, "kappa": 0.1, "bandwidth": 10.0},
+    # bandwidth: was 10.0, now 10 raised where gravity stiffens a joint (issue 14)
     "sadegh": {"margin": 0.5, "start": "model", "bandwidth": None, "sigma": None},
     "two-mode": {"bandwidth": 15.0, "start": "model", "beta": None},
     "constrained": {"force_gain": 0.5, "learning": 2.0, "bandwidth": 10.0},
@@ -186,7 +187,7 @@ DEFAULTS = {
         "adaptation": 1.0,
         "parameters": "all",
         "carry_estimates": False,
-        "motor_reference": "link",
+        "motor_reference": "deflected",  # was 'link' (the thesis's): issue 14
     },
 }
 

@@ -274,9 +274,9 @@ def _arm_run(
     motion = trajectory_for(true, "auto", None, 1e-3)
     model = true.nominal(MODEL_ERROR) if model is None else model
     known = FlexibleJoints(K_RATIO * plant.stiffness, J_RATIO * plant.motor_inertia)
-    history = _run(
-        plant, FlexibleAdaptive(carry_estimates=True), motion, model, known, trials, progress
-    )
+    # the thesis's motor target (q_d), as for the link; the law's default is 'deflected'
+    law = FlexibleAdaptive(carry_estimates=True, motor_reference="link")
+    history = _run(plant, law, motion, model, known, trials, progress)
     _summarise(history, link=False)
     return history
 

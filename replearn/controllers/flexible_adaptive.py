@@ -160,8 +160,9 @@ class FlexibleAdaptiveOptions(FlexibleNonsingularOptions):
         False, help="start trial k + 1 from the estimates at the end of trial k (ours)"
     )
     motor_reference: str = word(
-        "link", MOTOR_REFERENCES, help="what the motor loop tracks: q_d (the thesis's) or "
-        "the motor angle that holds the link on q_d with the estimates (ours)",
+        "deflected", MOTOR_REFERENCES, help="what the motor loop tracks: the motor angle "
+        "that holds the link on q_d with the trial's starting estimates, q_d + K^-1 Y1 "
+        "theta1 (ours, the default), or q_d itself ('link', the thesis's)",
         equation="(6.4)",
     )  # fmt: skip
 
@@ -181,12 +182,18 @@ class FlexibleAdaptive(FlexibleNonsingular):
     Options: :class:`FlexibleAdaptiveOptions`. The default ``adaptation`` is 1 (our choice),
     the thesis's most cautious, because larger rates make the estimates drift faster (the
     law has no term that stops a drift). ``motor_reference``, what the motor loop (6.4)
-    tracks: 'link' (the thesis's): q_d, so
-            the motor reaches q_d and the link stays short by the spring's deflection (the
-            contradiction the thesis notes after Theorem 6.1). 'deflected' (ours): the
-            motor angle that holds the link on q_d with the estimates the trial starts with,
-            q_d + K^-1 Y1(q_d, q_d', q_d'') theta1 (the link equation of (6.1)), so that
-            better estimates carried over from the last trial track better.
+    tracks: 'deflected' (ours, the default): the motor angle that holds the link on q_d
+    with the estimates the trial starts with, q_d + K^-1 Y1(q_d, q_d', q_d'') theta1 (the
+    link equation of (6.1)), so that better estimates carried over from the last trial
+    track better. 'link' (the thesis's, what ``replearn reproduce ch6`` runs): q_d, so the
+    motor reaches q_d and the link stays short by the spring's deflection (the
+    contradiction the thesis notes after Theorem 6.1); there the carried estimates are not
+    rewarded and the error can grow across trials. RMS link error of trial 1 and trial 5
+    with a 0.2 model error, --flexible 3000,0.05 (Panda: 1e4,0.1), 'link' -> 'deflected':
+    xArm7 1.87e-3 -> 4.73e-4 without carrying; with carry_estimates 1.87e-3, 6.49e-3 ->
+    4.73e-4, 1.97e-4; Kinova 5.79e-4 -> 3.78e-4; carried 5.79e-4, 4.28e-4 -> 3.78e-4,
+    9.38e-5 (not monotone: 1.02e-4 at trial 3, 2.35e-4 at trial 4); Panda 1.11e-3 ->
+    5.20e-4; carried 1.11e-3, 3.87e-3 -> 5.20e-4, 1.73e-4.
     """
 
     name = "flexible-adaptive"
