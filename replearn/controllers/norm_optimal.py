@@ -118,6 +118,7 @@ class ModelILC(Controller):
         super().reset(task)
         o = self.options
         self.loop: Loop = closed_loop(task, o.kp, o.kd, o.bandwidth)
+        self.loop_k: Loop = self.loop  # the loop of the last trial's G (the fitted model's)
         n = task.model.dof
         self.kp = self.loop.kp
         self.Q = np.broadcast_to(np.asarray(o.q, float), (n,)).copy()
