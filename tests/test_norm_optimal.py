@@ -321,3 +321,32 @@ def test_gauss_newton_steps_on_the_model_take_the_first_step_s_nonlinearity_out(
     for t in out[2].trials[2:]:
         measured = np.sqrt(np.mean(t.measured_error[1:] ** 2))
         assert abs(t.extras["predicted_rms_next"] - measured) <= 0.01 * measured
+
+
+def test_predicted_beside_measured_over_ten_trials(two_link):
+    """The check's bound and each law's measured e_{k+1}/e_k over 10 trials (two-link, 20 %).
+
+    Where the check says monotone (norm < 1) no measured ratio exceeds the norm; norm-optimal's
+    own prediction of each next trial is the measured one to 1 %; pd-feedforward's radius is
+    exactly 1 and its ratios climb towards it (not every trial) (examples/predicted_vs_measured.py prints the
+    table, docs/readings.md discusses it).
+    """
+    tr = default_motion(two_link, duration=1.0)
+    model = two_link.nominal(0.2)
+    for name in ("pd-feedforward", "arimoto-pd", "norm-optimal"):
+        result = check(RigidPlant(two_link), make_controller(name), tr, model)
+        h = learn(RigidPlant(two_link), make_controller(name), tr, model, trials=10)
+        rms = _rms(h)
+        ratios = rms[1:] / rms[:-1]
+        print(f"{name}: norm {result.norm:.4f} radius {result.radius:.4f}; measured", ratios)
+        assert np.all(ratios < 1.0)
+        if result.norm < 1.0:
+            assert np.all(ratios <= result.norm)
+        if name == "pd-feedforward":
+            assert result.radius == pytest.approx(1.0, abs=1e-9)
+            assert ratios[-1] > max(0.8, ratios[0])  # towards the radius
+        if name == "norm-optimal":
+            own = np.array(
+                [t.extras["predicted_rms_next"] / t.extras["rms_this"] for t in h.trials[1:]]
+            )
+            assert np.allclose(own, ratios, rtol=0.01)
