@@ -71,8 +71,14 @@ class NormOptimalOptions(ModelILCOptions):
     """Norm-optimal ILC: weights relative to the model (docs/readings.md)."""
 
     owner = "controller 'norm-optimal'"
-    #: with sensor noise (api.build): the Q-filter at the loop's cutoff and s = 1 (docstring)
-    noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "s": 1.0, "identify": False}
+    #: with sensor noise (api.build): the Q-filter at the loop's cutoff, s = 1 (small steps,
+    #: so one linear step: docs/readings.md), no fit to noisy rates
+    noise_defaults: ClassVar[dict[str, Any]] = {
+        "qfilter": None,
+        "s": 1.0,
+        "identify": False,
+        "model_steps": 1,
+    }
 
     qfilter: float | None = number(
         0.0,
