@@ -302,6 +302,33 @@ def test_limits_never_command_outside_the_effort_limits_and_reach_the_best(two_l
     assert np.all(_rms(pdff) > rms[-1])
 
 
+@pytest.mark.slow
+def test_limits_on_the_panda(panda):
+    """Panda, 1 s, every joint limited to 90 % of its peak inverse-dynamics torque.
+
+    Measured: norm-optimal 0.116, 0.0238, 0.0189, 0.01874, 0.0187 rad, max |command| / limit
+    1.0 in every trial (20-24 interior-point iterations a step); pd-feedforward 0.346 ->
+    0.109 rad, clipped in 890-979 of 1000 steps, asking up to 105x the limit.
+    """
+    limited, tr = _limited(panda, 0.9, default_motion(panda, duration=1.0))
+    model = limited.nominal(0.2)
+    effort = limited.limits.effort
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ReplearnWarning)  # no unconverged step
+        h = learn(RigidPlant(limited), NormOptimal(limits=True), tr, model, trials=5)
+    rms = _rms(h)
+    asked = [float(np.max(np.abs(t.u_feedback + t.u_feedforward) / effort)) for t in h.trials]
+    print("Panda norm-optimal, limits: RMS", rms, "max |command| / limit", asked)
+    assert max(asked) <= 1.0 + 1e-12
+    assert np.all(np.diff(rms) <= 1e-6 * rms[1:])
+    assert rms[-1] < 0.2 * rms[0]
+    pdff = learn(RigidPlant(limited), PDFeedforward(), tr, model, trials=5)
+    clipped = [t.saturated_steps for t in pdff.trials]
+    print("pd-feedforward: RMS", _rms(pdff), "steps clipped", clipped)
+    assert min(clipped) > 0.5 * tr.steps
+    assert np.all(_rms(pdff) > 2 * rms[-1])
+
+
 def test_gauss_newton_steps_on_the_model_take_the_first_step_s_nonlinearity_out():
     """Kinova, 1 s: trial 2 with one linear step and with two steps on the fitted model.
 
