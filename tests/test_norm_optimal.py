@@ -355,8 +355,8 @@ def test_predicted_beside_measured_over_ten_trials(two_link):
 
     Where the check says monotone (norm < 1) no measured ratio exceeds the norm; norm-optimal's
     own prediction of each next trial is the measured one to 1 %; pd-feedforward's radius is
-    exactly 1 and its ratios climb towards it (not every trial) (examples/predicted_vs_measured.py prints the
-    table, docs/readings.md discusses it).
+    exactly 1 and its ratios climb towards it, not every trial (examples/predicted_vs_measured.py
+    prints the table, docs/readings.md discusses it).
     """
     tr = default_motion(two_link, duration=1.0)
     model = two_link.nominal(0.2)
