@@ -188,12 +188,7 @@ class FlexibleAdaptive(FlexibleNonsingular):
     track better. 'link' (the thesis's, what ``replearn reproduce ch6`` runs): q_d, so the
     motor reaches q_d and the link stays short by the spring's deflection (the
     contradiction the thesis notes after Theorem 6.1); there the carried estimates are not
-    rewarded and the error can grow across trials. RMS link error of trial 1 and trial 5
-    with a 0.2 model error, --flexible 3000,0.05 (Panda: 1e4,0.1), 'link' -> 'deflected':
-    xArm7 1.87e-3 -> 4.73e-4 without carrying; with carry_estimates 1.87e-3, 6.49e-3 ->
-    4.73e-4, 1.97e-4; Kinova 5.79e-4 -> 3.78e-4; carried 5.79e-4, 4.28e-4 -> 3.78e-4,
-    9.38e-5 (not monotone: 1.02e-4 at trial 3, 2.35e-4 at trial 4); Panda 1.11e-3 ->
-    5.20e-4; carried 1.11e-3, 3.87e-3 -> 5.20e-4, 1.73e-4.
+    rewarded and the error can grow across trials (measured: docs/readings.md).
     """
 
     name = "flexible-adaptive"

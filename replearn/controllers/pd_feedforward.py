@@ -22,14 +22,8 @@ class PDFeedforwardOptions(PDOptions, FilterOptions):
     """The PD's gains, the learning factor beta, H_1, the Q-filter and forgetting."""
 
     owner = "controller 'pd-feedforward'"
-    #: with sensor noise (api.build): the Q-filter at the loop's cutoff and beta = 0.5. The
-    #: step Q(beta T_i) contracts by |1 - beta T_c| over the trials, T_c the PD loop's
-    #: complementary sensitivity; above the loop's bandwidth T_c ~ 2 w / (j f 2 pi) and that
-    #: is above 1, so the noise the memory takes in between the bandwidth and Q's cutoff
-    #: grows over the trials. Measured on the Panda (--noise, 30 trials, mean of the last 10
-    #: over the noise floor, tests/test_noise_floor.py): beta 0.9 1.34x / 1.62x / 1.56x at
-    #: 1 / 4 / 8 s trials, rising after trial ~8 at 4 and 8 s; beta 0.5 1.27x / 1.16x / 1.10x
-    #: and flat. A Q-filter at the bandwidth also stops the rise but leaves 2.2x at 1 s.
+    #: with sensor noise (api.build): the Q-filter at the loop's cutoff and beta = 0.5 (at
+    #: 0.9 the memory's error rose over the trials: docs/readings.md, replearn.qfilter)
     noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "beta": 0.5}
 
     beta: float = number(
