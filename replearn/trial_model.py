@@ -21,6 +21,7 @@ from replearn.integrators import integrator
 from replearn.options import Gain
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
+from replearn.plants.friction import FrictionPlant
 from replearn.plants.rigid import RigidPlant
 from replearn.robot import Robot
 from replearn.trajectory import Trajectory
@@ -42,7 +43,10 @@ def model_plant(model: Robot, joints: object | None = None) -> Plant:
 
 
 def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-    """D f/dx (ns, ns) and df/du (ns, dof) of x' = f(x, u), analytically (rigid, flexible)."""
+    """D f/dx (ns, ns) and df/du (ns, dof) of x' = f(x, u), analytically.
+
+    Rigid, flexible, and rigid with joint friction (:class:`FrictionPlant`).
+    """
     robot = plant.robot
     n = robot.dof
     if isinstance(plant, FlexiblePlant):
@@ -66,14 +70,20 @@ def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.
         return Fx, Fu
     if isinstance(plant, RigidPlant):
         q, v = x[:n], x[n:]
+        tau, dloss = u, None
+        if isinstance(plant, FrictionPlant):  # tau = u - D q' - F_c tanh(q' / v_s)
+            vs = plant.stiction_speed
+            slope = np.tanh(v / vs)
+            tau = u - plant.damping * v - plant.friction * slope
+            dloss = plant.damping + plant.friction * (1.0 - slope**2) / vs
         dq, dv, Minv = pin.computeABADerivatives(
-            robot.model, robot.data, robot.configuration(q), v, u
+            robot.model, robot.data, robot.configuration(q), v, tau
         )
         Minv = np.triu(Minv) + np.triu(Minv, 1).T
         Fx = np.zeros((2 * n, 2 * n))
         Fx[:n, n:] = np.eye(n)
         Fx[n:, :n] = dq
-        Fx[n:, n:] = dv
+        Fx[n:, n:] = dv if dloss is None else dv - Minv * dloss[None, :]
         Fu = np.zeros((2 * n, n))
         Fu[n:] = Minv
         return Fx, Fu
@@ -81,7 +91,7 @@ def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.
 
 
 def _analytic(plant: Plant) -> bool:
-    return type(plant) in (RigidPlant, FlexiblePlant)
+    return type(plant) in (RigidPlant, FlexiblePlant, FrictionPlant)
 
 
 def step_jacobian(

@@ -85,17 +85,55 @@ def test_flexible_joints_are_fitted_from_the_spring_torque(panda):
         fit_parameters(nominal, _pd_trial(RigidPlant(panda), nominal, tr), joints)
 
 
-def test_torques_a_rigid_model_cannot_explain_leave_the_nominal_model():
+class SprungPlant(RigidPlant):
+    """The rigid arm with a spring at every joint that no model here knows: 40 N m/rad."""
+
+    def derivative(self, x, u):
+        n = self.robot.dof
+        return super().derivative(x, u - 40.0 * x[:n])
+
+
+def test_torques_the_model_cannot_explain_leave_the_nominal_model():
     robot = load_robot("two_link_ch4")
     nominal = robot.nominal(0.2)
-    tr = default_motion(robot, duration=1.0)
-    plant = FrictionPlant(robot, damping=np.zeros(2), friction=np.full(2, 2.0))
-    trial = _pd_trial(plant, nominal, tr)
+    trial = _pd_trial(SprungPlant(robot), nominal, default_motion(robot, duration=1.0))
     fit = fit_parameters(nominal, trial)
-    print(f"Coulomb friction 2 N m: residual {fit.residual:.1e}; {fit.why}")
+    print(f"joint springs: residual {fit.residual:.1e}; {fit.why}")
     assert not fit.used and fit.robot is nominal
     assert fit.residual > FIT_TOLERANCE
     assert "explains the trial's torques" in fit.why
+
+
+def test_joint_friction_is_fitted_where_the_rigid_body_misses(panda):
+    """Panda, damping 0.5 / 0.2 N m s/rad and Coulomb friction 0.8 / 0.05 N m (joints 1-4 / 5-7).
+
+    Without its columns the fit refuses (8 % of the torques unexplained); with them it gives
+    back D and F_c (to 2e-5, measured) and norm-optimal learns on the fitted plant: trial 3
+    1.6e-5 rad against 1.1e-2 on the nominal model (1 s; measured).
+    """
+    damping = np.array([0.5] * 4 + [0.2] * 3)
+    coulomb = np.array([0.8] * 4 + [0.05] * 3)
+    plant = FrictionPlant(panda, damping=damping, friction=coulomb)
+    nominal = panda.nominal(0.2)
+    tr = default_motion(panda, duration=1.0)
+    trial = _pd_trial(plant, nominal, tr)
+    rigid = fit_parameters(nominal, trial, friction=False)
+    fit = fit_parameters(nominal, trial)
+    print(
+        f"rigid: {rigid.residual:.1e}; with friction {fit.residual:.1e}: "
+        f"D {fit.damping}, F {fit.friction}"
+    )
+    assert not rigid.used
+    assert fit.used and fit.residual < 0.1 * rigid.residual
+    assert np.allclose(fit.damping, damping, rtol=0.02)
+    assert np.allclose(fit.friction, coulomb, rtol=0.02)
+    assert isinstance(fit.plant(), FrictionPlant)
+    rms = {}
+    for identify in (True, False):
+        h = learn(plant, NormOptimal(identify=identify), tr, nominal, trials=3)
+        rms[identify] = [t.metrics()["rms_error"] for t in h.trials]
+    print("norm-optimal over friction, with the fit", rms[True], "without", rms[False])
+    assert rms[True][2] < 0.05 * rms[False][2]
 
 
 @pytest.mark.parametrize("name", ["two_link_ch4", "kinova"])
@@ -132,9 +170,8 @@ def test_the_fit_is_off_with_sensor_noise_unless_asked():
 
 def test_a_fit_that_is_not_used_is_said_once():
     robot = load_robot("two_link_ch4")
-    plant = FrictionPlant(robot, damping=np.zeros(2), friction=np.full(2, 2.0))
     tr = default_motion(robot, duration=0.5)
     with pytest.warns(ReplearnWarning, match="fitted to trial 1 is not used") as said:
-        h = learn(plant, NormOptimal(), tr, robot.nominal(0.2), trials=3)
+        h = learn(SprungPlant(robot), NormOptimal(), tr, robot.nominal(0.2), trials=3)
     assert sum("fitted to trial" in str(w.message) for w in said) == 1
     assert [t.extras["model_fit"]["used"] for t in h.trials[1:]] == [False, False]

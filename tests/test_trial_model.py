@@ -7,6 +7,7 @@ from replearn import load_robot
 from replearn.controllers.base import Controller, Task
 from replearn.plants import RigidPlant
 from replearn.plants.flexible import FlexiblePlant
+from replearn.plants.friction import FrictionPlant
 from replearn.simulate import TrialSettings, run_trial
 from replearn.trajectory import default_motion
 from replearn.trial_model import closed_loop, fd_step_jacobian, step_jacobian, trial_model
@@ -97,6 +98,8 @@ def test_analytic_step_jacobian_matches_finite_differences(name):
             FlexiblePlant(robot, 1e4, 0.1),
             np.concatenate([x[: robot.dof], q + 1e-3, x[robot.dof :], x[robot.dof :]]),
         ),
+        # joint friction, smoothed over 0.05 rad/s so that the step is smooth at these rates
+        (FrictionPlant(robot, np.full(robot.dof, 0.5), np.full(robot.dof, 0.8), 0.05), x),
     ):
         A, B = step_jacobian(plant, state, u, 1e-3)
         Af, Bf = fd_step_jacobian(plant, state, u, 1e-3)

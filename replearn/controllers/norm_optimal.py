@@ -29,7 +29,6 @@ from replearn.trial_model import (
     TrialModel,
     closed_loop,
     linearise,
-    model_plant,
     power_norm,
     simulate_reference,
     trial_model,
@@ -173,7 +172,7 @@ class ModelILC(Controller):
         if self.options.identify:
             self.fit = fit_parameters(self.task.model, trial, self.task.plant)
             if self.fit.used:
-                loop = dataclasses.replace(loop, plant=model_plant(self.fit.robot, self.task.plant))
+                loop = dataclasses.replace(loop, plant=self.fit.plant(self.task.plant))
                 self.loop_k = loop
             elif not self._fit_refused:
                 self._fit_refused = True
@@ -209,6 +208,7 @@ class ModelILC(Controller):
                 "used": self.fit.used,
                 "residual": self.fit.residual,
                 "nominal_residual": self.fit.start_residual,
+                "friction": self.fit.friction is not None,
             }
         qp = getattr(self, "_qp", None)
         if qp is not None:
