@@ -1,43 +1,7 @@
 """Learning laws under sensor noise end near the noise floor and do not rise (Panda, --noise).
 
-The noise model (:class:`replearn.simulate.MeasurementNoise`): white Gaussian noise on every
-sample of the measured q and q', its standard deviation per joint 5 % of the RMS of q_d
-(10 % of that of q_d') over the trial; one generator per run, seeded by ``seed``, drawing the
-same count per trial, so trial k of two runs with the same seed and trial length sees the
-same noise samples (paired realisations), whatever the law.
-
-The floor (``benchmarks/bench_noise_floor.py``, :func:`floor_rms`): the PD the laws run plus
-the TRUE robot's inverse dynamics along q_d, nothing learned, under the same noise. (Computed
-torque on the true model is no floor: M(q) and C(q, q') q' taken at the noisy state pass
-the noise on, its error is 2.2-2.6x this floor's.)
-
-Measured (30 trials, seed 0; "rise" is the mean of law_k / floor_k over trials 21-30 over
-that over trials 11-20):
-
-==============  ============  ============  ============  ==============  =====
-8 s trials      mean10/floor  max10/best30  max10/best10  paired max/min  rise
-==============  ============  ============  ============  ==============  =====
-floor           1             1.29          1.21          1               1
-two-mode        1.48          1.24          1.14          1.11            1.00
-pd-feedforward  1.10          1.20          1.17          1.10            0.98
-norm-optimal    1.05          1.27          1.23          1.11            0.98
-==============  ============  ============  ============  ==============  =====
-
-At 1 s: floor 1.70 / 1.44 (max10 over best30 / best10); two-mode 1.48x the floor, 1.54,
-1.48, paired 1.38; pd-feedforward 1.27x, 1.37, 1.37, paired 1.43 (still converging);
-norm-optimal 1.14x, 1.88, 1.55, paired 1.35 (benchmarks/bench_noise_floor.py 1 8).
-
-A per-trial "never more than 10 % above the best trial over the last 10" cannot be shown on
-one run of trials this short: the per-trial RMS of a noise-driven error is a random
-variable whose scatter falls like 1/sqrt(trial length), and the floor's own is 19 %, 13 %,
-10 %, 6.5 %, 4.6 %, 3.4 % at 1, 2, 4, 8, 16, 32 s; 10 trials stay within 10 % of the best of
-30 with 93 % odds only at a scatter of 2 %, so at ~90 s trials for the floor itself (and as
-long for each law; norm-optimal's learning costs ~0.35 s per trial-second). What is checked
-here is what the rule is for: that no law rises (its memory taking in noise trial after
-trial), on the paired ratio law_k / floor_k, which cancels most of the common noise, and
-that each ends within 1.5x of the floor. pd-feedforward at its old noise default (beta 0.9)
-rose: paired ratio 1.43 over trials 11-20, 1.57 over 21-30 at 8 s (rise 1.10), its mean of
-the last 10 at 1.56x (hence beta 0.5 with --noise, :class:`PDFeedforwardOptions`).
+The noise model, the floor, the measured tables and why a per-trial "within 10 % of the best"
+rule needs ~90 s trials: docs/readings.md (replearn.qfilter, "Noise floor").
 """
 
 from __future__ import annotations
