@@ -57,8 +57,9 @@ class ModelILCOptions(PDOptions):
     relinearise: bool = switch(True, help="re-linearise the trial model along each last trial")
     identify: bool = switch(
         True,
-        help="with relinearise: fit the model's inertial parameters to each last trial "
-        "(regressor least squares) and linearise the fitted model; off with --noise",
+        help="with relinearise: fit the model's inertial parameters (and joint friction "
+        "where the bodies alone miss) to each last trial and linearise the fitted model; "
+        "off with --noise",
     )
     limits: bool = switch(
         False, help="keep the total command within the URDF's effort limits (a QP)"
