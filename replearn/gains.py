@@ -149,18 +149,10 @@ def gravity_stiffness_along(model: Robot, q: np.ndarray, samples: int = 21) -> n
     """The largest gravity stiffness each joint sees along the motion q, N m/rad (or N/m).
 
     K_g,j = d g_j / d q_j, the diagonal of the Jacobian of the gravity torque g(q) of (4.1)
-    (central differences of 1e-6 rad), at ``samples`` postures of q (steps + 1, dof); the
+    (:meth:`Robot.gravity_jacobian`), at ``samples`` postures of q (steps + 1, dof); the
     largest value per joint. With M e'' + g(q) = u, near q_d gravity adds K_g e to the
     feedback's stiffness: positive where it pulls the joint back to the posture (a hanging
     link), negative where it pushes it away (a link above its joint).
     """
     rows = np.linspace(0, len(q) - 1, min(samples, len(q))).round().astype(int)
-    n, eps = q.shape[1], 1e-6
-    out = np.full(n, -np.inf)
-    for i in rows:
-        for j in range(n):
-            dq = np.zeros(n)
-            dq[j] = eps
-            k = (model.gravity(q[i] + dq)[j] - model.gravity(q[i] - dq)[j]) / (2 * eps)
-            out[j] = max(out[j], k)
-    return out
+    return np.max([np.diag(model.gravity_jacobian(q[i])) for i in rows], axis=0)

@@ -146,6 +146,11 @@ class Robot:
         """Gravity torque g(q) of (4.1), N m (or N)."""
         return pin.computeGeneralizedGravity(self.model, self.data, self.configuration(q)).copy()
 
+    def gravity_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """D g / dq (dof, dof) of the gravity torque, N m/rad (Pinocchio's analytic derivative)."""
+        cfg = self.configuration(q)
+        return pin.computeGeneralizedGravityDerivatives(self.model, self.data, cfg).copy()
+
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """C(q, q') q' + g(q), N m."""
         return pin.nonLinearEffects(self.model, self.data, self.configuration(q), v).copy()

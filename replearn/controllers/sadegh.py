@@ -129,14 +129,34 @@ def default_bandwidth(task: Task, M: np.ndarray, inertia: np.ndarray) -> float:
     w = max(BASE_BANDWIDTH, float(np.sqrt(2.0 * np.max(np.maximum(k_g, 0.0) / inertia))))
 
     def keeps_margin(w: float) -> bool:
-        kv = 2.0 * w * inertia
-        kp = 0.5 * w**2 * inertia + 0.5 * w * kv
-        s = SAMPLED_GAIN_MARGIN
-        return sampled_loop_radius(M, s * kp, s * kv, None, task.dt) < 1.0
+        kd, kp, kl, lam = default_gains(w, inertia)
+        return loop_radius(M, kd, kp, kl, lam, task.dt, SAMPLED_GAIN_MARGIN) < 1.0
 
     while w > BASE_BANDWIDTH and not keeps_margin(w):
         w = max(BASE_BANDWIDTH, 0.8 * w)
     return w
+
+
+def default_gains(w: float, inertia: np.ndarray) -> tuple[np.ndarray, ...]:
+    """K_d, K_p, K_L, lambda of (2.36)-(2.38) at bandwidth w: w I, w^2 I / 2, w I, w / 2."""
+    return w * inertia, 0.5 * w**2 * inertia, w * inertia, np.full(inertia.shape, 0.5 * w)
+
+
+def loop_radius(
+    M: np.ndarray,
+    kd: np.ndarray,
+    kp: np.ndarray,
+    kl: np.ndarray,
+    lam: np.ndarray,
+    dt: float,
+    scale: float = 1.0,
+) -> float:
+    """Spectral radius of the sampled loop u = -(K_d + K_L)(e' + lambda e) - K_p e near e = 0.
+
+    ``scale`` multiplies the gains (a gain margin: the loop at scale x the gains).
+    """
+    kv = kd + kl
+    return sampled_loop_radius(M, scale * (kp + lam * kv), scale * kv, None, dt)
 
 
 def project(value: np.ndarray, lower: np.ndarray, upper: np.ndarray, delta: np.ndarray):
@@ -175,14 +195,13 @@ class Sadegh(Controller):
         def gain(value: Gain | None, default: np.ndarray, name: str, **kw: Any) -> np.ndarray:
             return default if value is None else per_joint(value, n, name, **kw)
 
-        self.kd = gain(o.kd, w * inertia, "kd")
-        self.kp = gain(o.kp, 0.5 * w**2 * inertia, "kp")
-        self.kl = gain(o.kl, w * inertia, "kl")
-        self.lam = gain(o.lam, np.full(n, 0.5 * w), "lam")
+        kd, kp, kl, lam = default_gains(w, inertia)
+        self.kd = gain(o.kd, kd, "kd")
+        self.kp = gain(o.kp, kp, "kp")
+        self.kl = gain(o.kl, kl, "kl")
+        self.lam = gain(o.lam, lam, "lam")
         self.sigma = gain(o.sigma, self.kd, "sigma", allow_zero=True)
-        # Within a trial, near e = 0: u = -(K_d + K_L)(e' + lambda e) - K_p e.
-        kv = self.kd + self.kl
-        self.condition = sampled_loop_radius(M, self.kp + self.lam * kv, kv, None, task.dt)
+        self.condition = loop_radius(M, self.kd, self.kp, self.kl, self.lam, task.dt)
         warn_if_fails(
             self.condition,
             "the spectral radius of the sampled loop of K_d, K_L, K_p",
