@@ -1,7 +1,7 @@
 """A batch of runs in lockstep against the same runs made one at a time.
 
 64 Panda runs of 2 s at dt = 1 ms (RK4, sensor noise on) under pd-feedforward, differing in
-beta and seed, made as one batch (:func:`replearn.batch.run_batch`, both ABA variants) and,
+beta and seed, made as one batch (:func:`replearn.runs.batch.run_batch`, both ABA variants) and,
 in the same process, a few of them one at a time with ``replearn.run`` (scaled: 64 single
 runs take too long here). Both are timed whole (build included), interleaved, best CPU time
 of ``--repeat``; the figure of merit is the per-trial cost per run of the batch over the
@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 import replearn
-from replearn.api import config_of
-from replearn.batch import run_batch
+from replearn.runs.api import config_of
+from replearn.runs.batch import run_batch
 
 TARGET_RATIO, TARGET_DIFF = 0.3, 1e-9
 FIELDS = ("q", "v", "q_measured", "v_measured", "u", "u_feedback", "u_feedforward")

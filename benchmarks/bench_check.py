@@ -13,12 +13,12 @@ import time
 import tracemalloc
 
 from replearn import load_robot
-from replearn.check import check
 from replearn.controllers import make_controller
 from replearn.controllers.base import Task
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
-from replearn.simulate import run_trial
-from replearn.trajectory import default_motion
+from replearn.runs.check import check
+from replearn.runs.simulate import run_trial
 
 
 def measure(fn):

@@ -52,12 +52,12 @@ import numpy as np
 from replearn.controllers.base import Task
 from replearn.controllers.computed_torque import ComputedTorque
 from replearn.controllers.neural import DEFAULT_BANDWIDTH, THESIS_HIDDEN, network_inputs
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory, default_motion, from_functions, thesis_trajectory
 from replearn.nn import Network, train
 from replearn.plants.rigid import RigidPlant
-from replearn.robot import Robot
-from replearn.simulate import run_trial
-from replearn.trajectory import Trajectory, default_motion, from_functions, thesis_trajectory
+from replearn.runs.simulate import run_trial
 
 TARGETS = (1e-2, 1e-3)
 SEED = 0

@@ -21,11 +21,11 @@ import warnings
 import numpy as np
 
 from replearn import run
-from replearn.api import build, config_of
 from replearn.controllers.pd_feedforward import PDFeedforward
 from replearn.errors import ReplearnWarning
-from replearn.learning import learn
-from replearn.simulate import MeasurementNoise, TrialSettings
+from replearn.runs.api import build, config_of
+from replearn.runs.loop import learn
+from replearn.runs.simulate import MeasurementNoise, TrialSettings
 
 LAWS = ("two-mode", "pd-feedforward", "norm-optimal")
 

@@ -34,7 +34,7 @@ SPEC = {
 
 
 def _warm() -> None:
-    import replearn.api  # noqa: F401
+    import replearn.runs.api  # noqa: F401
     import replearn.sweep.runner  # noqa: F401
 
 

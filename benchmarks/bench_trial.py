@@ -23,10 +23,10 @@ import pinocchio as pin
 
 from replearn.controllers.base import Task
 from replearn.controllers.pd_feedforward import PDFeedforward
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import default_motion, thesis_trajectory
 from replearn.plants.rigid import RigidPlant
-from replearn.simulate import TrialSettings, run_trial
-from replearn.trajectory import default_motion, thesis_trajectory
+from replearn.runs.simulate import TrialSettings, run_trial
 
 DT, DURATION, TARGET = 1e-3, 2.0, 1.2
 

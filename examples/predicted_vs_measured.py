@@ -16,11 +16,11 @@ import warnings
 import numpy as np
 
 from replearn import learn, load_robot
-from replearn.check import check
 from replearn.controllers import make_controller
 from replearn.errors import ReplearnWarning
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
-from replearn.trajectory import default_motion
+from replearn.runs.check import check
 
 LAWS = ("pd-feedforward", "arimoto-pd", "norm-optimal")
 

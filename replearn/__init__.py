@@ -1,22 +1,20 @@
 """replearn: repetitive (iterative) learning control of robot manipulators from any URDF."""
 
-from importlib.metadata import PackageNotFoundError, version
-
-from replearn.api import run
-from replearn.config import PlantConfig, RunConfig, load_config
+from replearn import _compat
+from replearn._version import __version__
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.history import History
-from replearn.learning import learn
-from replearn.loading import load_robot
-from replearn.robot import Robot
-from replearn.simulate import DivergenceError, MeasurementNoise, TrialSettings, run_trial
-from replearn.trajectory import Trajectory
-from replearn.trial import Trial
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
+from replearn.runs.api import run
+from replearn.runs.config import PlantConfig, RunConfig, load_config
+from replearn.runs.history import History
+from replearn.runs.loop import learn
+from replearn.runs.simulate import DivergenceError, MeasurementNoise, TrialSettings, run_trial
 
-try:
-    __version__ = version("replearn")
-except PackageNotFoundError:  # run from a source tree that is not installed
-    __version__ = "0+unknown"
+_compat.install()
+
 
 __all__ = [
     "PlantConfig",

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
@@ -115,7 +116,7 @@ def joints(
     """A gain per joint: one number for all joints or one each; by default > 0.
 
     Its length is checked against the robot's dof when the law is reset
-    (:func:`replearn.gains.per_joint`).
+    (:func:`replearn.model.gains.per_joint`).
     """
     return _field(
         "joints",
@@ -411,3 +412,31 @@ def _from_text(owner: str, f: dataclasses.Field, text: str) -> Any:
     if len(numbers) != 1:
         raise bad("takes one number, not a list")
     return numbers[0]
+
+
+_ONE = re.compile(r"\((\d+)\.(\d+)\)")
+_RANGE = re.compile(r"\((\d+)\.(\d+)\)\s*-\s*\((\d+)\.(\d+)\)")
+
+
+def expand(*specs: str) -> tuple[str, ...]:
+    """Equation labels with ranges expanded.
+
+    ``expand("(2.16)-(2.18)", "(2.24)")`` is ``("(2.16)", "(2.17)", "(2.18)", "(2.24)")``.
+
+    Raises:
+        ReplearnError: a label that is not ``(C.N)`` or a range across chapters or backwards.
+    """
+    out: list[str] = []
+    for spec in specs:
+        for part in (p.strip() for p in spec.split(",")):
+            found = _RANGE.fullmatch(part)
+            if found:
+                c1, n1, c2, n2 = (int(g) for g in found.groups())
+                if c1 != c2 or n2 < n1:
+                    raise ReplearnError(f"bad equation range '{part}': (C.N)-(C.M) with M >= N.")
+                out.extend(f"({c1}.{n})" for n in range(n1, n2 + 1))
+            elif _ONE.fullmatch(part):
+                out.append(part)
+            else:
+                raise ReplearnError(f"bad equation label '{part}': write (C.N) or (C.N)-(C.M).")
+    return tuple(dict.fromkeys(out))

@@ -2,7 +2,7 @@
 
 import pytest
 
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
 
 
 @pytest.fixture(scope="module")

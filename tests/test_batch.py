@@ -1,13 +1,13 @@
-"""Batched runs (replearn.batch): equal to the same runs made one at a time, refusals, and
+"""Batched runs (replearn.runs.batch): equal to the same runs made one at a time, refusals, and
 the sweep's use of them."""
 
 import numpy as np
 import pytest
 
 import replearn
-from replearn.api import config_of
-from replearn.batch import batch_key, can_batch, group_runs, run_batch, why_not
 from replearn.errors import ReplearnError
+from replearn.runs.api import config_of
+from replearn.runs.batch import batch_key, can_batch, group_runs, run_batch, why_not
 
 FIELDS = ("q", "v", "q_measured", "v_measured", "u", "u_feedback", "u_feedforward")
 

@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from replearn.api import run
 from replearn.errors import ReplearnWarning
-from replearn.viz import export_html, serve
-from replearn.viz.meshcat_view import build_scene, robot_geometry
+from replearn.runs.api import run
+from replearn.viz import build_scene, export_html, robot_geometry, serve
 
 #: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
 pytestmark = pytest.mark.slow
@@ -322,7 +321,7 @@ def test_missing_mesh_is_skipped_with_a_warning(tmp_path):
 
 
 def test_robot_made_in_python_is_drawn_as_a_stick_figure(tmp_path):
-    from replearn.planar_arm import planar_arm
+    from replearn.model.planar_arm import planar_arm
 
     history = run(planar_arm([1.0, 1.0], [0.5, 0.4]), trials=1, duration=0.2)
     geometry = robot_geometry(history.true_robot)

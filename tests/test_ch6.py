@@ -25,7 +25,7 @@ from replearn.cases.ch6 import (
 from replearn.cli import main
 from replearn.controllers.flexible_adaptive import FlexibleAdaptive
 from replearn.errors import ReplearnError
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
 
 #: a thesis reproduction, a notebook or a browser: run by CI, left out of `-m "not slow"`.
 pytestmark = pytest.mark.slow

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from replearn import load_robot
-from replearn.check import check
 from replearn.cli import main
 from replearn.controllers import make_controller
-from replearn.learning import learn
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
-from replearn.trajectory import default_motion
+from replearn.runs.check import check
+from replearn.runs.loop import learn
 
 
 @pytest.fixture(scope="module")

@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 import replearn
-import replearn.api
+import replearn.runs.api
 from replearn import History
 from replearn.cli import build_parser, main
 from replearn.controllers import controller_classes
-from replearn.loading import ARMS, shipped_robots
+from replearn.model.loading import ARMS, shipped_robots
 
 TRIAL_KEYS = {
     "trial",
@@ -42,10 +42,10 @@ def table_rows(text):
 def test_run_without_arguments_runs_the_builtin_default(capsys):
     assert main([]) == 0
     out, err = capsys.readouterr()
-    expected = replearn.api.run()  # what the default is, from Python
+    expected = replearn.runs.api.run()  # what the default is, from Python
     assert expected.robot in shipped_robots(), "the default is a thesis arm"
     assert len(expected) == 10
-    assert expected.controller == replearn.api.DEFAULT_CONTROLLER
+    assert expected.controller == replearn.runs.api.DEFAULT_CONTROLLER
     assert expected.table() in out
     rows = table_rows(out)
     assert [int(r[0]) for r in rows] == list(range(1, 11))
@@ -63,7 +63,7 @@ def test_run_json_writes_the_issue_json(tmp_path, capsys):
     assert (d["robot"], d["dof"], d["controller"]) == (
         "two_link_ch8",
         2,
-        replearn.api.DEFAULT_CONTROLLER,
+        replearn.runs.api.DEFAULT_CONTROLLER,
     )
     assert d["dt"] == pytest.approx(1e-3) and d["duration"] == pytest.approx(0.5)
     assert [t["trial"] for t in d["trials"]] == [1, 2, 3]
@@ -82,7 +82,7 @@ def test_cli_options_reach_replearn_run(tmp_path, capsys):
     ]
     assert main(argv) == 0
     capsys.readouterr()
-    history = replearn.api.run(
+    history = replearn.runs.api.run(
         "two_link_ch8",
         controller="pd",
         gains={"kp": [400.0, 200.0]},
@@ -130,7 +130,7 @@ def test_the_progress_bar_is_tqdms_on_stderr_and_quiet_turns_it_off(capsys):
     assert main(["run", *SHOWN]) == 0
     out, err = capsys.readouterr()
     assert "trial 3/3" in err and "100%" in err, "tqdm's bar over the trials"
-    last = replearn.api.run("two_link_ch8", trials=3, duration=0.5).series("rms_error")[-1]
+    last = replearn.runs.api.run("two_link_ch8", trials=3, duration=0.5).series("rms_error")[-1]
     assert f"RMS e {last:.3e}" in err, "the last trial's RMS error beside it"
     assert err.endswith("\n") and "trial 3/3" not in out, "the bar ends its line, on stderr"
     assert len(table_rows(out)) == 3
@@ -139,10 +139,10 @@ def test_the_progress_bar_is_tqdms_on_stderr_and_quiet_turns_it_off(capsys):
 
 
 def test_an_interrupt_under_the_bar_keeps_the_table_and_says_so(capsys, monkeypatch):
-    from replearn import cli
+    from replearn.cli.progress import ProgressBar
     from replearn.errors import ReplearnWarning
 
-    shown = cli._ProgressBar.__call__
+    shown = ProgressBar.__call__
 
     def then_interrupt(self, k, n, metrics):
         shown(self, k, n, metrics)
@@ -152,7 +152,7 @@ def test_an_interrupt_under_the_bar_keeps_the_table_and_says_so(capsys, monkeypa
             warnings.warn("said while the bar is drawn", ReplearnWarning, stacklevel=1)
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli._ProgressBar, "__call__", then_interrupt)
+    monkeypatch.setattr(ProgressBar, "__call__", then_interrupt)
     assert main(["run", *SHOWN]) == 130
     out, err = capsys.readouterr()
     assert len(table_rows(out)) == 2, "the finished trials' table"
@@ -296,11 +296,11 @@ def test_every_run_config_field_is_a_flag_and_every_flag_a_field():
 
 
 def test_run_returns_a_history():
-    history = replearn.api.run("two_link_ch4", trials=2, duration=0.3, controller="pd")
+    history = replearn.runs.api.run("two_link_ch4", trials=2, duration=0.3, controller="pd")
     assert isinstance(history, History)
     assert (history.robot, history.controller, len(history)) == ("two_link_ch4", "pd", 2)
     assert [t["trial"] for t in history.to_dict()["trials"]] == [1, 2]
 
 
 def test_run_is_replearn_run():
-    assert replearn.run is replearn.api.run
+    assert replearn.run is replearn.runs.api.run

@@ -6,8 +6,8 @@ import pytest
 
 import replearn
 from replearn.cli import main
-from replearn.config import PlantConfig, RunConfig, load_config
 from replearn.errors import ReplearnError
+from replearn.runs.config import PlantConfig, RunConfig, load_config
 
 QUICK = ["--trials", "2", "--duration", "0.3", "--quiet"]
 

@@ -27,13 +27,13 @@ from replearn.controllers.base import Task
 from replearn.controllers.constrained import ConstrainedLearning
 from replearn.controllers.registry import controller_classes
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.reference import Reference
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
-from replearn.reference import Reference
+from replearn.runs.loop import learn
+from replearn.runs.simulate import MeasurementNoise, TrialSettings, run_trial
 from replearn.scenarios.surface import surface_setup as setup_from_option
-from replearn.simulate import MeasurementNoise, TrialSettings, run_trial
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from replearn.cli import main
-from replearn.constraints import (
+from replearn.errors import ReplearnError
+from replearn.model.constraints import (
     Circle,
     FrameConstraint,
     FunctionConstraint,
@@ -19,11 +20,10 @@ from replearn.constraints import (
     Sphere,
     Stacked,
 )
-from replearn.errors import ReplearnError
-from replearn.integrators import rk4
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.model.reduced_form import ReducedForm, slotine_li_regressor
 from replearn.plants.constrained import ConstrainedPlant
-from replearn.reduced_form import ReducedForm, slotine_li_regressor
+from replearn.plants.integrators import rk4
 from replearn.scenarios.grammar import parse_surface
 from replearn.scenarios.surface import starts_on_surface, surface_curve
 from replearn.scenarios.surface import surface_setup as setup_from_option

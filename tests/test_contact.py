@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.integrators import rk4
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
 from replearn.plants.contact import DEFAULT_STIFFNESS, ContactPlant, Wall, normal_mass
+from replearn.plants.integrators import rk4
 from replearn.scenarios import make_setup
 from replearn.scenarios.grammar import parse_wall
 from replearn.scenarios.wall import DEFAULT_FORCE

@@ -8,7 +8,7 @@ import pytest
 
 from replearn import run
 from replearn.errors import ReplearnWarning
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
 from replearn.plants.flexible import FlexiblePlant
 from replearn.scenarios.flexible import flexible_plant
 
@@ -68,8 +68,8 @@ def test_flexible_adaptive_with_default_options_is_helped_by_carried_estimates(r
 
 
 def _law_after_reset(robot, controller, **gains):
-    from replearn.api import build, config_of
     from replearn.controllers.base import Task
+    from replearn.runs.api import build, config_of
 
     b = build(config_of(robot, controller=controller, gains=gains))
     with warnings.catch_warnings(record=True) as caught:
@@ -117,7 +117,7 @@ def test_sadegh_slow_contraction_of_the_default_gains():
 
 def _sadegh_contraction(law, task):
     from replearn.controllers.sadegh import slow_contraction
-    from replearn.gains import gravity_stiffness_along
+    from replearn.model.gains import gravity_stiffness_along
 
     k_g = gravity_stiffness_along(task.model, task.trajectory.q)
     return slow_contraction(law.kd, law.kp, law.kl, law.lam, k_g)
@@ -125,9 +125,9 @@ def _sadegh_contraction(law, task):
 
 @pytest.mark.parametrize("robot", ["xarm7", "panda", "ur5", "kinova", "two_link_ch8"])
 def test_sadegh_raises_its_bandwidth_only_where_gravity_stiffens_a_joint_more_than_kp(robot):
-    from replearn.api import build, config_of
     from replearn.controllers.base import Task
     from replearn.controllers.sadegh import BASE_BANDWIDTH, CONTRACTION
+    from replearn.runs.api import build, config_of
 
     b = build(config_of(robot, controller="sadegh", model_error=0.2))
     task = Task(b.reference, b.nominal, None)

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from replearn.api import run
 from replearn.cases.base import CaseResult
 from replearn.cli import main
 from replearn.errors import ReplearnError
+from replearn.runs.api import run
 from replearn.viz import show
 from replearn.viz.figures import plot_history, plot_runs
 

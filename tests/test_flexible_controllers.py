@@ -20,11 +20,11 @@ from replearn.controllers.flexible_nonsingular import FlexibleNonsingular, Slidi
 from replearn.controllers.flexible_singular import FlexibleSingular
 from replearn.controllers.registry import controller_classes
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import default_motion, thesis_trajectory
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
-from replearn.trajectory import default_motion, thesis_trajectory
+from replearn.runs.loop import learn
 
 
 @pytest.fixture(scope="module")

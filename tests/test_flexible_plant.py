@@ -7,14 +7,14 @@ import pytest
 
 from replearn.controllers.registry import make_controller
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.integrators import rk4, semi_implicit_euler
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import default_motion
 from replearn.plants.flexible import FlexiblePlant
+from replearn.plants.integrators import rk4, semi_implicit_euler
 from replearn.plants.rigid import RigidPlant
+from replearn.runs.loop import learn
 from replearn.scenarios.flexible import flexible_plant as plant_from_option
 from replearn.scenarios.grammar import parse_flexible
-from replearn.trajectory import default_motion
 
 
 @pytest.fixture(scope="module")

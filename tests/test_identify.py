@@ -1,19 +1,19 @@
-"""The model fitted to a trial (replearn.identify) and norm-optimal's use of it."""
+"""The model fitted to a trial (replearn.analysis.identify) and norm-optimal's use of it."""
 
 import numpy as np
 import pytest
 
 from replearn import learn, load_robot
+from replearn.analysis.identify import FIT_TOLERANCE, fit_parameters
 from replearn.controllers.base import Task
 from replearn.controllers.norm_optimal import NormOptimal
 from replearn.controllers.pd import PD
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.identify import FIT_TOLERANCE, fit_parameters
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
 from replearn.plants.friction import FrictionPlant
-from replearn.simulate import run_trial
-from replearn.trajectory import default_motion
+from replearn.runs.simulate import run_trial
 
 
 def _relative(a, b):
@@ -157,7 +157,7 @@ def test_norm_optimal_learns_faster_on_the_fitted_model(name):
 
 def test_the_fit_is_off_with_sensor_noise_unless_asked():
     """Accelerations by differences of noisy rates would bias the fit (api.noise_defaults)."""
-    from replearn.api import build, config_of
+    from replearn.runs.api import build, config_of
 
     assert build(config_of("two_link_ch4", controller="norm-optimal")).law.options.identify
     noisy = build(config_of("two_link_ch4", controller="norm-optimal", noise=True)).law

@@ -8,9 +8,9 @@ import pytest
 from replearn import History, MeasurementNoise, ReplearnError, TrialSettings, learn, load_robot
 from replearn.controllers.pd import PD
 from replearn.controllers.pd_feedforward import PDFeedforward
+from replearn.motion.trajectory import default_motion, thesis_trajectory
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
-from replearn.trajectory import default_motion, thesis_trajectory
 
 JSON_KEYS = {"robot", "dof", "controller", "dt", "duration", "trials"}
 TRIAL_KEYS = {
@@ -137,8 +137,9 @@ def test_bad_loop_input(arm, traj):
         panda = load_robot("panda")
         learn(RigidPlant(panda), PD(), traj, panda)
 
-    # A rigid law on flexible joints runs inside the motor loop adapter (replearn.adapters);
-    # a law made for flexible joints is refused on a rigid arm, with the law's reason.
+    # A rigid law on flexible joints runs inside the motor loop adapter
+    # (replearn.controllers.adapters); a law made for flexible joints is refused on a rigid
+    # arm, with the law's reason.
     assert learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm, trials=1).status == "complete"
     from replearn.controllers import make_controller
 

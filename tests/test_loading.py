@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 from replearn.errors import ReplearnError
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
 
 G = 9.81
 
@@ -373,7 +373,7 @@ def test_missing_meshes_do_not_stop_the_dynamics(tmp_path):
 
 
 def test_shipped_name_and_path_load_the_same_robot():
-    from replearn.loading import ROBOTS_DIR
+    from replearn.model.loading import ROBOTS_DIR
 
     by_name = load_robot("two_link_ch8")
     by_path = load_robot(ROBOTS_DIR / "two_link_ch8.urdf")
@@ -472,7 +472,7 @@ def test_mass_through_a_dtd_entity_is_refused_with_pinocchios_reason(tmp_path, c
 
 def test_model_that_disagrees_with_the_file_is_refused(tmp_path):
     """The comparison behind the parser's messages: every body's inertia, every joint's limits."""
-    from replearn.urdf_check import build_model, check_model, read_urdf
+    from replearn.model.urdf_check import build_model, check_model, read_urdf
 
     path = two_links(tmp_path)
     urdf = read_urdf(path, str(path))

@@ -37,7 +37,7 @@ def test_memory_refused_for_another_law_dt_or_motion(tmp_path):
 
 
 def test_memory_file_holds_config_and_export_is_the_table(tmp_path):
-    from replearn.memory import read_memory
+    from replearn.controllers.memory import read_memory
 
     mem, ff = tmp_path / "m.npz", tmp_path / "ff.csv"
     h = replearn.run("two_link_ch4", controller="pd-feedforward", trials=2, duration=0.5,

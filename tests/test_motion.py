@@ -3,9 +3,9 @@ import pytest
 
 import replearn
 from replearn.errors import ReplearnError
-from replearn.loading import load_robot
-from replearn.motion_files import read_motion
-from replearn.trajectory import rest_to_rest, sinusoid
+from replearn.model.loading import load_robot
+from replearn.motion.files import read_motion
+from replearn.motion.trajectory import rest_to_rest, sinusoid
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def no_dynamics_copy(robot_name, folder):
     """A copy of a robot's URDF with no joint damping or friction."""
-    from replearn.loading import load_robot
+    from replearn.model.loading import load_robot
 
     text = Path(load_robot(robot_name).source).read_text()
     text = re.sub(r"<dynamics[^>]*/>", "", text)
@@ -40,7 +40,7 @@ def test_mujoco_reads_damping_and_friction_from_the_urdf(tmp_path):
     import mujoco_rounds as ex
 
     urdf, names, _ = ex.write_robot(tmp_path)
-    from replearn.loading import load_robot
+    from replearn.model.loading import load_robot
     from replearn.plants.mujoco import MujocoPlant
 
     plant = MujocoPlant(load_robot(str(urdf)))
@@ -85,7 +85,7 @@ def test_offline_learn_is_the_simulated_learn(tmp_path):
                 "--memory", str(tmp_path / f"m{k - 1}.npz"),
                 "--save-memory", str(tmp_path / f"m{k}.npz")]  # fmt: skip
         assert main(args) == 0
-    from replearn.memory import read_memory
+    from replearn.controllers.memory import read_memory
 
     simulated, _, _ = read_memory(tmp_path / "sim.npz")
     offline, meta, _ = read_memory(tmp_path / "m2.npz")

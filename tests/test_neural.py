@@ -6,20 +6,20 @@ import numpy as np
 import pytest
 
 import replearn.controllers.neural as neural
-from replearn.api import run
 from replearn.cli import main
 from replearn.controllers.base import Task
 from replearn.controllers.computed_torque import ComputedTorque
 from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning
+from replearn.controllers.qfilter import low_pass
 from replearn.controllers.registry import make_controller
 from replearn.errors import ReplearnError
-from replearn.filters import low_pass
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import thesis_trajectory
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
-from replearn.simulate import MeasurementNoise, TrialSettings, run_trial
-from replearn.trajectory import thesis_trajectory
+from replearn.runs.api import run
+from replearn.runs.loop import learn
+from replearn.runs.simulate import MeasurementNoise, TrialSettings, run_trial
 
 
 @pytest.fixture(scope="module")

@@ -13,12 +13,12 @@ from replearn.controllers.neural_flexible import (
 )
 from replearn.controllers.registry import controller_classes, make_controller
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import thesis_trajectory
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
-from replearn.simulate import run_trial
-from replearn.trajectory import thesis_trajectory
+from replearn.runs.loop import learn
+from replearn.runs.simulate import run_trial
 
 
 @pytest.fixture(scope="module")

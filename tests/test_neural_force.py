@@ -10,14 +10,14 @@ from replearn.controllers.neural_force import NeuralForce
 from replearn.controllers.registry import make_controller
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import default_motion
 from replearn.plants.base import Measurement
 from replearn.plants.contact import Wall, WallContact
 from replearn.plants.rigid import RigidPlant
+from replearn.runs.loop import learn
+from replearn.runs.simulate import run_trial
 from replearn.scenarios import make_setup
-from replearn.simulate import run_trial
-from replearn.trajectory import default_motion
 
 
 @pytest.fixture(scope="module")

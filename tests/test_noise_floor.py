@@ -1,7 +1,7 @@
 """Learning laws under sensor noise end near the noise floor and do not rise (Panda, --noise).
 
 The noise model, the floor, the measured tables and why a per-trial "within 10 % of the best"
-rule needs ~90 s trials: docs/readings.md (replearn.qfilter, "Noise floor").
+rule needs ~90 s trials: docs/readings.md (replearn.controllers.qfilter, "Noise floor").
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from replearn.api import build, config_of
+from replearn.runs.api import build, config_of
 
 _spec = importlib.util.spec_from_file_location(
     "bench_noise_floor", Path(__file__).parents[1] / "benchmarks" / "bench_noise_floor.py"

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from replearn.errors import ReplearnError
-from replearn.loading import load_robot
-from replearn.planar_arm import planar_arm
+from replearn.model.loading import load_robot
+from replearn.model.planar_arm import planar_arm
 
 G = 9.81
 ROBOTS = ["two_link_ch8", "panda", "ur5", "kinova"]

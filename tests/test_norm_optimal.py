@@ -7,24 +7,18 @@ import pinocchio as pin
 import pytest
 
 from replearn import learn, load_robot
-from replearn.check import check
+from replearn.analysis.solvers import CommandLQ, cg_step, limited_step, qp_step, riccati_step
+from replearn.analysis.trial_model import closed_loop, trial_model
 from replearn.controllers import make_controller
 from replearn.controllers.base import Task
 from replearn.controllers.gradient import Gradient
-from replearn.controllers.norm_optimal import (
-    CommandLQ,
-    NormOptimal,
-    cg_step,
-    limited_step,
-    qp_step,
-    riccati_step,
-)
+from replearn.controllers.norm_optimal import NormOptimal
 from replearn.controllers.pd_feedforward import PDFeedforward
 from replearn.errors import ReplearnWarning
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
-from replearn.simulate import run_trial
-from replearn.trajectory import default_motion
-from replearn.trial_model import closed_loop, trial_model
+from replearn.runs.check import check
+from replearn.runs.simulate import run_trial
 
 
 def _rms(h):

@@ -1,4 +1,4 @@
-"""Every law over every plant: the adapters (replearn.adapters) and the law x plant matrix."""
+"""Every law over every plant: the adapters (controllers.adapters) and the law x plant matrix."""
 
 import warnings
 
@@ -6,22 +6,22 @@ import numpy as np
 import pytest
 
 import replearn
-from replearn.adapters import OverConstraint, OverFlexible, OverWall, adapt, refusal
 from replearn.controllers import controller_class, controller_classes, make_controller
+from replearn.controllers.adapters import OverConstraint, OverFlexible, OverWall, adapt, refusal
 from replearn.controllers.constrained import ConstrainedLearning
 from replearn.controllers.matrix import PLANT_COLUMNS, cell, plant_matrix
 from replearn.controllers.pd import PD
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher
 from replearn.controllers.two_mode import TwoMode
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import named_trajectory
 from replearn.plants.constrained import ConstrainedPlant
 from replearn.plants.contact import ContactPlant
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+from replearn.runs.loop import learn
 from replearn.scenarios import make_setup
-from replearn.trajectory import named_trajectory
 
 FLAGS = {
     "rigid": {},
@@ -65,7 +65,7 @@ def test_flexible_adapter_without_its_fast_loop_tracks_worse():
 
 
 def test_fast_loop_gains_follow_K_J_and_dt():
-    from replearn.adapters.flexible import fast_loop_gains
+    from replearn.controllers.adapters.flexible import fast_loop_gains
 
     kt, kv = fast_loop_gains(np.array([1e4, 1e4]), np.array([1.0, 1e-3]), 1e-3, None)
     # J = 1: sqrt(K/J) = 100 < 250 rad/s, raised by K_T; J = 1e-3: 3162 rad/s, K_T = 0.
@@ -139,7 +139,7 @@ def test_two_mode_on_a_constraint_is_the_thesis_ch5_law():
 
 
 def test_the_config_checks_the_adapter_options():
-    from replearn.api import config_of
+    from replearn.runs.api import config_of
 
     config = config_of("panda", controller="pd", flexible="1e4", gains={"torque_gain": 1.0})
     assert config.gains == {"torque_gain": 1.0}

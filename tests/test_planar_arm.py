@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from replearn.errors import ReplearnError
-from replearn.loading import ROBOTS_DIR, load_robot, shipped_robots
-from replearn.planar_arm import THESIS_ARMS, planar_arm, planar_arm_urdf, write_thesis_arms
+from replearn.model.loading import ROBOTS_DIR, load_robot, shipped_robots
+from replearn.model.planar_arm import THESIS_ARMS, planar_arm, planar_arm_urdf, write_thesis_arms
 
 G = 9.81
 
@@ -89,7 +89,7 @@ def test_one_link_ch6_inertia_and_gravity():
 @pytest.mark.parametrize("name", sorted(THESIS_ARMS))
 def test_every_link_can_be_drawn(name):
     """MeshCat needs a visual per moving link (yourdfpy reads the shipped file)."""
-    from replearn.urdf_check import read_urdf
+    from replearn.model.urdf_check import read_urdf
 
     urdf = read_urdf(ROBOTS_DIR / f"{name}.urdf", name)
     links = {link.name: link for link in urdf.robot.links}
@@ -143,7 +143,7 @@ def test_generator_refuses_bad_arms(masses, lengths, says):
 
 
 def test_thesis_arms_are_package_data():
-    """A non-editable install keeps them: they live in the package and pyproject ships them."""
+    """A non-editable install keeps them: robots/ is the package replearn.robots, shipped."""
     import fnmatch
     from pathlib import Path
 
@@ -151,10 +151,11 @@ def test_thesis_arms_are_package_data():
 
     tomllib = pytest.importorskip("tomllib")
 
-    package = Path(replearn.__file__).resolve().parent
-    assert ROBOTS_DIR.resolve() == package / "robots"
-    pyproject = tomllib.loads((package.parent / "pyproject.toml").read_text())
-    globs = pyproject["tool"]["setuptools"]["package-data"]["replearn"]
+    source = Path(replearn.__file__).resolve().parent.parent
+    assert ROBOTS_DIR.resolve() == source / "robots"  # the top-level folder of the checkout
+    setuptools = tomllib.loads((source / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert setuptools["package-dir"]["replearn.robots"] == "robots"
+    assert "replearn.robots" in setuptools["packages"]
+    globs = setuptools["package-data"]["replearn.robots"]
     for name in shipped_robots():
-        relative = f"robots/{name}.urdf"
-        assert any(fnmatch.fnmatch(relative, g) for g in globs), relative
+        assert any(fnmatch.fnmatch(f"{name}.urdf", g) for g in globs), name

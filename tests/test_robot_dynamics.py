@@ -15,9 +15,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from replearn.loading import load_robot
-from replearn.planar_arm import THESIS_ARMS
-from replearn.robot import Robot
+from replearn.model.loading import load_robot
+from replearn.model.planar_arm import THESIS_ARMS
+from replearn.model.robot import Robot
 
 G = 9.81
 H = 1e-6  # finite-difference step, rad (or m)

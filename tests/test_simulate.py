@@ -9,11 +9,11 @@ import pytest
 from replearn import DivergenceError, MeasurementNoise, ReplearnError, TrialSettings, load_robot
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PD
-from replearn.learning import learn
+from replearn.motion.trajectory import polynomial, thesis_trajectory
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.rigid import RigidPlant
-from replearn.simulate import run_trial
-from replearn.trajectory import polynomial, thesis_trajectory
+from replearn.runs.loop import learn
+from replearn.runs.simulate import run_trial
 
 
 @pytest.fixture(scope="module")

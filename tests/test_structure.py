@@ -15,8 +15,11 @@ def _module_name(path: Path) -> str:
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _imports(path: Path) -> set[str]:
-    """Every replearn module a file imports, at the top or inside a function (not for types)."""
+def _imports(path: Path, typing_too: bool = False) -> set[str]:
+    """Every replearn module a file imports, at the top or inside a function.
+
+    Imports under ``if TYPE_CHECKING:`` count only with ``typing_too``.
+    """
     found = set()
     tree = ast.parse(path.read_text())
     typing_only = {
@@ -26,7 +29,7 @@ def _imports(path: Path) -> set[str]:
         for n in ast.walk(block)
     }
     for node in ast.walk(tree):
-        if id(node) in typing_only:
+        if id(node) in typing_only and not typing_too:
             continue
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names if a.name.startswith("replearn")}
@@ -39,12 +42,16 @@ def _imports(path: Path) -> set[str]:
     return found
 
 
-def _graph() -> dict[str, set[str]]:
-    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+
+
+def _graph(typing_too: bool = True) -> dict[str, set[str]]:
+    modules = _modules()
     graph = {}
     for name, path in modules.items():
         targets = set()
-        for imported in _imports(path):
+        for imported in _imports(path, typing_too):
             # importing a.b.c runs a/__init__ and a/b/__init__ too, but those are not what
             # the module asked for: the edge is to the module itself.
             if imported in modules and imported != name:
@@ -84,10 +91,86 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+#: The layers, bottom first: a module imports only from its own layer or the ones below
+#: (type-only imports included). docs/architecture.md draws the same picture.
+LAYERS = (
+    ("replearn.errors", "replearn.options", "replearn._version"),  # the root error, options
+    ("replearn.model",),  # the robot: URDF, dynamics, constraints, IK, inertia-scaled gains
+    ("replearn.motion",),  # desired motion and force
+    ("replearn.plants",),  # dynamics only
+    ("replearn.scenarios",),  # the option grammar; starts and paths on surfaces and walls
+    ("replearn.core",),  # the contracts: Task, Trial
+    ("replearn.analysis", "replearn.nn"),  # the trial model, identification; the network
+    ("replearn.controllers",),  # the laws, adapters, Q-filter, memories
+    ("replearn.viz",),  # figures and MeshCat
+    ("replearn.runs",),  # the run description, one trial, the loop, History, batch, check
+    ("replearn.cases", "replearn.sweep"),  # the thesis cases; many runs on Dask
+    ("replearn.cli", "replearn.equations"),  # the command line; the equation index
+    ("replearn", "replearn._compat", "replearn.__main__"),  # the public names, old paths
+)
+
+
+def _layer(module: str) -> int:
+    best = None
+    for rank, members in enumerate(LAYERS):
+        for m in members:
+            if (module == m or module.startswith(m + ".")) and (
+                best is None or len(m) > len(best[1])
+            ):
+                best = (rank, m)
+    assert best is not None, f"{module} is in no layer of LAYERS"
+    return best[0]
+
+
 def test_no_module_imports_one_that_imports_it_back():
-    graph = _graph()
+    graph = _graph(typing_too=True)
     assert "replearn.scenarios.wall" in graph  # the walk found the package
     assert _cycles(graph) == []
+
+
+def test_imports_point_down_the_layers():
+    up = [
+        f"{a} (layer {_layer(a)}) imports {b} (layer {_layer(b)})"
+        for a, targets in _graph(typing_too=True).items()
+        for b in targets
+        if _layer(b) > _layer(a)
+    ]
+    assert up == []
+
+
+def test_the_package_is_small_at_the_top_and_no_file_is_long():
+    top = sorted(p.name for p in PACKAGE.glob("*.py"))
+    assert len(top) <= 12, top
+    long = {str(p.relative_to(PACKAGE)): n for p in PACKAGE.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 600}  # fmt: skip
+    assert long == {}
+
+
+def test_every_package_folder_is_installed():
+    """pyproject.toml lists the packages by hand (robots/ maps to replearn.robots)."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"][
+        "setuptools"]["packages"])  # fmt: skip
+    folders = {_module_name(p) for p in PACKAGE.rglob("__init__.py")}
+    assert listed == folders | {"replearn.robots"}
+
+
+def test_old_module_paths_warn_and_give_the_new_module():
+    import importlib
+    import sys
+    import warnings
+
+    from replearn._compat import MOVED
+
+    for old, new in MOVED.items():
+        sys.modules.pop(f"replearn.{old}", None)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            module = importlib.import_module(f"replearn.{old}")
+        assert module is importlib.import_module(f"replearn.{new}"), old
+        assert any(issubclass(w.category, DeprecationWarning) for w in caught), old
+        assert module.__spec__.name == f"replearn.{new}"
 
 
 def test_plant_modules_are_dynamics_only():
@@ -95,7 +178,7 @@ def test_plant_modules_are_dynamics_only():
     for path in (PACKAGE / "plants").glob("*.py"):
         text = path.read_text()
         imports = _imports(path)
-        assert not any(m.startswith(("replearn.scenarios", "replearn.ik")) for m in imports)
+        assert not any(m.startswith(("replearn.scenarios", "replearn.model.ik")) for m in imports)
         assert "import re\n" not in text, path.name
         assert not re.search(r"^def (parse_|solve_|setup_|start_|path_)", text, re.M), path.name
 
@@ -126,3 +209,22 @@ def test_every_plant_names_its_equations():
     assert RigidPlant.equations == ("(4.1)",)
     assert FlexiblePlant.equations == ("(6.1)", "(6.2)")
     assert "(5.7)" in ConstrainedPlant.equations and "(9.20)" in ContactPlant.equations
+
+
+def test_the_check_knows_no_law_and_every_law_says_whether_it_is_checkable():
+    """Laws own their analysis: check imports no law and tests no law's class."""
+    from replearn.controllers.base import Controller
+
+    path = PACKAGE / "runs" / "check.py"
+    laws = {m for m in _imports(path, typing_too=True) if m.startswith("replearn.controllers.")}
+    assert laws <= {"replearn.controllers.base"}, laws
+    assert "isinstance" not in path.read_text()
+    checkable = set()
+    for name, cls in controller_classes().items():
+        own = cls.learning_map is not Controller.learning_map
+        assert own == (cls.frozen_map is not Controller.frozen_map), name
+        if own:
+            checkable.add(name)
+        else:
+            assert cls.not_checkable.strip(), name
+    assert {"pd-feedforward", "arimoto-d", "norm-optimal", "gradient"} <= checkable

@@ -13,11 +13,11 @@ from replearn.controllers.high_gain import HighGain
 from replearn.controllers.newton import Newton
 from replearn.controllers.sadegh import Sadegh, project
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.learning import learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.motion.trajectory import default_motion, thesis_trajectory
 from replearn.plants.rigid import RigidPlant
-from replearn.simulate import DivergenceError
-from replearn.trajectory import default_motion, thesis_trajectory
+from replearn.runs.loop import learn
+from replearn.runs.simulate import DivergenceError
 
 CLASSES = [ArimotoD, ArimotoP, ArimotoPD, HighGain, DiscreteTime, Newton, Sadegh]
 LAWS = [cls.name for cls in CLASSES]

@@ -16,8 +16,8 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 import replearn  # noqa: E402
 from replearn.cli import main  # noqa: E402
-from replearn.config import RunConfig  # noqa: E402
 from replearn.errors import ReplearnError  # noqa: E402
+from replearn.runs.config import RunConfig  # noqa: E402
 from replearn.sweep import load_spec, open_sweep, run_key, run_one, run_sweep  # noqa: E402
 from replearn.sweep.spec import apply  # noqa: E402
 from replearn.sweep.store import SweepStore  # noqa: E402
@@ -96,7 +96,7 @@ def test_grid_is_the_cartesian_product_in_order_with_stable_keys():
     assert run_key(again) == runs[1].key, "the key is of the config, not of the object"
     # A key does not depend on the process (no hash(), no dict order).
     code = (
-        "from replearn.config import RunConfig; from replearn.sweep import run_key; "
+        "from replearn.runs.config import RunConfig; from replearn.sweep import run_key; "
         "print(run_key(RunConfig(controller='pd-feedforward', trials=2, gains={'beta': 0.5})))"
     )
     env = os.environ | {"PYTHONPATH": str(REPO), "PYTHONHASHSEED": "123"}
@@ -206,12 +206,12 @@ def test_one_writer_at_a_time(tmp_path):
 
 
 def test_an_exception_is_a_row_with_its_type_and_traceback(tmp_path, monkeypatch):
-    import replearn.api
+    import replearn.runs.api
 
     def broken(config, **kwargs):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(replearn.api, "execute", broken)
+    monkeypatch.setattr(replearn.runs.api, "execute", broken)
     spec = load_spec({"base": {"trials": 2}, "grid": {"seed": [1]}})
     outcome = run_one(spec.runs()[0].config.to_dict())
     assert outcome["status"] == "exception"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from replearn import ReplearnError, load_robot
-from replearn.trajectory import (
+from replearn.motion.trajectory import (
     THESIS_TRAJECTORIES,
     Trajectory,
     default_motion,

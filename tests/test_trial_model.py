@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from replearn import load_robot
+from replearn.analysis.trial_model import closed_loop, fd_step_jacobian, step_jacobian, trial_model
 from replearn.controllers.base import Controller, Task
+from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.friction import FrictionPlant
-from replearn.simulate import TrialSettings, run_trial
-from replearn.trajectory import default_motion
-from replearn.trial_model import closed_loop, fd_step_jacobian, step_jacobian, trial_model
+from replearn.runs.simulate import TrialSettings, run_trial
 
 
 class Fixed(Controller):

@@ -3,18 +3,18 @@
 import numpy as np
 import pytest
 
-from replearn.api import run
 from replearn.controllers.base import Task
 from replearn.controllers.pd_feedforward import PDFeedforward
 from replearn.controllers.registry import make_controller
 from replearn.controllers.two_mode import TwoMode, TwoModeSingle
 from replearn.errors import ReplearnError
-from replearn.learning import learn
-from replearn.loading import load_robot
-from replearn.planar_arm import planar_arm
+from replearn.model.loading import load_robot
+from replearn.model.planar_arm import planar_arm
+from replearn.motion.trajectory import thesis_trajectory
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
-from replearn.trajectory import thesis_trajectory
+from replearn.runs.api import run
+from replearn.runs.loop import learn
 
 G = 9.81
 

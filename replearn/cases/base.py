@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from replearn.history import History
-from replearn.loading import load_robot
-from replearn.robot import Robot
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.runs.history import History
 
 
 @dataclass(frozen=True)

@@ -44,13 +44,13 @@ from __future__ import annotations
 import numpy as np
 
 from replearn.cases.base import CaseResult, Claim, is_thesis_arm, ratio, true_and_model
-from replearn.history import History
-from replearn.learning import Progress, learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import thesis_trajectory
 from replearn.plants.flexible import FlexiblePlant
-from replearn.robot import Robot
+from replearn.runs.history import History
+from replearn.runs.loop import Progress, learn
 from replearn.scenarios import trajectory_for
-from replearn.trajectory import thesis_trajectory
 
 ROBOT, MODEL = "two_link_ch10", "two_link_ch10_nominal"
 #: the thesis's K (N m/rad) and our J (kg m^2).

@@ -10,9 +10,9 @@ that the defaults need no tuning.
 
 from __future__ import annotations
 
-from replearn.api import run
 from replearn.cases.base import CaseResult, Claim, ratio
-from replearn.learning import Progress
+from replearn.runs.api import run
+from replearn.runs.loop import Progress
 
 #: the laws of sections 2.2-2.6, by their ``--controller`` names.
 SURVEY_LAWS = (

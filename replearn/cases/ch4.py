@@ -31,14 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from replearn.api import run
 from replearn.cases.base import CaseResult, Claim, ratio
 from replearn.controllers.base import Task
 from replearn.controllers.two_mode import TwoMode
-from replearn.history import History
-from replearn.learning import Progress
-from replearn.loading import load_robot
-from replearn.robot import Robot
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.runs.api import run
+from replearn.runs.history import History
+from replearn.runs.loop import Progress
 from replearn.scenarios import make_setup
 
 #: the thesis's arm, with our link length (0.5 m).

@@ -44,14 +44,15 @@ from __future__ import annotations
 import numpy as np
 
 from replearn.cases.base import CaseResult, Claim
-from replearn.constraints import Circle, FrameConstraint
 from replearn.controllers.constrained import ConstrainedLearning
-from replearn.history import History
-from replearn.learning import Progress, learn
-from replearn.loading import load_robot
+from replearn.model.constraints import Circle, FrameConstraint
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory, from_functions
 from replearn.plants.constrained import ConstrainedPlant
-from replearn.reference import Reference
-from replearn.robot import Robot
+from replearn.runs.history import History
+from replearn.runs.loop import Progress, learn
 from replearn.scenarios import Setup
 from replearn.scenarios.surface import (
     desired_force,
@@ -59,7 +60,6 @@ from replearn.scenarios.surface import (
     surface_setup,
     trajectory_along,
 )
-from replearn.trajectory import Trajectory, from_functions
 
 ROBOT = "two_link_ch5"
 #: the relative error of the controller's model (the thesis's "estimates"; our choice).

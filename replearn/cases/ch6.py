@@ -48,16 +48,16 @@ from replearn.controllers.base import Controller
 from replearn.controllers.flexible_adaptive import FlexibleAdaptive
 from replearn.controllers.flexible_nonsingular import FlexibleNonsingular
 from replearn.controllers.flexible_singular import FlexibleSingular
-from replearn.history import History
-from replearn.learning import Progress, learn
-from replearn.loading import load_robot
-from replearn.planar_arm import planar_arm
+from replearn.model.loading import load_robot
+from replearn.model.planar_arm import planar_arm
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory, time_grid
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
-from replearn.robot import Robot
+from replearn.runs.history import History
+from replearn.runs.loop import Progress, learn
+from replearn.runs.simulate import DivergenceError
 from replearn.scenarios import trajectory_for
 from replearn.scenarios.flexible import default_motor_inertia
-from replearn.simulate import DivergenceError
-from replearn.trajectory import Trajectory, time_grid
 
 #: gravity of Pinocchio's models, m/s^2 (MgL = G mcx).
 G = 9.81

@@ -10,7 +10,7 @@ trial is computed torque (8.8) on the model. Runs, each with the ``neural`` cont
 - ``thesis+payload``: the same with the payload changed by up to 10 % of the last link's mass
   from trial 2 on, a new draw each trial (figs. 8.15-8.16; ``learn(payload_variation=0.1)``);
 - ``thesis+noise``: the same with 5 % position and 10 % velocity measurement noise
-  (figs. 8.17-8.20; :class:`replearn.simulate.MeasurementNoise`);
+  (figs. 8.17-8.20; :class:`replearn.runs.simulate.MeasurementNoise`);
 - ``panda``, ``panda+payload``, ``panda+noise``: the same three on the Panda, on its default
   motion, the model off by 20 % (``robot.nominal(0.2)``), the network (21, 25, 35, 7).
 
@@ -34,14 +34,14 @@ from replearn.controllers.base import Task
 from replearn.controllers.neural import NeuralLearning
 from replearn.controllers.pd_feedforward import PDFeedforward
 from replearn.errors import ReplearnError
-from replearn.history import History
-from replearn.learning import Progress, learn
-from replearn.loading import load_robot
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory, thesis_trajectory
 from replearn.plants.rigid import RigidPlant
-from replearn.robot import Robot
+from replearn.runs.history import History
+from replearn.runs.loop import Progress, learn
+from replearn.runs.simulate import MeasurementNoise, TrialSettings, run_trial
 from replearn.scenarios import trajectory_for
-from replearn.simulate import MeasurementNoise, TrialSettings, run_trial
-from replearn.trajectory import Trajectory, thesis_trajectory
 
 #: the thesis's true arm and the model the controller is given (table 8.1).
 THESIS_ROBOT, THESIS_MODEL = "two_link_ch8", "two_link_ch8_nominal"
@@ -128,7 +128,7 @@ def noise_floor(a: Arm, noise: MeasurementNoise = NOISE, seed: int = SEED) -> di
     the PD's reaction to the noise.
 
     Returns:
-        The trial's figures (:func:`replearn.metrics.trial_metrics`).
+        The trial's figures (:func:`replearn.core.trial.trial_metrics`).
     """
     law = NeuralLearning()
     law.reset(Task(a.trajectory, a.model))

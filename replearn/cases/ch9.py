@@ -44,16 +44,16 @@ from __future__ import annotations
 import numpy as np
 
 from replearn.cases.base import CaseResult, Claim, is_thesis_arm, ratio, true_and_model
-from replearn.history import History
-from replearn.ik import solve_pose
-from replearn.learning import Progress, learn
-from replearn.loading import load_robot
+from replearn.model.ik import solve_pose
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import rest_to_rest
 from replearn.plants.contact import ContactPlant, Wall
-from replearn.reference import Reference
-from replearn.robot import Robot
+from replearn.runs.history import History
+from replearn.runs.loop import Progress, learn
 from replearn.scenarios import Setup
 from replearn.scenarios.wall import check_step, path_trajectory, wall_setup
-from replearn.trajectory import rest_to_rest
 
 ROBOT, MODEL = "two_link_ch8", "two_link_ch9_nominal"
 #: the wall's plane X_e (m) and stiffness K_e (N/m): our choice.

@@ -11,6 +11,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model, wrap
 from replearn.controllers.base import Task
 from replearn.controllers.convergence import max_norm, warn_if_fails
 from replearn.controllers.feedforward_ilc import (
@@ -19,10 +20,9 @@ from replearn.controllers.feedforward_ilc import (
     nominal_inertia_along,
     velocity_error,
 )
-from replearn.equations import expand
-from replearn.gains import per_joint
-from replearn.options import Gain, joints, word
-from replearn.trial import Trial
+from replearn.core.trial import Trial
+from replearn.model.gains import per_joint
+from replearn.options import Gain, expand, joints, word
 
 
 @dataclass(frozen=True)
@@ -135,6 +135,58 @@ class Arimoto(FeedforwardILC):
         if "p" in self.kind:
             delta += np.einsum("ijk,ik->ij", self.Phi, e[1:])
         return delta
+
+    def learning_map(self, task: Task) -> tuple[Operator, Operator]:
+        """T - I = F - (Gamma D + Phi) dv/du for (2.3) with the velocity output."""
+        self.reset(task)
+        G = rigid_model(task, self.kp, self.kd)
+        n, half = G.dof, G.states // 2
+        Gamma, Phi, dt = self.Gamma, self.Phi, task.dt
+
+        def corr(x: np.ndarray) -> np.ndarray:
+            dv = G.velocity_change(x)
+            return -(
+                np.einsum("ijk,ik->ij", Gamma, (dv[1:] - dv[:-1]) / dt)
+                + np.einsum("ijk,ik->ij", Phi, dv[1:])
+            )
+
+        def corr_t(w: np.ndarray) -> np.ndarray:
+            gw = np.einsum("ikj,ik->ij", Gamma, w) / dt
+            pw = np.einsum("ikj,ik->ij", Phi, w)
+            wx = np.zeros((G.steps + 1, G.states))
+            wx[1:, half : half + n] -= gw + pw
+            wx[:-1, half : half + n] += gw
+            return G.state_adjoint(wx)
+
+        return wrap(
+            lambda x: G.feedback_change(x) + corr(x),
+            lambda x: G.feedback_adjoint(x) + corr_t(x),
+            float(self.options.forgetting or 0.0),
+            self.qfilter,
+        )
+
+    def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
+        """(2.3) frozen at ``indices``: the PD's change and -((z - 1) Gamma / dt + z Phi) dv."""
+        if fresh:
+            self.reset(task)
+        n = task.model.dof
+        A, B, K = frozen_rigid(task, self.kp, self.kd, indices)
+        Gamma, Phi, dt = self.Gamma, self.Phi, task.dt
+
+        def inner(i: int, z: np.ndarray) -> np.ndarray:
+            X = fz.response(i, z)
+            dv = X[:, n : 2 * n, :]  # dv_i; dv_{i+1} is z dv_i
+            lead = (z - 1.0)[:, None, None] * Gamma[i] / dt + z[:, None, None] * Phi[i]
+            return -np.einsum("ks,fsj->fkj", K, X) - lead @ dv
+
+        def diagonal(i: int) -> np.ndarray:
+            return -(Gamma[i] / dt + Phi[i]) @ B[i][n : 2 * n]
+
+        fz = Frozen(
+            A, B, K, n, inner, diagonal, float(self.options.forgetting or 0.0), self.qfilter,
+            np.asarray(self.kp, float) if np.any(self.kp) else np.ones(n), task.dt,
+        )  # fmt: skip
+        return fz
 
 
 class ArimotoD(Arimoto):

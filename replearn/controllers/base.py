@@ -6,78 +6,20 @@ import dataclasses
 import importlib
 import json
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, ClassVar, TypeVar, Union
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from replearn.analysis.frozen import Frozen, NotCheckable, Operator
+from replearn.core.task import Task
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
 from replearn.options import Options
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.rigid import RigidPlant
-from replearn.reference import Reference
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
-from replearn.trial import Trial
 
 if TYPE_CHECKING:
-    from replearn.constraints import Constraint
-    from replearn.plants.contact import WallContact
-    from replearn.plants.flexible import FlexibleJoints
-
-T = TypeVar("T")
-
-
-#: what a plant may tell a controller of itself (``Plant.spec``): its joints' springs and
-#: motors, its constraint, or its wall; None for a rigid robot.
-PlantSpec = Union["FlexibleJoints", "Constraint", "WallContact", None]
-
-
-@dataclasses.dataclass(frozen=True)
-class Task:
-    """What a controller is told before the first trial.
-
-    Attributes:
-        reference: the desired motion (and force), repeated every trial; a bare
-            Trajectory is taken as a reference without force.
-        model: the nominal robot the controller believes in (not the true plant).
-        plant: what the controller may know of the plant beyond the rigid robot (its
-            ``spec``: FlexibleJoints, a Constraint, a WallContact), or None.
-    """
-
-    reference: Reference
-    model: Robot
-    plant: PlantSpec = None
-
-    def __post_init__(self) -> None:
-        if isinstance(self.reference, Trajectory):
-            object.__setattr__(self, "reference", Reference(self.reference))
-
-    @property
-    def trajectory(self) -> Trajectory:
-        """The desired motion."""
-        return self.reference.trajectory
-
-    @property
-    def force(self) -> np.ndarray | None:
-        """Desired contact force per sample, N, (steps + 1, m), or None."""
-        return self.reference.force
-
-    @property
-    def dt(self) -> float:
-        """Sample time, s."""
-        return self.trajectory.dt
-
-    def plant_spec(self, kind: type[T], law: str, option: str) -> T:
-        """The plant's spec of type ``kind``, or a ReplearnError that says how to run ``law``.
-
-        ``option`` is the command-line flag of that kind of plant (``--constraint``).
-        """
-        if not isinstance(self.plant, kind):
-            raise ReplearnError(
-                f"controller '{law}' needs the plant's {kind.__name__} in its Task "
-                f"(Task(..., plant=...)); run it on such a plant ({option})."
-            )
-        return self.plant
+    pass
 
 
 class Controller(ABC):
@@ -99,7 +41,7 @@ class Controller(ABC):
     #: (``neural`` on a flexible robot is ``neural-flexible``).
     variants: ClassVar[dict[type[Plant], str]] = {}
     #: why the law runs on no other plant (one line), for a law without RigidPlant in
-    #: ``plants`` (no adapter carries it elsewhere; :func:`replearn.adapters.refusal`).
+    #: ``plants`` (no adapter carries it elsewhere; :func:`replearn.controllers.adapters.refusal`).
     plant_reason: ClassVar[str] = ""
     #: plant types an adapter could carry this law to but that it does not run on, each with
     #: the reason (a property of the law, measured).
@@ -114,6 +56,12 @@ class Controller(ABC):
     #: the attributes that ARE what the law has learnt (tables, estimates, a network): what
     #: :meth:`memory_state` saves and :meth:`load_memory` puts back (``--save-memory``).
     memory: ClassVar[tuple[str, ...]] = ()
+    #: why ``replearn check`` cannot check this law, where it cannot (one line). A checkable
+    #: law implements :meth:`learning_map` and :meth:`frozen_map` instead.
+    not_checkable: ClassVar[str] = (
+        "its update is not a linear map of the last trial that replearn knows "
+        "(adaptive within the trial, or nonlinear in the error)"
+    )
 
     options: Options
     task: Task
@@ -147,6 +95,30 @@ class Controller(ABC):
 
     def learn(self, trial: Trial) -> None:
         """Update the memory from a finished trial (between trials)."""
+
+    def learning_map(self, task: Task) -> tuple[Operator, Operator]:
+        """(T, T^T): the law's update of its feedforward on the nominal trial model.
+
+        u_{k+1} - u* = T (u_k - u*) on the linearised nominal model along the motion, with
+        T^T its adjoint, each a map of a (steps, dof) array; the law is reset on ``task``
+        first. What ``replearn check --exact`` runs its power iteration on.
+
+        Raises:
+            NotCheckable: the law has no linear learning map (:attr:`not_checkable` says why).
+        """
+        raise NotCheckable(self.not_checkable)
+
+    def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
+        """The law's learning map frozen in time at the samples ``indices``.
+
+        ``fresh``: the law has not been reset on ``task`` (each law resets itself where it
+        needs to); False: :meth:`learning_map` has just reset it. What ``replearn check``
+        computes its fast figures from.
+
+        Raises:
+            NotCheckable: as :meth:`learning_map`.
+        """
+        raise NotCheckable(self.not_checkable)
 
     def record(self) -> dict[str, Any]:
         """Anything to store in the trial's ``extras`` at its end (e.g. estimates)."""

@@ -7,9 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.equations import expand
-from replearn.gains import per_joint
-from replearn.options import Gain, Options, joints, number
+from replearn.model.gains import per_joint
+from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
 
@@ -40,6 +39,7 @@ class ComputedTorque(Controller):
     """
 
     name = "computed-torque"
+    not_checkable = "it learns nothing between trials"
     plants = (RigidPlant,)  # on a wall: over the projection and force loop (adapters)
     summary = "computed torque on the nominal model, no learning (8.8)"
 

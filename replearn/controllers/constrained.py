@@ -11,16 +11,15 @@ from typing import Any
 
 import numpy as np
 
-from replearn.constraints import ON_SURFACE, Constraint
 from replearn.controllers.base import Controller, Task
-from replearn.equations import expand
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
-from replearn.options import Gain, Options, joints, number
+from replearn.model.constraints import ON_SURFACE, Constraint
+from replearn.model.gains import per_joint
+from replearn.model.reduced_form import ReducedForm
+from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.constrained import ConstrainedPlant
-from replearn.reduced_form import ReducedForm
-from replearn.trial import Trial
 
 #: the default K_L keeps the learning feedback's fastest mode below this / dt (our choice:
 #: a first-order mode under a sample-and-hold is lost beyond 2 / dt).

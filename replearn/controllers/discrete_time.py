@@ -18,10 +18,9 @@ from replearn.controllers.feedforward_ilc import (
     nominal_inertia_along,
     velocity_error,
 )
-from replearn.equations import expand
-from replearn.gains import per_joint
-from replearn.options import Gain, joints
-from replearn.trial import Trial
+from replearn.core.trial import Trial
+from replearn.model.gains import per_joint
+from replearn.options import Gain, expand, joints
 
 
 @dataclass(frozen=True)

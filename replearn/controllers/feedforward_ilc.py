@@ -13,10 +13,10 @@ import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions, pd_gains
+from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
+from replearn.core.trial import Trial
 from replearn.options import switch, word
 from replearn.plants.base import Measurement
-from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
-from replearn.trial import Trial
 
 
 @dataclass(frozen=True)

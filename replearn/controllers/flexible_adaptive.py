@@ -19,14 +19,13 @@ from replearn.controllers.flexible_nonsingular import (
     FlexibleNonsingularOptions,
     Signals,
 )
-from replearn.equations import expand
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
-from replearn.options import Gain, joints, number, switch, word
+from replearn.model.gains import per_joint
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
+from replearn.options import Gain, expand, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
 
 #: at most this many link estimates are named one by one in a trial's summary.
 NAMED_IN_SUMMARY = 12

@@ -16,12 +16,12 @@ import numpy as np
 
 from replearn.controllers.base import Task
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.model.gains import per_joint
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
 from replearn.options import Gain, Options, joints
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexibleJoints
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,8 @@ from replearn.controllers.flexible_common import (
     motor_loop_gain,
     sliding_errors,
 )
-from replearn.equations import expand
-from replearn.gains import per_joint
-from replearn.options import Gain, joints, number
+from replearn.model.gains import per_joint
+from replearn.options import Gain, expand, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
 

@@ -28,8 +28,8 @@ from replearn.controllers.flexible_common import (
     motor_loop_gain,
     sliding_errors,
 )
-from replearn.equations import expand
-from replearn.gains import per_joint
+from replearn.model.gains import per_joint
+from replearn.options import expand
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
 

@@ -1,7 +1,7 @@
 """Gradient ILC: u_{k+1} = u_k - beta W^-1 G_k^T Q e_k, steepest descent of ||e_{k+1}||_Q^2.
 
-e = q - q_d at samples 1..N, G_k the trial model (:mod:`replearn.trial_model`) re-linearised
-along the last trial, with the PD of the law closed around it, as for
+e = q - q_d at samples 1..N, G_k the trial model (:mod:`replearn.analysis.trial_model`)
+re-linearised along the last trial, with the PD of the law closed around it, as for
 :class:`replearn.controllers.norm_optimal.NormOptimal`. W = diag(kp)^-2 measures a torque in
 units of the PD's stiffness (the metric of the norm-optimal law's S), so the descent is in
 "radians of held error" on every joint alike (with the usual sign convention, the textbook
@@ -21,11 +21,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from replearn.analysis.frozen import FrozenTerm
+from replearn.analysis.trial_model import TrialModel
 from replearn.controllers.base import Task
 from replearn.controllers.norm_optimal import ModelILC, ModelILCOptions
+from replearn.core.trial import Trial
 from replearn.options import number
-from replearn.trial import Trial
-from replearn.trial_model import TrialModel
 
 
 @dataclass(frozen=True)
@@ -77,3 +78,16 @@ class Gradient(ModelILC):
             return -self.beta * G.adjoint(self.Q * G.apply(x / self.W))
 
         return self._wrap(inner, inner_t)
+
+    def frozen_terms(
+        self, gram: FrozenTerm, kp: np.ndarray, sigma: float, fresh: bool
+    ) -> tuple[FrozenTerm, FrozenTerm | None]:
+        """-beta W^-1 G^H Q G, frozen (beta from the frozen sigma when the law is fresh)."""
+        Wg = 1.0 / kp**2
+        b = self.options.beta
+        beta = (1.0 / sigma**2 if b is None else b) if fresh else self.beta
+
+        def inner(i: int, z: np.ndarray) -> np.ndarray:
+            return -beta * gram(i, z) / Wg[None, :, None]
+
+        return inner, None

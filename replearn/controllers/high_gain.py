@@ -14,13 +14,12 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import nominal_inertia_along
-from replearn.equations import expand
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnWarning
-from replearn.gains import SAMPLED_GAIN_MARGIN, per_joint, sampled_loop_radius, sampled_scale
-from replearn.options import Gain, Options, joints, number
+from replearn.model.gains import SAMPLED_GAIN_MARGIN, per_joint, sampled_loop_radius, sampled_scale
+from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant
-from replearn.trial import Trial
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """Which law runs on which kind of plant: ``replearn controllers --plants``.
 
 A cell is 'runs' (the law drives that plant natively), 'runs over ADAPTER' (a law for rigid
-arms carried there by :mod:`replearn.adapters`), 'as VARIANT' (another law does its job
+arms carried there by :mod:`replearn.controllers.adapters`), 'as VARIANT' (another law does its job
 there, :attr:`~replearn.controllers.base.Controller.variants`), or the one-line reason it
-cannot (:func:`replearn.adapters.refusal`, the error the run gives).
+cannot (:func:`replearn.controllers.adapters.refusal`, the error the run gives).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ _SHORT = {"OverFlexible": "motor loop", "OverConstraint": "projection", "OverWal
 
 def cell(name: str, plant: type) -> str:
     """'runs', 'runs over ...', 'as VARIANT', or 'no: REASON'."""
-    from replearn.adapters import adapter_for, refusal
+    from replearn.controllers.adapters import adapter_for, refusal
 
     cls = controller_class(name, plant)
     if cls.name != name:

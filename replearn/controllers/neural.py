@@ -14,16 +14,15 @@ import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.computed_torque import ComputedTorque
-from replearn.equations import expand
+from replearn.controllers.qfilter import low_pass
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
-from replearn.filters import low_pass
-from replearn.gains import inertia_along, per_joint
+from replearn.model.gains import inertia_along, per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
-from replearn.options import Gain, Options, integer, integers, joints, number, word
+from replearn.options import Gain, Options, expand, integer, integers, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant
 from replearn.plants.flexible import FlexiblePlant
-from replearn.trial import Trial
 
 #: hidden layer widths of the thesis's network N_{6,25,35,2} (section 8.4).
 THESIS_HIDDEN = (25, 35)
@@ -85,6 +84,7 @@ class NeuralLearning(Controller):
     """
 
     name = "neural"
+    not_checkable = "its update trains a neural network, not a linear map of the error"
     memory = ("network", "trained", "trainings", "last_report")
     variants = {FlexiblePlant: "neural-flexible", ContactPlant: "neural-force"}
     summary = (

@@ -13,35 +13,18 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.flexible_common import JointKnowledgeOptions, joint_knowledge
 from replearn.controllers.neural import DEFAULT_BANDWIDTH, NeuralLearning, NeuralOptions
-from replearn.equations import expand
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
-from replearn.gains import inertia_along, per_joint
+from replearn.model.gains import inertia_along, per_joint, spring_damping
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
 from replearn.nn import Network
-from replearn.options import Gain, integers, joints, number
+from replearn.options import Gain, expand, integers, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
-from replearn.trial import Trial
 
 #: hidden layer widths of the thesis's network N_{8,20,40,2} (section 10.4).
 THESIS_HIDDEN = (20, 40)
-
-
-#: the largest Kv dt / J of the default spring damping (our choice): a velocity feedback
-#: held over a sample is unstable beyond Kv dt / J = 2; half of the ch. 6 laws' margin.
-SAMPLED_DAMPING = 0.5
-
-
-def spring_damping(stiffness: np.ndarray, motor_inertia: np.ndarray, dt: float) -> np.ndarray:
-    """Kv per joint, N m s/rad: 2 sqrt(K J), critical damping of (10.4), at most 0.5 J / dt.
-
-    Our choice. The cap only acts on very stiff joints (sqrt(K / J) dt > 0.25), where a
-    critically damping Kv held over the sample time dt (s) would make the motor loop unstable.
-    """
-    return np.minimum(
-        2.0 * np.sqrt(stiffness * motor_inertia), SAMPLED_DAMPING * motor_inertia / dt
-    )
 
 
 class FlexibleTeacher(Controller):

@@ -13,7 +13,7 @@ as one more input of the network and a P force loop beside the PD:
   PD position loop and a P force loop (fig. 9.2: Kp, Kv, Kf). J^T n maps a force along the
   wall's normal n to joint torques (9.6).
 
-Our choices: the PD is the ch. 8 one (:func:`replearn.gains.default_pd`); the force gain kf
+Our choices: the PD is the ch. 8 one (:func:`replearn.model.gains.default_pd`); the force gain kf
 (N per N of error) is :func:`replearn.controllers.task_space_teacher.force_gain` with the
 damping the PD gives along the normal, so that the force loop sampled at dt stays damped
 (it is 1 on a soft wall and smaller on a stiff one). The force is low-pass filtered with
@@ -30,13 +30,12 @@ import numpy as np
 from replearn.controllers.base import Task
 from replearn.controllers.neural import NeuralLearning, NeuralOptions
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
-from replearn.equations import expand
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
 from replearn.nn import Network
-from replearn.options import number
+from replearn.options import expand, number
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant, WallContact
-from replearn.trial import Trial
 
 #: smallest scale of the network's force input, N (for a desired force of 0).
 FORCE_SCALE_FLOOR = 1.0

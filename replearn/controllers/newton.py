@@ -15,10 +15,9 @@ import scipy.linalg
 from replearn.controllers.base import Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import FeedforwardILC, FeedforwardILCOptions
-from replearn.equations import expand
-from replearn.gains import joint_inertia, per_joint
-from replearn.options import Gain, joints, word
-from replearn.trial import Trial
+from replearn.core.trial import Trial
+from replearn.model.gains import joint_inertia, per_joint
+from replearn.options import Gain, expand, joints, word
 
 
 @dataclass(frozen=True)

@@ -8,9 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.equations import expand
-from replearn.gains import default_pd, per_joint
-from replearn.options import Gain, Options, joints, number
+from replearn.model.gains import default_pd, per_joint
+from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
 
@@ -36,6 +35,7 @@ class PD(Controller):
     """u = -kp e - kd e', with e = q - q_d (the feedback T_i of (2.16)); nothing is learned."""
 
     name = "pd"
+    not_checkable = "it learns nothing: the same PD every trial, the error does not change"
     plants = (RigidPlant,)  # on a wall: over the projection and force loop (adapters)
     summary = "PD feedback only, no learning (reference)"
     equations = expand("(2.16)")

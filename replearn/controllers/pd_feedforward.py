@@ -7,14 +7,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model, wrap
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions, pd_gains
-from replearn.equations import expand
-from replearn.options import number, word
+from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
+from replearn.core.trial import Trial
+from replearn.options import expand, number, word
 from replearn.plants.base import Measurement
 from replearn.plants.rigid import RigidPlant
-from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
-from replearn.trial import Trial
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,7 @@ class PDFeedforwardOptions(PDOptions, FilterOptions):
 
     owner = "controller 'pd-feedforward'"
     #: with sensor noise (api.build): the Q-filter at the loop's cutoff and beta = 0.5 (at
-    #: 0.9 the memory's error rose over the trials: docs/readings.md, replearn.qfilter)
+    #: 0.9 the memory's error rose over the trials: docs/readings.md, replearn.controllers.qfilter)
     noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "beta": 0.5}
 
     beta: float = number(
@@ -36,7 +36,7 @@ class PDFeedforwardOptions(PDOptions, FilterOptions):
         low_open=True,
         high_open=True,
         auto="the largest beta whose predicted per-trial contraction keeps a 10 % margin "
-        "(replearn.frozen.auto_gain)",
+        "(replearn.controllers.frozen.auto_gain)",
     )
     start: str = word(
         "zero",
@@ -52,7 +52,7 @@ class PDFeedforward(Controller):
     H is a torque per sample, learned between trials; the PD acts within each trial.
     Options: :class:`PDFeedforwardOptions`. With a Q-filter Q and forgetting gamma (both off
     by default) the update is H_{i+1} = H_i + Q(beta T_i) - gamma (H_i - H_1).
-    ``beta=auto``: the trial model's choice (:func:`replearn.frozen.auto_gain`).
+    ``beta=auto``: the trial model's choice (:func:`replearn.controllers.frozen.auto_gain`).
     """
 
     name = "pd-feedforward"
@@ -79,7 +79,7 @@ class PDFeedforward(Controller):
         self.qfilter = make_qfilter(o.qfilter, tr.dt, o.bandwidth)
         self.beta = o.beta
         if self.beta is None:
-            from replearn.frozen import auto_gain
+            from replearn.controllers.frozen import auto_gain
 
             self.beta = auto_gain(self, task)
 
@@ -91,3 +91,35 @@ class PDFeedforward(Controller):
         """(2.20) with the feedback actually applied in the trial."""
         step = apply_filter(self.qfilter, self.beta * trial.u_feedback)
         self.H = self.H + step + forget(self.H, self.H_first, self.options.forgetting)
+
+    def learning_map(self, task: Task) -> tuple[Operator, Operator]:
+        """T = (1 - gamma) I + Q beta F of (2.20), F the PD's change per feedforward change."""
+        self.reset(task)
+        G = rigid_model(task, self.kp, self.kd)
+        beta = self.beta
+        return wrap(
+            lambda x: beta * G.feedback_change(x),
+            lambda x: beta * G.feedback_adjoint(x),
+            float(self.options.forgetting or 0.0),
+            self.qfilter,
+        )
+
+    def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
+        """(2.20) frozen at ``indices``: -beta K (zI - A_i)^-1 B_i, a zero diagonal block."""
+        if fresh:
+            self.reset(task)
+        n = task.model.dof
+        A, B, K = frozen_rigid(task, self.kp, self.kd, indices)
+        beta = self.beta
+
+        def inner(i: int, z: np.ndarray) -> np.ndarray:
+            return -beta * np.einsum("ks,fsj->fkj", K, fz.response(i, z))
+
+        def diagonal(i: int) -> np.ndarray:
+            return np.zeros((n, n))  # fb_i does not see ff_i: the one-step delay
+
+        fz = Frozen(
+            A, B, K, n, inner, diagonal, float(self.options.forgetting or 0.0), self.qfilter,
+            np.asarray(self.kp, float), task.dt,
+        )  # fmt: skip
+        return fz

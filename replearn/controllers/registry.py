@@ -98,7 +98,8 @@ def make_controller(
 
     Given the ``plant`` (or its type), a law that has a variant for that type of plant
     (:attr:`Controller.variants`) gives the variant; a rigid law on a plant it does not drive
-    natively comes inside the adapter for that plant (:func:`replearn.adapters.adapt`), and
+    natively comes inside the adapter for that plant
+    (:func:`replearn.controllers.adapters.adapt`), and
     the options the adapter takes (``torque_gain``, ``force_ki``, ...) go to the adapter.
 
     Raises:
@@ -108,7 +109,7 @@ def make_controller(
     cls = controller_class(name, plant)
     if plant is None:
         return cls(cls.Options.from_mapping(options))
-    from replearn.adapters import adapt, refusal, split_options
+    from replearn.controllers.adapters import adapt, refusal, split_options
 
     reason = refusal(cls, plant)
     if reason is not None:

@@ -14,16 +14,15 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import model_torque_along, nominal_inertia_along
-from replearn.equations import expand
-from replearn.gains import (
+from replearn.core.trial import Trial
+from replearn.model.gains import (
     SAMPLED_GAIN_MARGIN,
     gravity_stiffness_along,
     per_joint,
     sampled_loop_radius,
 )
-from replearn.options import Gain, Options, joints, number, word
+from replearn.options import Gain, Options, expand, joints, number, word
 from replearn.plants.base import Measurement
-from replearn.trial import Trial
 
 
 @dataclass(frozen=True)
@@ -99,7 +98,7 @@ def slow_contraction(
         kl: K_L of (2.38), (dof,), N m s/rad.
         lam: lambda of r = e' + lambda e, (dof,), 1/s.
         k_g: gravity stiffness d g_j / d q_j, (dof,), N m/rad
-            (:func:`replearn.gains.gravity_stiffness_along`).
+            (:func:`replearn.model.gains.gravity_stiffness_along`).
     """
     held = kd * lam + kp + k_g
     return held / (held + kl * lam)
@@ -117,7 +116,7 @@ def default_bandwidth(task: Task, M: np.ndarray, inertia: np.ndarray) -> float:
     measured). So w = max(10, sqrt(2 max_j K_g,j / I_j)), K_g,j the largest gravity
     stiffness along q_d on the nominal model; the raise is stepped back (by 20 %, not below
     10) until the sampled loop keeps the gain margin
-    :data:`~replearn.gains.SAMPLED_GAIN_MARGIN`. Where gravity softens a joint (K_g < 0)
+    :data:`~replearn.model.gains.SAMPLED_GAIN_MARGIN`. Where gravity softens a joint (K_g < 0)
     the error falls faster than 2/3 and w stays 10.
 
     Args:

@@ -11,14 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.equations import expand
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
-from replearn.options import Options, number
+from replearn.model.gains import per_joint
+from replearn.model.robot import Robot
+from replearn.options import Options, expand, number
 from replearn.plants.base import Measurement
 from replearn.plants.contact import ContactPlant, WallContact, normal_mass
 from replearn.plants.rigid import RigidPlant
-from replearn.robot import Robot
 
 
 def task_directions(model: Robot, frame: str, q: np.ndarray) -> np.ndarray:

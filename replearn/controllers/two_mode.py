@@ -30,16 +30,15 @@ from typing import Any
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.equations import expand
+from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
+from replearn.core.trial import Trial
 from replearn.errors import ReplearnWarning
-from replearn.gains import inertia_along, per_joint, sampled_loop_radius
-from replearn.options import Gain, joints, number, word
+from replearn.model.gains import inertia_along, per_joint, sampled_loop_radius
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
+from replearn.options import Gain, expand, joints, number, word
 from replearn.plants.base import Measurement
 from replearn.plants.constrained import ConstrainedPlant
-from replearn.qfilter import FilterOptions, apply_filter, forget, make_qfilter
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
-from replearn.trial import Trial
 
 #: where S_hat_0 comes from.
 STARTS = ("model", "desired", "zero")
@@ -65,7 +64,7 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
     xArm7's coaxial joints 1 and 3 when it stands upright) a mode much faster than w. With
     the command held over each sample, that mode can be unstable at 1 ms. The loop
     M e'' = -(kp + K_L)(e' + lambda e) is checked on the nominal model along the motion
-    (:func:`replearn.gains.sampled_loop_radius`) with its gains times
+    (:func:`replearn.model.gains.sampled_loop_radius`) with its gains times
     :data:`GAIN_MARGIN`; w is lowered by 20 % steps until the spectral radius is below 1,
     and a ReplearnWarning says so. On the arms we tried (thesis arms, Panda, UR5/10, Kinova,
     Z1, Talos arm, SO-101) w = 15 rad/s passes as it is; the xArm7 gets 7.7 rad/s.
@@ -151,7 +150,7 @@ class TwoMode(Controller):
     Default gains (our choice; the thesis gives none): with w = ``bandwidth`` and m_i the
     largest inertia joint i sees in the model along the motion (:func:`inertia_along`),
     kp_i = K_L,i = w m_i and lambda_i = w / 2. The feedback on r then has gain 2 w m_i, i.e.
-    the PD of :func:`replearn.gains.default_pd` (w^2 m_i, 2 w m_i) with a critically damped
+    the PD of :func:`replearn.model.gains.default_pd` (w^2 m_i, 2 w m_i) with a critically damped
     double pole at -w; each trial keeps kp / (kp + K_L) = 1/2 of the slowly varying
     feedforward error.
     beta_i = kp_i / (0.1 rad)^2: the robust term equals kp r when |e| = 0.1 rad and

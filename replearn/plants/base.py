@@ -7,7 +7,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-from replearn.robot import Robot
+from replearn.model.robot import Robot
 
 
 class Measurement(NamedTuple):
@@ -54,7 +54,7 @@ class Plant(ABC):
         """The typed description of what this plant adds to the rigid robot, or None.
 
         :class:`~replearn.plants.flexible.FlexibleJoints`, a
-        :class:`~replearn.constraints.Constraint`, or a
+        :class:`~replearn.model.constraints.Constraint`, or a
         :class:`~replearn.plants.contact.WallContact`: what a controller may know of it.
         """
         return None

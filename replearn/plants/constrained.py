@@ -14,7 +14,7 @@ error. Either one alone keeps |phi| well below 1e-5 over a 2 s trial at dt = 1 m
 tests).
 
 The plant measures the contact force lambda (N for a surface; sign convention in
-:mod:`replearn.constraints`: lambda > 0 is the robot pressing on the surface). The sample
+:mod:`replearn.model.constraints`: lambda > 0 is the robot pressing on the surface). The sample
 taken at t_i is lambda(x_i, u_{i-1}): on a rigid constraint the force follows the command at
 once, and the sensor reads it under the command held over the step that ends at t_i (u = 0
 before the first command).
@@ -25,11 +25,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from replearn.constraints import ON_SURFACE, Constraint
-from replearn.equations import expand
 from replearn.errors import ReplearnError
+from replearn.model.constraints import ON_SURFACE, Constraint
+from replearn.model.robot import Robot
+from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
-from replearn.robot import Robot
 
 #: Baumgarte's w, rad/s (our choice: fast against the motion, slow against 1/dt).
 BAUMGARTE = 50.0

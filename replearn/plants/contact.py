@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from replearn.equations import expand
 from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
+from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
-from replearn.robot import Robot
 
 #: K_e when the ``--wall`` text gives none, N/m (our choice: a stiff rubber pad; 10 N
 #: presses it 1 mm). The thesis does not give its K_e.

@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from replearn.equations import expand
 from replearn.errors import ReplearnError
-from replearn.gains import per_joint
+from replearn.model.gains import per_joint
+from replearn.model.robot import Robot
+from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
-from replearn.robot import Robot
 
 #: w dt above which a fixed-step integrator of the springs is split (RK4 is stable to ~2.8).
 STABLE_STEP = 2.5

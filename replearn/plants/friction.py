@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from replearn.model.robot import Robot
 from replearn.plants.rigid import RigidPlant
-from replearn.robot import Robot
 
 #: the speed over which the Coulomb friction's sign is smoothed, rad/s.
 STICTION_SPEED = 1e-3

@@ -21,8 +21,8 @@ import numpy as np
 import pinocchio as pin
 
 from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
 from replearn.plants.rigid import RigidPlant
-from replearn.robot import Robot
 
 
 def mujoco_urdf(robot: Robot) -> str:

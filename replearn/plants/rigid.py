@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from replearn.equations import expand
+from replearn.model.robot import Robot
+from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
-from replearn.robot import Robot
 
 
 class RigidPlant(Plant):

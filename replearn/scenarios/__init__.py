@@ -8,14 +8,14 @@ themselves (:mod:`replearn.plants`) hold dynamics only.
 from __future__ import annotations
 
 from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import THESIS_TRAJECTORIES, Trajectory, named_trajectory
 from replearn.plants.rigid import RigidPlant
-from replearn.reference import Reference
-from replearn.robot import Robot
 from replearn.scenarios.flexible import flexible_plant
 from replearn.scenarios.setup import Setup
 from replearn.scenarios.surface import surface_setup
 from replearn.scenarios.wall import wall_setup
-from replearn.trajectory import THESIS_TRAJECTORIES, Trajectory, named_trajectory
 
 __all__ = ["ARM_TRAJECTORY", "Setup", "default_duration", "make_setup", "trajectory_for"]
 

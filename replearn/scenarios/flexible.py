@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 
 from replearn.errors import ReplearnWarning
+from replearn.model.robot import Robot
 from replearn.plants.flexible import STABLE_STEP, FlexiblePlant
-from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_flexible
 
 #: motor inertia when ``--flexible K`` gives none, as a fraction of the link inertia the joint

@@ -13,8 +13,8 @@ import re
 
 import numpy as np
 
-from replearn.constraints import Circle, Plane, Sphere, Surface
 from replearn.errors import ReplearnError
+from replearn.model.constraints import Circle, Plane, Sphere, Surface
 from replearn.plants.contact import DEFAULT_STIFFNESS, Wall
 
 

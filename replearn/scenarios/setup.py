@@ -9,10 +9,10 @@ from typing import TypeVar
 import numpy as np
 
 from replearn.errors import UnreachableError
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory
 from replearn.plants.base import Plant
-from replearn.reference import Reference
-from replearn.robot import Robot
-from replearn.trajectory import Trajectory
 
 
 @dataclass(frozen=True)

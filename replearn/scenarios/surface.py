@@ -6,16 +6,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from replearn.constraints import Constraint, FrameConstraint, position_jacobian
 from replearn.errors import ReplearnError, UnreachableError
-from replearn.ik import seeded_guesses
+from replearn.model.constraints import Constraint, FrameConstraint, position_jacobian
+from replearn.model.ik import seeded_guesses
+from replearn.model.reduced_form import ReducedForm
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 from replearn.plants.constrained import ConstrainedPlant
-from replearn.reduced_form import ReducedForm
-from replearn.reference import Reference
-from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_surface
 from replearn.scenarios.setup import Setup, largest_that_fits, size_by_reach
-from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 
 def _motion_rank(robot: Robot, frame: str) -> int:
@@ -41,7 +41,7 @@ def starts_on_surface(
 ) -> list[np.ndarray]:
     """Postures on the surface near ``near`` (default the robot's reference), best first.
 
-    Gauss-Newton (:meth:`~replearn.constraints.Constraint.solve`) from ``near`` and from
+    Gauss-Newton (:meth:`~replearn.model.constraints.Constraint.solve`) from ``near`` and from
     seeded perturbations of it by 0.6 rad, within the joint limits. The posture reached from
     ``near`` itself comes first if it is well conditioned (sigma_min / sigma_max of the
     frame's position Jacobian >= 0.25; a straight two-link arm is not) and keeps 5 % of each
@@ -95,7 +95,7 @@ def trajectory_along(
 ) -> Trajectory:
     """A joint motion on the surface whose frame follows ``path`` as closely as it can.
 
-    At each sample the free coordinates x_2 of the reduced form (:mod:`replearn.reduced_form`)
+    At each sample the free coordinates x_2 of the reduced form (:mod:`replearn.model.reduced_form`)
     are moved by minimum-norm Gauss-Newton steps to minimise |p(Q(0, x_2)) - path(t)|, from
     the last sample's solution: the frame stays exactly on the surface (|phi| < 1e-12), and
     it meets the path wherever the path lies on the surface within reach. Velocities and

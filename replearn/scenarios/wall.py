@@ -8,13 +8,13 @@ from collections.abc import Callable
 import numpy as np
 
 from replearn.errors import ReplearnError, ReplearnWarning, UnreachableError
-from replearn.ik import conditioning, seeded_guesses, solve_pose
+from replearn.model.ik import conditioning, seeded_guesses, solve_pose
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 from replearn.plants.contact import ContactPlant, Wall
-from replearn.reference import Reference
-from replearn.robot import Robot
 from replearn.scenarios.grammar import parse_wall
 from replearn.scenarios.setup import Setup, largest_that_fits, size_by_reach
-from replearn.trajectory import Trajectory, from_positions, rest_to_rest, time_grid
 
 #: desired force when ``--force`` is not given with ``--wall``, N (the thesis's 10 N).
 DEFAULT_FORCE = 10.0

@@ -1,9 +1,9 @@
-"""A sweep's runs that batch (:mod:`replearn.batch`), grouped into tasks of many runs.
+"""A sweep's runs that batch (:mod:`replearn.runs.batch`), grouped into tasks of many runs.
 
-:func:`plan` groups the pending runs by :func:`replearn.batch.batch_key` and cuts each
+:func:`plan` groups the pending runs by :func:`replearn.runs.batch.batch_key` and cuts each
 group into tasks of at most ``size`` runs (fewer, some :data:`TASKS_PER_WORKER` per
 worker, when the group is small); a run that does not batch is a task of its own.
-:func:`run_group` is the task of a group: one :func:`replearn.batch.simulate_batch`, one
+:func:`run_group` is the task of a group: one :func:`replearn.runs.batch.simulate_batch`, one
 outcome per run, the outcome :func:`replearn.sweep.outcome.run_one` makes of that run alone.
 """
 
@@ -19,7 +19,7 @@ TASKS_PER_WORKER = 4
 
 def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
     """The tasks: lists of sweep runs (``.config``), a batch or a single run each."""
-    from replearn.batch import group_runs
+    from replearn.runs.batch import group_runs
 
     if size <= 1:
         return [[run] for run in todo]
@@ -45,10 +45,10 @@ def run_group(
     """Run configs of one batch group (their ``to_dict`` forms) on a worker; an outcome each.
 
     Should the batch itself fail (not a run's own error: those are the run's outcome), the
-    runs are made one at a time instead. ``dynamics``: :func:`replearn.batch.run_batch`'s.
+    runs are made one at a time instead. ``dynamics``: :func:`replearn.runs.batch.run_batch`'s.
     """
-    from replearn.batch import simulate_batch
-    from replearn.config import RunConfig
+    from replearn.runs.batch import simulate_batch
+    from replearn.runs.config import RunConfig
     from replearn.sweep.outcome import outcome_of, run_one
 
     try:

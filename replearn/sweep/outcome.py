@@ -12,15 +12,15 @@ from replearn.sweep.store import METRICS
 
 
 def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
-    """Run one config (its :meth:`~replearn.config.RunConfig.to_dict` form) on a worker.
+    """Run one config (its :meth:`~replearn.runs.config.RunConfig.to_dict` form) on a worker.
 
     Returns:
         The outcome: status, error type and text (None on success), the traceback of an
         exception, the number of finished trials, the per-trial figures (lists) and
         ``ratio_last_first`` (last trial's RMS error over the first's).
     """
-    from replearn.api import execute
-    from replearn.config import RunConfig
+    from replearn.runs.api import execute
+    from replearn.runs.config import RunConfig
 
     try:
         return outcome_of(execute(RunConfig.from_dict(config_data)))

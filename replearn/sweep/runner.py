@@ -126,11 +126,11 @@ def run_sweep(
         workers: local worker processes (default: one per core); not with ``scheduler``.
         client: a ``dask.distributed.Client`` to use instead (neither of the above).
         progress: a tqdm bar over the runs on stderr.
-        batch: runs that batch (:mod:`replearn.batch`: same robot and motion, pd or
+        batch: runs that batch (:mod:`replearn.runs.batch`: same robot and motion, pd or
             pd-feedforward, ...) go in tasks of up to this many, simulated in lockstep; the
             rows of a task are written when it finishes. 1: one task per run. None: the
             spec's ``[sweep] batch``, else :data:`DEFAULT_BATCH`.
-        batch_dynamics: the batch's ABA (:func:`replearn.batch.run_batch`): 'loop' (rows
+        batch_dynamics: the batch's ABA (:func:`replearn.runs.batch.run_batch`): 'loop' (rows
             bit for bit those of single runs) or 'parallel' (abaInParallel, faster, equal to
             rounding, ~1e-12). None: 'parallel' if the spec's ``[sweep] fast_dynamics`` is
             true, else 'loop'.

@@ -21,7 +21,7 @@ The TOML form::
     batch = 64                  # most runs per lockstep task (1: no batching)
     fast_dynamics = false       # abaInParallel in a batch: equal to rounding (~1e-12)
 
-An axis is a field of :class:`~replearn.config.RunConfig` (``robot``, ``trials``,
+An axis is a field of :class:`~replearn.runs.config.RunConfig` (``robot``, ``trials``,
 ``model_error``, ...), a gain as ``gains.NAME``, or the plant as ``flexible``,
 ``constraint``, ``wall`` (``false`` in a list: the rigid robot) and ``force``. Grid and
 random axes may be combined: every grid point runs with every draw (the same draws).
@@ -46,8 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from replearn.config import RunConfig
 from replearn.errors import ReplearnError
+from replearn.runs.config import RunConfig
 
 #: axes that change the plant (``RunConfig.with_changes`` keys).
 PLANT_AXES = ("flexible", "constraint", "wall", "force")
@@ -233,7 +233,7 @@ def apply(base: RunConfig, values: Mapping[str, Any]) -> RunConfig:
     if gains != dict(base.gains):
         changes["gains"] = gains
     if plant != base.plant.flags():
-        from replearn.config import PlantConfig
+        from replearn.runs.config import PlantConfig
 
         changes["plant"] = PlantConfig.from_flags(**plant)
     return base.with_changes(**changes)

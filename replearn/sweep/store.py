@@ -30,8 +30,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from replearn.config import RunConfig
 from replearn.errors import ReplearnError
+from replearn.runs.config import RunConfig
 from replearn.sweep.spec import Run, SweepSpec, canonical_json, load_spec
 
 try:  # POSIX: one writer per folder

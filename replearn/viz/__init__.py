@@ -13,7 +13,9 @@ from typing import Any
 
 from replearn.errors import ReplearnError
 from replearn.viz.figures import plot_history, plot_runs, save_figure
-from replearn.viz.meshcat_view import LiveView, build_scene, export_html, serve, wait_all
+from replearn.viz.geometry import resolve_mesh, robot_geometry
+from replearn.viz.scene import build_scene, force_axes
+from replearn.viz.serve import LiveView, export_html, serve, wait_all
 
 __all__ = [
     "LiveView",
@@ -21,6 +23,9 @@ __all__ = [
     "export_html",
     "plot_history",
     "plot_runs",
+    "force_axes",
+    "resolve_mesh",
+    "robot_geometry",
     "save_figure",
     "serve",
     "show",

@@ -1,0 +1,499 @@
+"""The trial model: how a change of the feedforward changes a whole trial's error, to first order.
+
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.analysis.trial_model).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from replearn.core.task import Task
+from replearn.core.trial import Trial
+from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.model.gains import default_pd, per_joint, spring_damping
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
+from replearn.options import Gain
+from replearn.plants.base import Measurement, Plant
+from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
+from replearn.plants.friction import FrictionPlant
+from replearn.plants.integrators import integrator
+from replearn.plants.rigid import RigidPlant
+
+#: relative disagreement of the two finite-difference steps above which we warn.
+FD_TOLERANCE = 1e-4
+
+
+def model_plant(model: Robot, joints: object | None = None) -> Plant:
+    """The law's nominal model wrapped like the plant it drives.
+
+    A flexible-joint plant when ``joints`` (the task's plant spec) is a
+    :class:`~replearn.plants.flexible.FlexibleJoints`, else the rigid robot.
+    """
+    if isinstance(joints, FlexibleJoints):
+        return FlexiblePlant(model, joints.stiffness, joints.motor_inertia, joints.damping)
+    return RigidPlant(model)
+
+
+def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+    """D f/dx (ns, ns) and df/du (ns, dof) of x' = f(x, u), analytically.
+
+    Rigid, flexible, and rigid with joint friction (:class:`FrictionPlant`).
+    """
+    robot = plant.robot
+    n = robot.dof
+    if isinstance(plant, FlexiblePlant):
+        K, Jm, D = plant.stiffness, plant.motor_inertia, plant.motor_damping
+        q, theta, v = x[:n], x[n : 2 * n], x[2 * n : 3 * n]
+        tau = K * (theta - q)
+        dq, dv, Minv = pin.computeABADerivatives(
+            robot.model, robot.data, robot.configuration(q), v, tau
+        )
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Fx = np.zeros((4 * n, 4 * n))
+        Fx[: 2 * n, 2 * n :] = np.eye(2 * n)
+        Fx[2 * n : 3 * n, :n] = dq - Minv * K[None, :]
+        Fx[2 * n : 3 * n, n : 2 * n] = Minv * K[None, :]
+        Fx[2 * n : 3 * n, 2 * n : 3 * n] = dv
+        Fx[3 * n :, :n] = np.diag(K / Jm)
+        Fx[3 * n :, n : 2 * n] = -np.diag(K / Jm)
+        Fx[3 * n :, 3 * n :] = -np.diag(D / Jm)
+        Fu = np.zeros((4 * n, n))
+        Fu[3 * n :] = np.diag(1.0 / Jm)
+        return Fx, Fu
+    if isinstance(plant, RigidPlant):
+        q, v = x[:n], x[n:]
+        tau, dloss = u, None
+        if isinstance(plant, FrictionPlant):  # tau = u - D q' - F_c tanh(q' / v_s)
+            vs = plant.stiction_speed
+            slope = np.tanh(v / vs)
+            tau = u - plant.damping * v - plant.friction * slope
+            dloss = plant.damping + plant.friction * (1.0 - slope**2) / vs
+        dq, dv, Minv = pin.computeABADerivatives(
+            robot.model, robot.data, robot.configuration(q), v, tau
+        )
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Fx = np.zeros((2 * n, 2 * n))
+        Fx[:n, n:] = np.eye(n)
+        Fx[n:, :n] = dq
+        Fx[n:, n:] = dv if dloss is None else dv - Minv * dloss[None, :]
+        Fu = np.zeros((2 * n, n))
+        Fu[n:] = Minv
+        return Fx, Fu
+    raise ReplearnError(f"no analytical derivative for a {type(plant).__name__}")
+
+
+def _analytic(plant: Plant) -> bool:
+    return type(plant) in (RigidPlant, FlexiblePlant, FrictionPlant)
+
+
+def step_jacobian(
+    plant: Plant, x: np.ndarray, u: np.ndarray, dt: float, method: str = "rk4"
+) -> tuple[np.ndarray, np.ndarray]:
+    """A = dF/dx and B = dF/du of one integrator step F(x, u) with u held.
+
+    Rigid and flexible plants: the chain rule through the stages with the analytical
+    :func:`continuous_jacobian`. Other plants: :func:`fd_step_jacobian`.
+    """
+    if not _analytic(plant):
+        return fd_step_jacobian(plant, x, u, dt, method)
+    ns, n = x.size, u.size
+    eye = np.eye(ns)
+    f = plant.derivative
+    if method == "euler":
+        half = ns // 2
+        Fx, Fu = continuous_jacobian(plant, x, u)
+        # v+ = v + dt a(x, u); p+ = p + dt v+
+        A, B = np.zeros((ns, ns)), np.zeros((ns, n))
+        A[half:] = eye[half:] + dt * Fx[half:]
+        B[half:] = dt * Fu[half:]
+        A[:half] = eye[:half] + dt * A[half:]
+        B[:half] = dt * B[half:]
+        return A, B
+    if method != "rk4":
+        raise ReplearnError(f"no trial model for the integrator '{method}' (rk4 or euler).")
+    h = dt
+    k1 = f(x, u)
+    F1, U1 = continuous_jacobian(plant, x, u)
+    dk1x, dk1u = F1, U1
+    x2 = x + 0.5 * h * k1
+    k2 = f(x2, u)
+    F2, U2 = continuous_jacobian(plant, x2, u)
+    dk2x = F2 @ (eye + 0.5 * h * dk1x)
+    dk2u = F2 @ (0.5 * h * dk1u) + U2
+    x3 = x + 0.5 * h * k2
+    F3, U3 = continuous_jacobian(plant, x3, u)
+    dk3x = F3 @ (eye + 0.5 * h * dk2x)
+    dk3u = F3 @ (0.5 * h * dk2u) + U3
+    x4 = x + h * f(x3, u)
+    F4, U4 = continuous_jacobian(plant, x4, u)
+    dk4x = F4 @ (eye + h * dk3x)
+    dk4u = F4 @ (h * dk3u) + U4
+    A = eye + (h / 6.0) * (dk1x + 2.0 * (dk2x + dk3x) + dk4x)
+    B = (h / 6.0) * (dk1u + 2.0 * (dk2u + dk3u) + dk4u)
+    return A, B
+
+
+def fd_step_jacobian(
+    plant: Plant,
+    x: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    method: str = "rk4",
+    rel_step: float = 1e-6,
+    check: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Central finite differences of ``plant.project(step(x, u))``, checked.
+
+    Each column is differenced with step ``rel_step * max(1, |z|)`` and, when ``check``, once
+    more with twice that step; where the two disagree by more than :data:`FD_TOLERANCE`
+    relative to the column's size (a contact switching inside the step, say) a
+    ReplearnWarning says so.
+    """
+    step = integrator(method)
+
+    def F(xx: np.ndarray, uu: np.ndarray) -> np.ndarray:
+        return plant.project(step(plant, xx, uu, dt))
+
+    z = np.concatenate([x, u])
+    ns = x.size
+
+    def column(j: int, h: float) -> np.ndarray:
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        return (F(zp[:ns], zp[ns:]) - F(zm[:ns], zm[ns:])) / (2 * h)
+
+    J = np.empty((ns, z.size))
+    worst = 0.0
+    for j in range(z.size):
+        h = rel_step * max(1.0, abs(z[j]))
+        J[:, j] = column(j, h)
+        if check:
+            other = column(j, 2 * h)
+            scale = max(np.abs(J[:, j]).max(), 1e-12)
+            worst = max(worst, float(np.abs(other - J[:, j]).max() / scale))
+    if check and worst > FD_TOLERANCE:
+        warnings.warn(
+            f"trial model of {type(plant).__name__}: finite differences of one step disagree "
+            f"by {worst:.1e} between two step sizes (a non-smooth term in the step?); the "
+            "linear trial model is rough there.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
+    return J[:, :ns], J[:, ns:]
+
+
+@dataclass
+class TrialModel:
+    """The linearised closed-loop trial: G (feedforward change -> link position error change).
+
+    Attributes:
+        A: closed-loop transitions A_i - B_i K, (N, ns, ns).
+        B: input matrices B_i, (N, ns, dof).
+        K: the PD as a state feedback, fb = -K x (dof, ns): kp on the link positions, kd on
+            the link velocities.
+        dt: sample time, s.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    dt: float
+
+    @property
+    def steps(self) -> int:
+        """N, the number of commands."""
+        return self.B.shape[0]
+
+    @property
+    def dof(self) -> int:
+        """Number of commands per sample."""
+        return self.B.shape[2]
+
+    @property
+    def states(self) -> int:
+        """Ns, the length of the state."""
+        return self.A.shape[1]
+
+    # -- the forward map --------------------------------------------------------------------
+    def state_response(self, du: np.ndarray) -> np.ndarray:
+        """Dx at samples 0..N (dx_0 = 0) for a feedforward change du (N, dof): (N + 1, ns)."""
+        du = np.asarray(du, float).reshape(self.steps, self.dof)
+        A, B = self.A, self.B
+        dx = np.zeros((self.steps + 1, self.states))
+        x = dx[0]
+        for i in range(self.steps):
+            x = A[i] @ x + B[i] @ du[i]
+            dx[i + 1] = x
+        return dx
+
+    def apply(self, du: np.ndarray) -> np.ndarray:
+        """G du: the change of the link position error at samples 1..N, (N, dof)."""
+        return self.state_response(du)[1:, : self.dof]
+
+    def adjoint(self, w: np.ndarray) -> np.ndarray:
+        """G^T w for w (N, dof) on samples 1..N: the change of feedforward direction, (N, dof)."""
+        w = np.asarray(w, float).reshape(self.steps, self.dof)
+        A, B, n = self.A, self.B, self.dof
+        out = np.empty((self.steps, n))
+        lam = np.zeros(self.states)
+        for i in range(self.steps - 1, -1, -1):
+            lam[:n] += w[i]  # C^T w_{i+1}
+            out[i] = B[i].T @ lam
+            lam = A[i].T @ lam
+        return out
+
+    def state_adjoint(self, wx: np.ndarray) -> np.ndarray:
+        """The gradient over du of sum_i wx_i . dx_i, for weights wx (N + 1, ns) on the states.
+
+        The adjoint of :meth:`state_response`; :meth:`adjoint` is its case with weights on
+        the link positions only.
+        """
+        wx = np.asarray(wx, float).reshape(self.steps + 1, self.states)
+        A, B = self.A, self.B
+        out = np.empty((self.steps, self.dof))
+        lam = wx[-1].copy()
+        for i in range(self.steps - 1, -1, -1):
+            out[i] = B[i].T @ lam
+            lam = A[i].T @ lam + wx[i]
+        return out
+
+    def feedback_change(self, du: np.ndarray) -> np.ndarray:
+        """The change of the PD feedback at samples 0..N-1 that du causes, -K dx_i, (N, dof)."""
+        return -self.state_response(du)[:-1] @ self.K.T
+
+    def feedback_adjoint(self, w: np.ndarray) -> np.ndarray:
+        """The adjoint of :meth:`feedback_change`, (N, dof) -> (N, dof)."""
+        wx = np.zeros((self.steps + 1, self.states))
+        wx[:-1] = -np.asarray(w, float).reshape(self.steps, self.dof) @ self.K
+        return self.state_adjoint(wx)
+
+    def velocity_change(self, du: np.ndarray) -> np.ndarray:
+        """The change of the link velocity at samples 0..N that du causes, (N + 1, dof)."""
+        half = self.states // 2
+        return self.state_response(du)[:, half : half + self.dof]
+
+    # -- sizes ------------------------------------------------------------------------------
+    def norm(self, iterations: int = 30, seed: int = 0) -> float:
+        """||G||_2 (largest singular value) by power iteration on G^T G."""
+        return power_norm(self.apply, self.adjoint, (self.steps, self.dof), iterations, seed)
+
+
+def power_norm(
+    apply: Callable[[np.ndarray], np.ndarray],
+    adjoint: Callable[[np.ndarray], np.ndarray],
+    shape: tuple[int, ...],
+    iterations: int = 30,
+    seed: int = 0,
+) -> float:
+    """Largest singular value of a linear map from its application and its adjoint."""
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal(shape)
+    x /= np.linalg.norm(x)
+    sigma = 0.0
+    for _ in range(iterations):
+        y = adjoint(apply(x))
+        s = np.linalg.norm(y)
+        if s == 0:
+            return 0.0
+        new = float(np.sqrt(s))
+        x = y / s
+        if abs(new - sigma) <= 1e-6 * new:
+            return new
+        sigma = new
+    return sigma
+
+
+def feedback_matrix(
+    kp: np.ndarray, kd: np.ndarray, states: int, kv: np.ndarray | None = None
+) -> np.ndarray:
+    """K with fb = -K x: kp on the link positions (x[:dof]), kd on the link velocities.
+
+    ``kv`` (flexible joints, states (q, theta, q', theta')): the spring damping
+    kv (q' - theta') added to the feedback, i.e. -kv on q' and +kv on theta' in -K.
+    """
+    n = kp.size
+    half = states // 2
+    K = np.zeros((n, states))
+    K[:, :n] = np.diag(kp)
+    K[:, half : half + n] = np.diag(kd)
+    if kv is not None:
+        K[:, half : half + n] -= np.diag(kv)
+        K[:, half + n : half + 2 * n] = np.diag(kv)
+    return K
+
+
+@dataclass
+class Loop:
+    """A law's current-trial feedback as a state feedback around a reference.
+
+    fb_i = -K (x_i - x_ref,i), with x read from the measurement (link q, q'; motor angles and
+    rates too on flexible joints). On a rigid robot that is the PD -kp e - kd e'; on flexible
+    joints the PD on the links plus the spring damping kv ((q' - theta') - (q_d' -
+    theta_d')), the damping :func:`replearn.model.gains.spring_damping`
+    chooses (an undamped spring under a link PD rings and diverges).
+
+    Attributes:
+        plant: the law's model plant (:func:`model_plant`).
+        K: (dof, ns).
+        x_ref: the desired state along the motion, (N + 1, ns).
+        u_ref: the model's command along it (its inverse dynamics), (N, dof).
+        kp, kd: the PD gains; kv the spring damping or None.
+    """
+
+    plant: Plant
+    K: np.ndarray
+    x_ref: np.ndarray
+    u_ref: np.ndarray
+    kp: np.ndarray
+    kd: np.ndarray
+    kv: np.ndarray | None = None
+
+    def state(self, y: Measurement) -> np.ndarray:
+        """The state as the model plant lays it out, from a measurement."""
+        if isinstance(self.plant, FlexiblePlant):
+            return np.concatenate([y.q, y.motor_q, y.v, y.motor_v])
+        return np.concatenate([y.q, y.v])
+
+    def feedback(self, i: int, y: Measurement) -> np.ndarray:
+        """Fb_i = -K (x_i - x_ref,i)."""
+        return -self.K @ (self.state(y) - self.x_ref[i])
+
+
+def closed_loop(
+    task: Task,
+    kp: Gain | None = None,
+    kd: Gain | None = None,
+    bandwidth: float = 10.0,
+) -> Loop:
+    """The model plant, its desired reference and the law's feedback for ``task``.
+
+    Default PD gains: bandwidth^2 and 2 bandwidth times the inertia each joint sees at the
+    start, diag M~(q_d(0)) -- plus the motor inertia J on flexible joints, the inertia the
+    motor moves at low frequency.
+    """
+    plant = model_plant(task.model, task.plant)
+    n = task.model.dof
+    x_ref, u_ref = desired_reference(plant, task.trajectory)
+    dkp, dkd = default_pd(task.model, task.trajectory.q[0], bandwidth)
+    kv = None
+    if isinstance(plant, FlexiblePlant):
+        scale = 1.0 + plant.motor_inertia / np.diag(task.model.mass_matrix(task.trajectory.q[0]))
+        dkp, dkd = dkp * scale, dkd * scale
+        kv = spring_damping(plant.stiffness, plant.motor_inertia, task.dt)
+    kp_ = dkp if kp is None else per_joint(kp, n, "kp")
+    kd_ = dkd if kd is None else per_joint(kd, n, "kd")
+    K = feedback_matrix(kp_, kd_, x_ref.shape[1], kv)
+    return Loop(plant, K, x_ref, u_ref, kp_, kd_, kv)
+
+
+def linearise(
+    plant: Plant,
+    states: np.ndarray,
+    commands: np.ndarray,
+    K: np.ndarray,
+    dt: float,
+    method: str = "rk4",
+) -> TrialModel:
+    """The trial model around the reference (states (N + 1, ns), commands (N, dof)).
+
+    K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`).
+    """
+    N = commands.shape[0]
+    ns = states.shape[1]
+    A = np.empty((N, ns, ns))
+    B = np.empty((N, ns, commands.shape[1]))
+    for i in range(N):
+        Ai, Bi = step_jacobian(plant, states[i], commands[i], dt, method)
+        A[i] = Ai - Bi @ K
+        B[i] = Bi
+    return TrialModel(A, B, K, dt)
+
+
+def trial_states(plant: Plant, trial: Trial) -> np.ndarray:
+    """The state along a finished trial as ``plant`` lays it out, (N + 1, ns).
+
+    Rigid: (q, q'); flexible: (q, theta, q', theta') from the motor measurements.
+    """
+    if isinstance(plant, FlexiblePlant):
+        if trial.motor_q is None:
+            raise ReplearnError("a flexible trial model needs the trial's motor positions.")
+        return np.hstack([trial.q, trial.motor_q, trial.v, trial.motor_v])
+    if isinstance(plant, RigidPlant):
+        return np.hstack([trial.q, trial.v])
+    raise ReplearnError(
+        f"cannot read the state of a {type(plant).__name__} from a trial; linearise along a "
+        "simulation of the model instead (simulate_reference)."
+    )
+
+
+def simulate_reference(
+    plant: Plant,
+    trajectory: Trajectory,
+    feedforward: np.ndarray,
+    K: np.ndarray | None = None,
+    x_ref: np.ndarray | None = None,
+    method: str = "rk4",
+) -> tuple[np.ndarray, np.ndarray]:
+    """The model's own trial under feedforward - K (x - x_ref): (states (N + 1, ns), commands).
+
+    K None: open loop.
+    """
+    step = integrator(method)
+    tr = trajectory
+    x = plant.initial_state(tr.q[0], tr.v[0].copy(), tr.a[0].copy())
+    N, n = tr.steps, plant.dof
+    X = np.empty((N + 1, x.size))
+    U = np.empty((N, n))
+    X[0] = x
+    for i in range(N):
+        U[i] = feedforward[i]
+        if K is not None and x_ref is not None:
+            U[i] = U[i] - K @ (x - x_ref[i])
+        x = plant.project(step(plant, x, U[i], tr.dt))
+        X[i + 1] = x
+    return X, U
+
+
+def desired_reference(plant: Plant, trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """States and commands on the desired motion by the model's inverse dynamics.
+
+    Rigid: x = (q_d, q_d'), u = ID(q_d, q_d', q_d''). Flexible: the motor angles that give
+    the link's torque, theta = q_d + K^-1 tau, their rate by differences of the samples, and
+    u = J theta'' + D theta' + tau. Other plants: :func:`simulate_reference` under the rigid
+    inverse dynamics with the PD gains zero (open loop).
+    """
+    tr, robot = trajectory, plant.robot
+    N = tr.steps
+    tau = np.stack([robot.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(N + 1)])
+    if isinstance(plant, RigidPlant):
+        return np.hstack([tr.q, tr.v]), tau[:-1].copy()
+    if isinstance(plant, FlexiblePlant):
+        theta = tr.q + tau / plant.stiffness
+        theta_v = np.gradient(theta, tr.dt, axis=0)
+        theta_a = np.gradient(theta_v, tr.dt, axis=0)
+        u = plant.motor_inertia * theta_a + plant.motor_damping * theta_v + tau
+        return np.hstack([tr.q, theta, tr.v, theta_v]), u[:-1].copy()
+    return simulate_reference(plant, tr, tau[:-1])
+
+
+def trial_model(loop: Loop, trajectory: Trajectory, along: Trial | None = None) -> TrialModel:
+    """G of the law's model plant closed with its feedback, along a trial or q_d.
+
+    ``along``: linearise along that finished trial's states and applied commands (the
+    saturated ones: what the robot got); None: along the desired motion with the model's
+    inverse dynamics (``loop.x_ref``, ``loop.u_ref``). The integrator is RK4, run_trial's
+    default.
+    """
+    if along is None:
+        X, U = loop.x_ref, loop.u_ref
+    else:
+        X, U = trial_states(loop.plant, along), along.u
+    return linearise(loop.plant, X, U, loop.K, trajectory.dt)

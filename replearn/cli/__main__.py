@@ -1,0 +1,7 @@
+"""``python -m replearn.cli``: the ``replearn`` command."""
+
+import sys
+
+from replearn.cli import main
+
+sys.exit(main())

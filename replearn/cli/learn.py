@@ -1,0 +1,51 @@
+"""``replearn learn``: one trial measured elsewhere (a log) and a memory -> the next feedforward."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from replearn.runs.offline import prepared_law, read_trial, write_next
+
+
+def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
+    """The ``learn`` subcommand's parser."""
+    p = sub.add_parser(
+        "learn",
+        help="learn from one trial measured elsewhere: log + memory -> next feedforward",
+    )
+    p.add_argument("--config", required=True, metavar="RUN", help="the run (.toml or .json)")
+    p.add_argument(
+        "--trial",
+        metavar="LOG.csv",
+        help="the measured trial: t, q_NAME, dq_NAME, u_NAME per joint (force_K where one "
+        "is measured); none: write the first trial's feedforward",
+    )
+    p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
+    p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
+    p.add_argument("--save-memory", metavar="MEM2.npz", help="the memory after this trial")
+    return p
+
+
+def run_learn(args: argparse.Namespace) -> int:
+    """``replearn learn``: replay the log through the law, learn, write what comes next."""
+    from replearn.runs.config import load_config
+
+    config = load_config(args.config)
+    if args.memory is not None:
+        config = config.with_changes(memory=args.memory)
+    law, robot, reference, done = prepared_law(config)
+    index = done + 1
+    if args.trial is not None:
+        trial = read_trial(args.trial, law, robot, reference, index)
+        law.learn(trial)
+        m = trial.metrics()
+        print(
+            f"trial {index} from {args.trial}: RMS error {m['rms_error']:.6e} rad, max "
+            f"{m['max_abs_error']:.6e} rad; learnt by {law.name}",
+            file=sys.stderr,
+        )
+        index += 1
+    write_next(law, robot, reference, config, index, args.out, args.save_memory)
+    return 0

@@ -1,0 +1,261 @@
+"""The flags of every subcommand, generated from the run description's fields."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from typing import Any, NoReturn
+
+from replearn.cli.flags import positive_int
+from replearn.cli.learn import add_learn_parser
+from replearn.cli.sweep import add_sweep_parser
+from replearn.errors import ReplearnError
+
+
+class Parser(argparse.ArgumentParser):
+    """Argparse with one-line errors: what is wrong and where the help is."""
+
+    def error(self, message: str) -> NoReturn:
+        """Say ``message`` in one line and exit with status 2."""
+        print(f"replearn: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+# -- value types of the flags ----------------------------------------------------------------
+def _field_type(f: dataclasses.Field) -> Any:
+    """An argparse ``type`` that reads a RunConfig field's text and checks it right away."""
+    from replearn.runs.config import RunConfig
+
+    def read(text: str) -> Any:
+        try:
+            value = RunConfig.check_value(f.name, RunConfig.parse(f.name, text))
+        except ReplearnError as exc:
+            raise argparse.ArgumentTypeError(str(exc).rstrip(".")) from None
+        return value
+
+    read.__name__ = f.metadata["kind"]
+    return read
+
+
+def _nonempty(what: str) -> Any:
+    def read(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{what} is empty")
+        return text
+
+    read.__name__ = what
+    return read
+
+
+def _gain(text: str) -> tuple[str, str]:
+    """``NAME=VALUE``; the value is read by the law's options (numbers, lists, words)."""
+    name, eq, value = text.partition("=")
+    if not eq or not name.strip():
+        raise argparse.ArgumentTypeError(f"--gain takes NAME=VALUE (e.g. kp=100,50); got '{text}'")
+    if not value.strip():
+        raise argparse.ArgumentTypeError(f"--gain {name.strip()}= needs a value (e.g. kp=100,50)")
+    return name.strip().replace("-", "_"), value.strip()
+
+
+# -- the parser ------------------------------------------------------------------------------
+def add_view_options(p: argparse.ArgumentParser) -> None:
+    """--json, --plot, --html, --view: what a run or a case writes and shows."""
+    p.add_argument("--json", metavar="PATH", help="write the per-trial figures as JSON")
+    p.add_argument("--plot", metavar="PATH", help="write figures (PNG or SVG by the suffix)")
+    p.add_argument("--html", metavar="PATH", help="write a self-contained MeshCat animation")
+    p.add_argument("--view", action="store_true", help="serve the animation on 127.0.0.1")
+
+
+def _default_text(f: dataclasses.Field) -> str:
+    m = f.metadata
+    if f.default is None:
+        return m.get("auto") or "none"
+    if isinstance(f.default, bool):
+        return "on" if f.default else "off"
+    return f"{f.default:g}" if isinstance(f.default, float) else str(f.default)
+
+
+def add_run_options(run: argparse.ArgumentParser) -> None:
+    """Every RunConfig field as a flag (defaults from the config, so --config can be topped)."""
+    from replearn.runs.config import RunConfig
+    from replearn.scenarios.grammar import FLEXIBLE_FORMS, SURFACE_FORMS, WALL_SYNTAX
+
+    S = argparse.SUPPRESS
+    run.add_argument(
+        "robot",
+        nargs="?",
+        default=S,
+        type=_nonempty("the robot"),
+        help="URDF path, thesis arm or example-robot-data name (default: two_link_ch4, the "
+        "thesis ch. 4 two-link arm; `replearn robots` lists them)",
+    )
+    run.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a run description (.toml or .json; a result JSON runs its config again); "
+        "flags given beside it change it",
+    )
+    special = {"robot", "noise", "saturate", "lock_gripper", "lock", "gains", "plant", "friction"}
+    for f in dataclasses.fields(RunConfig):
+        if f.name in special or "kind" not in f.metadata:
+            continue
+        m = f.metadata
+        unit = f" ({m['unit']})" if m["unit"] else ""
+        choices = f"; one of {', '.join(m['choices'])}" if m["choices"] else ""
+        aliases = ["--plant"] if f.name == "simulator" else []  # --plant mujoco
+        run.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            *aliases,
+            default=S,
+            type=_nonempty(f"--{f.name}") if m["kind"] == "word" else _field_type(f),
+            metavar=f.name.upper(),
+            help=f"{m['help']}{unit}{choices} (default: {_default_text(f)})",
+        )
+    run.add_argument(
+        "--noise",
+        action="store_true",
+        default=S,
+        help="5 %% position and 10 %% velocity sensor noise (ch. 8) (default: off)",
+    )
+    run.add_argument(
+        "--no-saturation",
+        dest="saturate",
+        action="store_false",
+        default=S,
+        help="do not clip commands at the URDF's effort limits (default: clip)",
+    )
+    run.add_argument(
+        "--keep-gripper",
+        dest="lock_gripper",
+        action="store_false",
+        default=S,
+        help="let the joints named 'finger' or 'gripper' move (default: locked, and said)",
+    )
+    run.add_argument(
+        "--gain",
+        type=_gain,
+        action="append",
+        default=S,
+        metavar="NAME=VALUE",
+        help="a controller option, e.g. --gain kp=100,50 --gain beta=0.5 "
+        "(`replearn controllers NAME` lists them with units and defaults)",
+    )
+    run.add_argument(
+        "--lock",
+        action="append",
+        default=S,
+        type=_nonempty("--lock"),
+        metavar="JOINT",
+        help="hold a joint fixed (repeatable)",
+    )
+    pct = lambda s: s.replace("%", "%%")  # noqa: E731
+    run.add_argument(
+        "--flexible",
+        metavar="K[,J[,D]]",
+        default=S,
+        help="flexible joints: " + pct("; ".join(FLEXIBLE_FORMS)),
+    )
+    run.add_argument(
+        "--constraint",
+        metavar="SURFACE",
+        default=S,
+        help="the end effector stays on a surface: " + pct("; ".join(SURFACE_FORMS)),
+    )
+    run.add_argument(
+        "--wall",
+        metavar="PLANE",
+        default=S,
+        help="a compliant surface to press on (ch. 9). " + pct(WALL_SYNTAX),
+    )
+    run.add_argument(
+        "--force",
+        type=float,
+        default=S,
+        metavar="N",
+        help="desired contact force with --constraint or --wall, N (default: 0 on a "
+        "constraint, 10 on a wall)",
+    )
+    run.add_argument(
+        "--friction",
+        action="store_true",
+        default=S,
+        help="the rigid plant gets the URDF's joint damping and Coulomb friction (default: off)",
+    )
+    run.add_argument(
+        "--save-memory",
+        metavar="PATH",
+        help="after the last trial, write what the law learnt (NPZ, with this config)",
+    )
+    run.add_argument(
+        "--export-feedforward",
+        metavar="FILE",
+        help="write the next trial's feedforward torque (CSV: t and a column per joint)",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_view_options(run)
+
+
+_NOT_CONFIG = {
+    "command", "config", "quiet", "json", "plot", "html", "view", "save_memory",
+    "export_feedforward", "exact",
+}  # fmt: skip
+
+
+# -- run -------------------------------------------------------------------------------------
+def config_from_args(args: argparse.Namespace) -> Any:
+    """The RunConfig of ``replearn run``'s flags (on top of ``--config`` where given)."""
+    from replearn.runs.config import RunConfig, load_config
+
+    given = {k: v for k, v in vars(args).items() if k not in _NOT_CONFIG}
+    base = load_config(args.config) if args.config else RunConfig()
+    if "gain" in given:
+        gains = dict(base.gains)
+        gains.update(dict(given.pop("gain")))
+        given["gains"] = gains
+    if "lock" in given:
+        given["lock"] = tuple(given["lock"])
+    return base.with_changes(**given)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    from replearn._version import __version__
+
+    parser = Parser(
+        prog="replearn",
+        description="Repetitive learning control of robot manipulators from any URDF. "
+        "A bare `replearn` (or `replearn ROBOT ...`) is `replearn run`.",
+    )
+    parser.add_argument("--version", action="version", version=f"replearn {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser)
+
+    run = sub.add_parser(
+        "run", help="learn a motion trial after trial and show the error fall (the default)"
+    )
+    add_run_options(run)
+
+    chk = sub.add_parser(
+        "check", help="predict, before any trial, whether a law's gains converge on a robot"
+    )
+    add_run_options(chk)
+    chk.add_argument(
+        "--exact", action="store_true", help="the lifted power iteration (slow) instead"
+    )
+
+    rep = sub.add_parser("reproduce", help="run a thesis case study and check its claims")
+    rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
+    rep.add_argument("--robot", default=None, help="run the case on another robot")
+    rep.add_argument(
+        "--trials", type=positive_int, default=None, help="trials (default: the case's)"
+    )
+    rep.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_view_options(rep)
+
+    sub.add_parser("robots", help="list the robots that can be loaded")
+    ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
+    ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
+    ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
+    add_learn_parser(sub)
+    add_sweep_parser(sub)
+    return parser

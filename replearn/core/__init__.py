@@ -1,0 +1,1 @@
+"""The contracts between plants, laws and the trial loop: the Task and the Trial."""

@@ -1,0 +1,383 @@
+"""``replearn.run``: one :class:`~replearn.runs.config.RunConfig` run, returning its History."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from replearn.controllers.memory import feedforward_table, load_into, write_table
+from replearn.controllers.memory import save_memory as save_memory_file
+from replearn.controllers.registry import controller_class, make_controller
+from replearn.errors import ReplearnError
+from replearn.model.loading import load_robot
+from replearn.model.robot import Robot
+from replearn.motion.limits import check_motion
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory
+from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
+from replearn.runs.history import History
+from replearn.runs.loop import OnTrial, Progress, learn
+from replearn.runs.simulate import MeasurementNoise, TrialSettings
+from replearn.scenarios import make_setup
+
+if TYPE_CHECKING:
+    from replearn.controllers.base import Controller
+    from replearn.plants.base import Plant
+
+__all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
+
+_PLANT_KEYS = ("flexible", "constraint", "wall", "force")
+
+#: how a Trajectory given from Python is named in the config's ``trajectory``: its arrays
+#: are not in the JSON, so such a config cannot be rerun alone (save it as NPZ, --motion).
+PYTHON_MOTION = "python:"
+
+
+def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any) -> RunConfig:
+    """The RunConfig that :func:`run` runs for the same arguments (a Robot gives its name).
+
+    Raises:
+        ReplearnError: an unknown field or a bad value, in one line.
+    """
+    known = {f.name for f in dataclasses.fields(RunConfig)} | set(_PLANT_KEYS)
+    known |= {"save_memory", "export_feedforward"}
+    fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
+    unknown = sorted(set(fields) - known)
+    if unknown:
+        raise ReplearnError(
+            f"replearn.run has no argument {', '.join(unknown)}; it takes "
+            f"{', '.join(sorted(known))}, progress and on_trial."
+        )
+    for name, value in fields.items():
+        _refuse_text_for_numbers(name, value)
+    if isinstance(robot, RunConfig):
+        return robot.with_changes(**fields)
+    if isinstance(robot, Robot):
+        fields["robot"] = robot.name
+    elif robot is not None:
+        if not isinstance(robot, str | Path):
+            raise ReplearnError(
+                f"robot is a name, a URDF path or a Robot; got {type(robot).__name__}."
+            )
+        fields["robot"] = str(robot)
+    if isinstance(fields.get("model"), Robot):
+        fields["model"] = fields["model"].name
+    if isinstance(fields.get("trajectory"), Trajectory):
+        traj = fields["trajectory"]
+        # Recorded by name: the arrays are not in the JSON (see PYTHON_MOTION).
+        fields["trajectory"] = f"{PYTHON_MOTION}{traj.name}"
+        fields.setdefault("dt", traj.dt)
+    if isinstance(fields.get("lock"), list):
+        fields["lock"] = tuple(fields["lock"])
+    return RunConfig().with_changes(**fields)
+
+
+def _refuse_text_for_numbers(name: str, value: Any) -> None:
+    """From Python a number is a number: ``trials='3'`` is refused, not read."""
+    kinds = {f.name: f.metadata.get("kind") for f in dataclasses.fields(RunConfig)}
+    if isinstance(value, str) and kinds.get(name) in ("number", "integer", "switch"):
+        what = "on or off (a bool)" if kinds[name] == "switch" else "a number"
+        raise ReplearnError(f"replearn.run: {name} is {what}, not the text {value!r}.")
+
+
+def run(
+    robot: str | Path | Robot | RunConfig | None = None,
+    /,
+    *,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    **fields: Any,
+) -> History:
+    """Drive a robot through the same motion trial after trial while a controller learns.
+
+    Args:
+        robot: a :class:`~replearn.runs.config.RunConfig`, or the robot (a URDF path, a name in
+            the thesis arms, an example-robot-data name, or a Robot) with the config's
+            fields by keyword: ``run("panda", controller="pd-feedforward", trials=10,
+            model_error=0.2, gains={"beta": 0.5})``. ``flexible``, ``constraint``, ``wall``
+            and ``force`` give the plant (:class:`~replearn.runs.config.PlantConfig`); ``model``
+            may also be a Robot. None is the default robot.
+        progress: called after each trial with (trial, trials, figures).
+        on_trial: called with the History after each finished trial.
+        **fields: the config's fields (:class:`~replearn.runs.config.RunConfig`).
+
+    Returns:
+        The History, with the config that made it (``history.config``).
+    """
+    robot_object = robot if isinstance(robot, Robot) else None
+    model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
+    traj = fields.get("trajectory")
+    trajectory_object = traj if isinstance(traj, Trajectory) else None
+    outputs = {k: fields.pop(k) for k in ("save_memory", "export_feedforward") if k in fields}
+    config = config_of(robot, **fields)
+    return execute(
+        config,
+        robot=robot_object,
+        model=model_object,
+        trajectory=trajectory_object,
+        progress=progress,
+        on_trial=on_trial,
+        **outputs,
+    )
+
+
+@dataclasses.dataclass
+class Built:
+    """What a RunConfig makes before its first trial (:func:`build`)."""
+
+    plant: Plant
+    law: Controller
+    reference: Reference
+    nominal: Robot
+    true_robot: Robot
+    notes: str | None = None
+
+    @property
+    def trajectory(self) -> Trajectory:
+        """The desired motion of the links."""
+        return self.reference.trajectory
+
+
+def noise_defaults(law: type) -> dict[str, Any]:
+    """The options a law gets when the run has sensor noise and the user did not set them.
+
+    ``Options.noise_defaults`` where the law's options say (norm-optimal: the Q-filter at the
+    loop's cutoff and s = 1, :mod:`replearn.controllers.norm_optimal`); else ``qfilter=auto``
+    (the loop's cutoff, :mod:`replearn.controllers.qfilter`) for a law that has a ``qfilter``
+    option.
+    """
+    options = law.Options
+    given = getattr(options, "noise_defaults", None)
+    if given is not None:
+        return dict(given)
+    return {"qfilter": None} if "qfilter" in options.names() else {}
+
+
+def build(
+    config: RunConfig,
+    *,
+    robot: Robot | None = None,
+    model: Robot | None = None,
+    trajectory: Trajectory | None = None,
+) -> Built:
+    """The plant, the law, the reference and the nominal model of a RunConfig.
+
+    Shared by :func:`execute`, ``replearn check`` and ``replearn learn``. With ``noise`` on,
+    a law gets its :func:`noise_defaults` for the options it was not given: the law cannot
+    see the noise itself.
+    """
+    true_robot = robot or load_robot(
+        config.robot, lock=config.lock, lock_gripper=config.lock_gripper
+    )
+    plant_flags = config.plant.flags()
+    motion, notes = user_motion(config, true_robot, trajectory)
+    setup = make_setup(
+        true_robot,
+        trajectory="default" if motion is not None else config.trajectory,
+        duration=config.duration,
+        dt=config.dt,
+        **plant_flags,
+    )
+    if motion is not None:
+        if plant_flags:
+            raise ReplearnError(
+                "--motion is a joint motion for the rigid plant; surfaces and walls make "
+                "their own motion (drop --motion or the surface)."
+            )
+        setup = dataclasses.replace(setup, reference=Reference(motion))
+    samples = setup.trajectory.t.size
+    if samples > config.max_samples:
+        raise ReplearnError(
+            f"run: the motion has {samples} samples per trial, above the cap of "
+            f"{config.max_samples}; use a larger dt or raise max_samples (--max-samples)."
+        )
+    if config.model is None and model is None:
+        nominal = setup.plant.robot.nominal(config.model_error)
+    else:
+        nominal = model or load_robot(
+            config.model, lock=config.lock, lock_gripper=config.lock_gripper
+        )
+        if nominal.dof != true_robot.dof:
+            raise ReplearnError(
+                f"the model {nominal.name} has {nominal.dof} joints but {true_robot.name} has "
+                f"{true_robot.dof}; give a model of the same robot."
+            )
+    if motion is not None:
+        check_motion(setup.trajectory, true_robot, nominal)
+    plant = setup.plant
+    if config.simulator == "mujoco":
+        from replearn.plants.mujoco import MujocoPlant
+
+        if config.payload or config.payload_variation:
+            raise ReplearnError(
+                "--plant mujoco simulates the URDF as it is; payloads are the Pinocchio "
+                "plant's (drop --payload / --payload-variation)."
+            )
+        plant = MujocoPlant(true_robot)
+    elif config.friction:
+        from replearn.plants.friction import FrictionPlant
+
+        plant = FrictionPlant(true_robot)
+    if config.payload:
+        plant = plant.with_robot(plant.robot.with_payload(config.payload))
+    gains = dict(config.gains)
+    if config.noise:
+        for name, value in noise_defaults(controller_class(config.controller, setup.plant)).items():
+            gains.setdefault(name, value)
+    law = make_controller(config.controller, setup.plant, **gains)
+    return Built(plant, law, setup.reference, nominal, true_robot, notes)
+
+
+def execute(
+    config: RunConfig,
+    *,
+    robot: Robot | None = None,
+    model: Robot | None = None,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    on_check: Callable[[str], None] | None = None,
+    trajectory: Trajectory | None = None,
+    save_memory: str | Path | None = None,
+    export_feedforward: str | Path | None = None,
+) -> History:
+    """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
+
+    ``on_check``: called with :func:`replearn.runs.check.check`'s one line before the first trial
+    when the law is checkable (``replearn run`` prints it); a predicted divergence is also
+    a ReplearnWarning then. ``save_memory``: write the law's memory after the last trial (and
+    its update from that trial) to this NPZ; ``export_feedforward``: the next trial's
+    feedforward as CSV.
+    """
+    built = build(config, robot=robot, model=model, trajectory=trajectory)
+    plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
+    reference = built.reference
+    if on_check is not None:
+        _check_before(built, on_check)
+    prepare = None
+    if config.memory is not None:
+        memory_path = config.memory
+
+        def prepare(controller: Controller) -> None:
+            load_into(memory_path, controller, true_robot, reference.trajectory)
+
+    settings = TrialSettings(
+        integrator=config.integrator,
+        saturate=config.saturate,
+        noise=MeasurementNoise() if config.noise else None,
+        initial_error=config.initial_error,
+    )
+
+    def embed(history: History) -> None:
+        _describe(history, config, nominal, true_robot)
+        if on_trial is not None:
+            on_trial(history)
+
+    history = learn(
+        plant,
+        law,
+        reference,
+        nominal,
+        trials=config.trials,
+        stop_rms=config.stop_rms,
+        settings=settings,
+        seed=config.seed,
+        payload_variation=config.payload_variation,
+        progress=progress,
+        on_trial=embed,
+        prepare=prepare,
+    )
+    _describe(history, config, nominal, true_robot)
+    if built.notes is not None:
+        history.info["motion_notes"] = built.notes
+    if save_memory is not None or export_feedforward is not None:
+        if history.status == "complete":
+            law.learn(history.trials[-1])  # what the next trial would start from
+        if save_memory is not None:
+            save_memory_file(
+                save_memory, law, true_robot, reference.trajectory, config.to_json(), len(history)
+            )
+        if export_feedforward is not None:
+            table = feedforward_table(law, reference, len(history) + 1)
+            write_table(export_feedforward, reference.trajectory.t, table, true_robot.joint_names)
+    return history
+
+
+def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
+    """The fast check's line, and a warning when it predicts divergence (none if it fails)."""
+    import warnings
+
+    from replearn.errors import ReplearnWarning
+    from replearn.runs.check import check
+
+    try:
+        result = check(built.plant, built.law, built.trajectory, built.nominal)
+    except (ReplearnError, np.linalg.LinAlgError):
+        return  # a plant the trial model cannot linearise: no prediction, the run goes on
+    if not result.checkable:
+        return
+    on_check(f"check: {result.report()}")
+    if result.verdict == "diverges":
+        warnings.warn(
+            f"the trial model predicts that {result.law} diverges with these gains "
+            f"(spectral radius {result.radius:.4g}); `replearn check` says more.",
+            ReplearnWarning,
+            stacklevel=3,
+        )
+
+
+def user_motion(
+    config: RunConfig, robot: Robot, trajectory: Trajectory | None
+) -> tuple[Trajectory | None, str | None]:
+    """The motion of ``--motion`` or a Trajectory from Python, on ``config.dt``; else None.
+
+    Returns:
+        (the motion, a note on how it was read) or (None, None) for a named trajectory.
+
+    Raises:
+        ReplearnError: a Python motion asked for from the JSON alone, or a bad file.
+    """
+    if config.motion is not None:
+        from replearn.motion.files import read_motion
+
+        motion, how = read_motion(config.motion, robot, config.dt)
+        return motion, how.line()
+    if trajectory is None:
+        if config.trajectory.startswith(PYTHON_MOTION):
+            raise ReplearnError(
+                f"this run's motion '{config.trajectory[len(PYTHON_MOTION) :]}' was a "
+                "Trajectory given from Python; it cannot be rerun from the JSON alone. Pass "
+                "the Trajectory again (replearn.run(..., trajectory=...)) or save it as NPZ "
+                "(t, q, v, a) and give it as --motion."
+            )
+        return None, None
+    if abs(trajectory.dt - config.dt) > 1e-12 * config.dt:
+        from replearn.motion.files import resample
+
+        trajectory = resample(trajectory, config.dt)
+    if config.duration is not None:
+        raise ReplearnError("a Trajectory given from Python has its own length; drop duration.")
+    note = (
+        "a Trajectory given from Python: recorded by name only, not rerunnable from the JSON alone"
+    )
+    return trajectory, note
+
+
+def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: Robot) -> None:
+    """What the JSON says of the run beside the trials (and the config that made it)."""
+    history.config = config
+    history.info.update(
+        {
+            "model_error": config.model_error if config.model is None else None,
+            "model": nominal.name,
+            "payload": config.payload,
+            "noise": config.noise,
+            "integrator": config.integrator,
+            "source": true_robot.source,
+            "simulator": config.simulator,
+            "friction": config.friction,
+        }
+    )

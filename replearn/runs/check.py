@@ -1,0 +1,232 @@
+"""Will these gains converge on this robot? A check before any trial, from the trial model.
+
+Readings, our choices and what was measured: ``docs/readings.md``
+(replearn.runs.check).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from replearn.analysis.frozen import (
+    FREQUENCIES,
+    POSTURES,
+    ROUNDING,
+    NotCheckable,
+    Operator,
+    samples,
+)
+from replearn.analysis.trial_model import power_norm
+from replearn.controllers.base import Controller
+from replearn.core.task import PlantSpec, Task
+from replearn.model.robot import Robot
+from replearn.motion.trajectory import Trajectory
+from replearn.plants.base import Plant
+
+#: within this of 1, a contraction is reported as slow.
+SLOW = 1e-3
+
+
+#: samples along the motion at which the fast check takes the lifted diagonal blocks.
+DIAGONALS = 41
+
+VERDICTS = ("converges monotonically", "converges", "diverges", "not checkable", "may diverge")
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """What :func:`check` found.
+
+    Attributes:
+        law: the controller's name.
+        verdict: one of :data:`VERDICTS`.
+        norm: ||I - L G||_2, the per-trial contraction bound of the feedforward's distance to
+            the exact one (None when not checkable).
+        radius: rho(I - L G), which decides asymptotic convergence (None when not checkable).
+        reason: why not checkable, or how the figures were found.
+        seconds: what the check cost, s.
+        details: anything else (iterations, method of rho, the model's ||G||).
+    """
+
+    law: str
+    verdict: str
+    norm: float | None = None
+    radius: float | None = None
+    reason: str = ""
+    seconds: float = 0.0
+    details: dict[str, Any] | None = None
+
+    @property
+    def checkable(self) -> bool:
+        """Whether the law has a linear learning map that was checked."""
+        return self.verdict != "not checkable"
+
+    @property
+    def converges(self) -> bool:
+        """Predicted to converge (monotonically or not)."""
+        return self.verdict in VERDICTS[:2]
+
+    def report(self) -> str:
+        """One line."""
+        if not self.checkable:
+            return f"{self.law}: not checkable because {self.reason}."
+        note = ""
+        d = self.details or {}
+        if self.verdict == "may diverge" and self.radius > 1 + ROUNDING:
+            note = (
+                " (with the Q-filter the radius is the frozen-time estimate, not the lifted "
+                "map's; check(..., exact=True), `replearn check --exact`, computes that)"
+            )
+        elif self.verdict == "may diverge":
+            note = (
+                " (every eigenvalue of I - LG is 1: the update does not see the sampled "
+                "loop's one-step delay, and the frequency below grows, if at all, slowly and "
+                "after the first trials)"
+            )
+        elif self.verdict != "diverges" and min(abs(1 - self.norm), abs(1 - self.radius)) < SLOW:
+            note = " (slowly at the frequencies the loop barely passes)"
+        at = (
+            f" at {d['norm_at_hz']:.3g} Hz"
+            if "norm_at_hz" in d and self.norm > 1 + ROUNDING
+            else ""
+        )
+        return (
+            f"{self.law}: {self.verdict}{note}: per-trial contraction ||I - LG|| = "
+            f"{_figure(self.norm)}{at}, spectral radius {_figure(self.radius)} (nominal "
+            f"model, {self.seconds:.2f} s)."
+        )
+
+
+def check(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    model: Robot,
+    *,
+    knowledge: PlantSpec = None,
+    exact: bool = False,
+    iterations: int = 60,
+    postures: int = POSTURES,
+    frequencies: int = FREQUENCIES,
+) -> CheckResult:
+    """Predict, before any trial, whether ``controller``'s gains converge (docs/readings.md).
+
+    Args:
+        plant: the plant to be driven (only its type and its spec are used: the law knows
+            only the model).
+        controller: the law with its gains; it is reset here (as :func:`replearn.learn`
+            does before the first trial).
+        trajectory: the desired motion.
+        model: the nominal robot the law is given.
+        knowledge: what the law is told of the plant (``Task.plant``; None for
+            ``plant.spec``, as :func:`replearn.learn` does).
+        exact: the lifted figures (power iteration on the whole trial model, the diagonal
+            blocks at every sample, Arnoldi with a Q-filter) instead of the fast ones.
+        iterations: most power iterations for the norm (``exact``).
+        postures: how many frozen postures along the motion (fast).
+        frequencies: points of the frequency grid, 0 to Nyquist (fast).
+    """
+    start = time.perf_counter()
+    task = Task(trajectory, model, plant.spec if knowledge is None else knowledge)
+    name = getattr(controller, "name", type(controller).__name__)
+    N = trajectory.steps
+    try:
+        if exact:
+            T0, Tt0 = controller.learning_map(task)
+            frozen = controller.frozen_map(task, np.arange(N), fresh=False)
+        else:
+            frozen = controller.frozen_map(
+                task, np.union1d(samples(N, postures), samples(N, DIAGONALS))
+            )
+    except NotCheckable as why:
+        return CheckResult(name, "not checkable", reason=str(why))
+    details: dict[str, Any] = {}
+    if exact:
+        shape = (N, model.dof)
+        D = frozen.metric
+
+        def T(x):
+            return T0(x * D) / D
+
+        def Tt(x):
+            return Tt0(x / D) * D
+
+        norm = power_norm(T, Tt, shape, iterations)
+        how = "norm by power iteration on the lifted map"
+        radius, method = frozen.lifted_radius(np.arange(N), norm)
+        if radius is None:
+            radius, method = spectral_radius(T, shape)
+    else:
+        structured = frozen.qfilter is None
+        norm, freq_radius, where = frozen.frequency_norm(
+            samples(N, postures), frequencies, radius=not structured
+        )
+        details.update(where)
+        how = f"norm from the frozen-time frequency response at {postures} postures"
+        radius, method = frozen.lifted_radius(samples(N, DIAGONALS), norm)
+        if radius is None:
+            radius, method = freq_radius, "the frozen-time frequency response"
+    details["radius_method"] = method
+    if norm <= 1.0 + ROUNDING:
+        verdict = VERDICTS[0]
+    elif radius < 1.0:
+        verdict = VERDICTS[1]
+    elif radius <= 1.0 + ROUNDING:
+        verdict = VERDICTS[4]  # marginal: every eigenvalue 1, and some frequency grows
+    else:
+        verdict = VERDICTS[2]
+    if verdict == VERDICTS[2] and method == "the frozen-time frequency response":
+        # a Q-filter makes T non-causal: the frozen-time rho is an estimate, not the lifted
+        # map's (on the Panda with the noise's Q-filter it says 1.12 while the run falls)
+        verdict = VERDICTS[4]
+    return CheckResult(
+        name,
+        verdict,
+        norm,
+        radius,
+        reason=f"{how}, radius by {method}",
+        seconds=time.perf_counter() - start,
+        details=details,
+    )
+
+
+def _figure(x: float) -> str:
+    """A figure near 1 as 1 - d, where six digits would round it to 1."""
+    if abs(1.0 - x) <= ROUNDING:
+        return "1"
+    if abs(1.0 - x) < 1e-5:
+        return f"1 {'-' if x < 1 else '+'} {abs(1.0 - x):.2g}"
+    return f"{x:.6g}"
+
+
+def spectral_radius(
+    T: Operator, shape: tuple[int, int], steps: int = 40, seed: int = 0
+) -> tuple[float, str]:
+    """Rho(T) as the largest |Ritz value| of a ``steps``-step Arnoldi (docs/readings.md)."""
+    size = shape[0] * shape[1]
+    m = min(steps, size)
+    V = np.zeros((m + 1, size))
+    H = np.zeros((m + 1, m))
+    v = np.random.default_rng(seed).standard_normal(size)
+    V[0] = v / np.linalg.norm(v)
+    k = m
+    for j in range(m):
+        w = T(V[j].reshape(shape)).ravel()
+        for _ in range(2):  # twice: full reorthogonalisation
+            h = V[: j + 1] @ w
+            w -= h @ V[: j + 1]
+            H[: j + 1, j] += h
+        H[j + 1, j] = np.linalg.norm(w)
+        if H[j + 1, j] < 1e-14:
+            k = j + 1
+            break
+        V[j + 1] = w / H[j + 1, j]
+    ritz = np.linalg.eigvals(H[:k, :k])
+    return float(np.max(np.abs(ritz))), f"{k}-step Arnoldi"
+
+
+__all__ = ["CheckResult", "NotCheckable", "check", "spectral_radius"]

@@ -1,0 +1,142 @@
+"""Trial after trial: the repetitive operational mode."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from replearn.controllers.adapters import adapt
+from replearn.controllers.base import Controller
+from replearn.core.task import PlantSpec, Task
+from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
+from replearn.motion.reference import Reference
+from replearn.motion.trajectory import Trajectory
+from replearn.plants.base import Plant
+from replearn.runs.history import History
+from replearn.runs.simulate import DivergenceError, TrialSettings, run_trial
+
+Progress = Callable[[int, int, dict[str, float]], None]
+#: called with the History after each finished trial (the command line saves it there).
+OnTrial = Callable[[History], None]
+
+
+def learn(
+    plant: Plant,
+    controller: Controller,
+    reference: Reference | Trajectory,
+    model: Robot,
+    *,
+    knowledge: PlantSpec = None,
+    trials: int = 10,
+    stop_rms: float | None = None,
+    settings: TrialSettings | None = None,
+    seed: int = 0,
+    payload_variation: float = 0.0,
+    progress: Progress | None = None,
+    on_trial: OnTrial | None = None,
+    prepare: Callable[[Controller], None] | None = None,
+) -> History:
+    """Repeat the task: reset the controller, then run trials and let it learn after each.
+
+    Args:
+        plant: the true system.
+        controller: the law; it is reset here, so a controller can be reused. A law for
+            rigid arms on a flexible, constrained or wall plant runs inside the adapter for
+            that plant (:func:`replearn.controllers.adapters.adapt`, default adapter options).
+        reference: the desired motion (and force), the same every trial.
+        model: the nominal robot the controller is given.
+        knowledge: what the controller is told of the plant (``Task.plant``); None for the
+            plant's own spec (its datasheet: ``plant.spec``).
+        trials: how many trials at most (>= 1).
+        stop_rms: stop early once a trial's RMS position error is below this (rad).
+        settings: integrator, saturation, noise, initial-state error.
+        seed: seeds the generator of noise and payload draws.
+        payload_variation: from trial 2 on, the mass and inertia of the true plant's last
+            body (with what it carries) change by this fraction times a draw in [-1, 1]
+            (ch. 8's "10 % payload variation"); the controller is not told.
+        progress: called after each trial with (trial, trials, its figures).
+        on_trial: called with the History after each finished trial.
+        prepare: called with the controller once it is reset, before the first trial (to
+            load a saved memory in place of what reset made: ``--memory``).
+
+    Returns:
+        The History of every trial; its ``status`` says how the run ended.
+
+    Raises:
+        DivergenceError, KeyboardInterrupt: with the History of the finished trials as the
+            exception's ``history`` attribute (its ``status`` 'diverged' or 'interrupted').
+    """
+    if isinstance(reference, Trajectory):
+        reference = Reference(reference)
+    trajectory, force = reference.trajectory, reference.force
+    if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:
+        raise ReplearnError(f"trials must be >= 1 (a whole number); got {trials!r}.")
+    if not 0 <= payload_variation < 1:
+        raise ReplearnError(
+            f"payload_variation is a fraction in [0, 1) (0.1 for 10 %); got {payload_variation}."
+        )
+    # A rigid law on another plant runs inside that plant's adapter; a law no adapter
+    # carries there is refused with the reason (replearn.controllers.adapters).
+    controller = adapt(controller, plant)
+    trajectory.check_fits(plant.robot)
+    rng = np.random.default_rng(seed)
+    settings = settings or TrialSettings()
+    spec = plant.spec if knowledge is None else knowledge
+    controller.reset(Task(reference, model, spec))
+    if prepare is not None:
+        prepare(controller)
+    history = History(
+        robot=plant.robot.name,
+        dof=plant.dof,
+        controller=controller.name,
+        dt=trajectory.dt,
+        duration=trajectory.duration,
+        info={"plant": plant.kind, "trajectory": trajectory.name, "seed": seed},
+        true_robot=plant.robot,
+        force_axes=reference.force_axes,
+    )
+    base = plant.robot
+    last_joint = base.model.frames[base.ee_frame_id].parentJoint
+    last_mass = base.model.inertias[last_joint].mass
+    try:
+        for k in range(1, trials + 1):
+            if payload_variation and k > 1:
+                # Scale the last body rather than add or remove a point mass at the tool: a
+                # lighter part must not leave an impossible inertia behind (compact end links).
+                change = payload_variation * rng.uniform(-1.0, 1.0)
+                factors = np.ones(base.model.njoints - 1)
+                factors[last_joint - 1] = 1.0 + change
+                scaled = base.with_bodies_scaled(factors, f"{base.name}{change:+.1%}")
+                plant = plant.with_robot(scaled)
+                extra = change * last_mass
+            trial = run_trial(plant, controller, trajectory, k, settings, rng, force)
+            if payload_variation:
+                trial.extras.setdefault("summary", {})["payload_change_kg"] = (
+                    0.0 if k == 1 else float(extra)
+                )
+            history.trials.append(trial)
+            metrics = trial.metrics()
+            if progress is not None:
+                progress(k, trials, metrics)
+            if stop_rms is not None and metrics["rms_error"] < stop_rms:
+                history.status = "stopped: RMS error below stop_rms"
+                break  # before learning: nothing would use what the controller learns now
+            if k == trials:
+                history.status = "complete"
+            if on_trial is not None:
+                on_trial(history)
+            if k < trials:
+                controller.learn(trial)
+    except DivergenceError as exc:
+        history.status = f"diverged: {exc}"
+        exc.history = history  # type: ignore[attr-defined]
+        raise
+    except KeyboardInterrupt as exc:
+        history.status = "interrupted"
+        exc.history = history  # type: ignore[attr-defined]
+        raise
+    if on_trial is not None and history.status.startswith("stopped"):
+        on_trial(history)
+    return history

@@ -1,0 +1,153 @@
+"""``replearn learn``: one trial measured elsewhere (a robot, another simulator) learnt from.
+
+The run's config (``--config``: the robot, its model, the motion, dt, the law and its gains)
+says what was meant; the trial log (``--trial LOG.csv``) what happened: ``t``, then per joint
+``q_NAME`` (rad), ``dq_NAME`` (rad/s) and ``u_NAME`` (the command that was applied, N m,
+held over [t_i, t_{i+1}); the last row's is not used), and ``force_K`` (N) where a force is
+measured. The law is reset on the config, its memory loaded (``--memory``), and the trial
+replayed through it: the law is asked for its command at every logged measurement (which
+rebuilds what it computes within a trial: two-mode's S_hat_k, sadegh's w_hat, the parts
+u_feedback and u_feedforward), then ``law.learn(trial)`` is called, the very update the
+simulated loop calls between trials. ``--out`` writes the next trial's feedforward (CSV,
+``t`` plus a column per joint) and ``--save-memory`` the updated memory.
+
+Without ``--trial`` it writes the feedforward and memory of the first trial (round 0).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from replearn.errors import ReplearnError
+from replearn.runs.simulate import clipped_steps
+
+
+def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
+    """The law reset on the config's task, its memory loaded; the robot, reference, trials.
+
+    Returns:
+        (law, robot, reference, the number of trials the loaded memory has learnt from).
+    """
+    from replearn.controllers.base import Task
+    from replearn.controllers.memory import load_into
+    from replearn.runs.api import build
+
+    built = build(config)
+    law, robot, reference = built.law, built.true_robot, built.reference
+    law.reset(Task(reference, built.nominal, built.plant.spec))
+    done = 0
+    if config.memory is not None:
+        done = int(load_into(config.memory, law, robot, reference.trajectory).get("trials", 0))
+    return law, robot, reference, done
+
+
+def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: int) -> Any:
+    """A Trial from a log, its command parts replayed through ``law`` (see the module).
+
+    Raises:
+        ReplearnError: no file, a missing column (named), a non-number, or times that are
+            not the motion's samples.
+    """
+    from replearn.core.trial import Trial
+    from replearn.plants.base import Measurement
+
+    p = Path(path)
+    if not p.is_file():
+        raise ReplearnError(f"--trial: no file '{p}'; give a CSV trial log.")
+    with p.open(newline="") as f:
+        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
+    if len(rows) < 2:
+        raise ReplearnError(f"--trial {p}: needs a header and one row per sample.")
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError:
+        raise ReplearnError(f"--trial {p}: not all values are numbers.") from None
+    names = robot.joint_names
+    wanted = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise ReplearnError(
+            f"--trial {p}: missing column(s) {', '.join(missing)}; a log has t and, per "
+            f"joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied command, N m)."
+        )
+    col = {h: k for k, h in enumerate(header)}
+
+    def block(prefix: str) -> np.ndarray:
+        return data[:, [col[f"{prefix}_{n}"] for n in names]].copy()
+
+    tr = reference.trajectory
+    t = data[:, col["t"]]
+    if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
+        raise ReplearnError(
+            f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
+            f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
+        )
+    q, v, u_log = block("q"), block("dq"), block("u")[:-1]
+    force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
+    force = data[:, [col[h] for h in force_cols]] if force_cols else None
+    if reference.force is not None and force is None:
+        raise ReplearnError(f"--trial {p}: this task presses on a surface; log force_0, ...")
+    N, n = tr.steps, robot.dof
+    fb, ff = np.empty((N, n)), np.empty((N, n))
+    law.start_trial(index)
+    for i in range(N):
+        y = Measurement(q[i].copy(), v[i].copy())
+        if force is not None:
+            y = y._replace(force=force[i].copy())
+        fb[i], ff[i] = law.command(i, y)
+    effort = robot.limits.effort
+    saturated = clipped_steps(fb + ff, effort)
+    trial = Trial(
+        index=index,
+        desired=tr,
+        q=q,
+        v=v,
+        q_measured=q.copy(),
+        v_measured=v.copy(),
+        u=u_log,
+        u_feedback=fb,
+        u_feedforward=ff,
+        saturated_steps=saturated,
+        force=force,
+        force_desired=reference.force,
+    )
+    replayed = np.clip(fb + ff, -effort, effort)
+    gap = float(np.max(np.abs(replayed - u_log)))
+    trial.extras.update(law.record())
+    trial.extras.setdefault("summary", {})["replay_gap"] = gap
+    if gap > 1e-6 * max(1.0, float(np.max(np.abs(u_log)))):
+        print(
+            f"replearn: warning: the logged command differs from what {law.name} would have "
+            f"given by up to {gap:.3g} N m (other gains or feedback on the robot?); the law "
+            "learns from the logged states with its own feedback.",
+            file=sys.stderr,
+        )
+    return trial
+
+
+def write_next(
+    law: Any,
+    robot: Any,
+    reference: Any,
+    config: Any,
+    index: int,
+    out: str | None,
+    save: str | None,
+) -> None:
+    """The feedforward of trial ``index`` to ``out``, the memory to ``save``."""
+    from replearn.controllers.memory import feedforward_table, save_memory, write_table
+
+    tr = reference.trajectory
+    if save is not None:
+        meta_config = json.loads(config.to_json())
+        meta_config["memory"] = None
+        save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
+    if out is not None:
+        write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
