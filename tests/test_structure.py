@@ -228,3 +228,32 @@ def test_the_check_knows_no_law_and_every_law_says_whether_it_is_checkable():
         else:
             assert cls.not_checkable.strip(), name
     assert {"pd-feedforward", "arimoto-d", "norm-optimal", "gradient"} <= checkable
+
+
+def test_the_plant_kinds_are_listed_once():
+    """scenarios/kinds.py's table is the one place that names the kinds together."""
+    from replearn.scenarios import KINDS
+
+    assert list(KINDS) == ["rigid", "flexible", "constraint", "wall"]
+    for path in PACKAGE.rglob("*.py"):
+        if path == PACKAGE / "scenarios" / "kinds.py":
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            assert not ('"constraint"' in line and '"wall"' in line), f"{path.name}:{n}: {line}"
+
+
+def test_a_plant_spec_is_read_once_when_the_config_is_made(monkeypatch):
+    import replearn.scenarios.surface as surface
+    from replearn.runs.api import build
+    from replearn.runs.config import RunConfig
+
+    config = RunConfig(robot="two_link_ch5", controller="pd", duration=0.05).with_changes(
+        constraint="circle:c=0.6,0,0:r=0.6"
+    )
+    assert config.plant.parsed is not None
+
+    def again(text):
+        raise AssertionError("the spec was read again")
+
+    monkeypatch.setattr(surface, "parse_surface", again)
+    assert build(config).plant.constraint is not None

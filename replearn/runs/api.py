@@ -22,15 +22,13 @@ from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History
 from replearn.runs.loop import OnTrial, Progress, learn
 from replearn.runs.simulate import MeasurementNoise, TrialSettings
-from replearn.scenarios import make_setup
+from replearn.scenarios import PLANT_KEYS
 
 if TYPE_CHECKING:
     from replearn.controllers.base import Controller
     from replearn.plants.base import Plant
 
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
-
-_PLANT_KEYS = ("flexible", "constraint", "wall", "force")
 
 #: how a Trajectory given from Python is named in the config's ``trajectory``: its arrays
 #: are not in the JSON, so such a config cannot be rerun alone (save it as NPZ, --motion).
@@ -43,7 +41,7 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
     Raises:
         ReplearnError: an unknown field or a bad value, in one line.
     """
-    known = {f.name for f in dataclasses.fields(RunConfig)} | set(_PLANT_KEYS)
+    known = {f.name for f in dataclasses.fields(RunConfig)} | set(PLANT_KEYS)
     known |= {"save_memory", "export_feedforward"}
     fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
     unknown = sorted(set(fields) - known)
@@ -173,17 +171,15 @@ def build(
     true_robot = robot or load_robot(
         config.robot, lock=config.lock, lock_gripper=config.lock_gripper
     )
-    plant_flags = config.plant.flags()
     motion, notes = user_motion(config, true_robot, trajectory)
-    setup = make_setup(
+    setup = config.plant.build(
         true_robot,
         trajectory="default" if motion is not None else config.trajectory,
         duration=config.duration,
         dt=config.dt,
-        **plant_flags,
     )
     if motion is not None:
-        if plant_flags:
+        if config.plant.kind != "rigid":
             raise ReplearnError(
                 "--motion is a joint motion for the rigid plant; surfaces and walls make "
                 "their own motion (drop --motion or the surface)."

@@ -17,19 +17,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from replearn.controllers.adapters import adapter_options
+from replearn.controllers.registry import controller_class
 from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
 from replearn.options import Options, integer, number, switch, word
+from replearn.scenarios import (
+    KINDS,
+    PLANT_KEYS,
+    WRAPPERS,
+    Setup,
+    chosen_kind,
+    default_duration,
+    plant_kind,
+)
 
 #: the version of the config's layout, written into every config.
 CONFIG_VERSION = 1
-
-#: the plant wrappers and the flag that gives each one's spec.
-PLANT_KINDS = {
-    "rigid": None,
-    "flexible": "--flexible",
-    "constraint": "--constraint",
-    "wall": "--wall",
-}
 
 #: most samples one trial may have (duration / dt); ``max_samples`` lifts it.
 MAX_SAMPLES = 200_000
@@ -42,6 +46,9 @@ DEFAULT_CONTROLLER = "two-mode"
 class PlantConfig:
     """The plant around the robot: rigid, or a wrapper with its spec in the option grammar.
 
+    The kinds, their flags and what each builds are :data:`replearn.scenarios.kinds.KINDS`.
+    The spec is read once, when the config is made: :attr:`parsed` is its typed form.
+
     Attributes:
         kind: 'rigid', 'flexible', 'constraint' or 'wall'.
         spec: the wrapper's text (:data:`replearn.scenarios.grammar.GRAMMAR`):
@@ -49,69 +56,52 @@ class PlantConfig:
             for a wall; empty for a rigid robot.
         force: the desired contact force on a constraint or a wall, N (None: the
             scenario's default, 0 N on a constraint and 10 N on a wall).
+        parsed: the spec read by its kind's grammar (a JointsSpec, a (Surface, frame) or a
+            (Wall, frame)); None for a rigid robot. Not part of the config's text.
     """
 
     kind: str = "rigid"
     spec: str = ""
     force: float | None = None
+    parsed: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        from replearn.scenarios.grammar import parse_flexible, parse_surface, parse_wall
-
-        if self.kind not in PLANT_KINDS:
-            raise ReplearnError(
-                f"plant kind '{self.kind}' is unknown; choose one of {', '.join(PLANT_KINDS)}."
-            )
+        kind = plant_kind(self.kind)
         if not isinstance(self.spec, str):
             raise ReplearnError(f"a plant's spec is text (e.g. 'plane:z=0.30'); got {self.spec!r}.")
-        flag = PLANT_KINDS[self.kind]
-        if flag is None:
+        if kind.parse is None:
             if self.spec:
                 raise ReplearnError(
-                    f"a rigid plant takes no spec; got '{self.spec}' (add --flexible, "
-                    "--constraint or --wall)."
+                    f"a rigid plant takes no spec; got '{self.spec}' (add "
+                    f"{', '.join(str(KINDS[k].flag) for k in WRAPPERS)})."
                 )
         elif not self.spec.strip():
-            raise ReplearnError(f"{flag} needs a value (it is empty); e.g. {_EXAMPLES[self.kind]}.")
-        elif self.kind == "flexible":
-            parse_flexible(self.spec, None)
-        elif self.kind == "constraint":
-            parse_surface(self.spec)
+            raise ReplearnError(f"{kind.flag} needs a value (it is empty); e.g. {kind.example}.")
         else:
-            parse_wall(self.spec)
+            object.__setattr__(self, "parsed", kind.parse(self.spec))
         if self.force is not None:
-            if self.kind not in ("constraint", "wall"):
-                raise ReplearnError(
-                    "--force needs a surface to press on: add --constraint or --wall."
-                )
+            chosen_kind({self.kind: self.spec or None}, self.force)
             if isinstance(self.force, bool) or not isinstance(self.force, int | float):
                 raise ReplearnError(f"--force is a number of N; got {self.force!r}.")
             if not math.isfinite(self.force) or self.force < 0:
                 raise ReplearnError(f"--force must be a finite force >= 0 N; got {self.force}.")
             object.__setattr__(self, "force", float(self.force))
 
+    @property
+    def plant_class(self) -> type:
+        """The plant class this kind makes (to pick a law's variant before building)."""
+        return KINDS[self.kind].plant
+
     @classmethod
-    def from_flags(
-        cls,
-        flexible: str | None = None,
-        constraint: str | None = None,
-        wall: str | None = None,
-        force: float | None = None,
-    ) -> PlantConfig:
-        """The plant of ``--flexible``, ``--constraint``, ``--wall`` and ``--force``."""
-        chosen = {
-            k: v
-            for k, v in (("flexible", flexible), ("constraint", constraint), ("wall", wall))
-            if v is not None
-        }
-        if len(chosen) > 1:
+    def from_flags(cls, force: float | None = None, **specs: str | None) -> PlantConfig:
+        """The plant of ``--flexible``, ``--constraint``, ``--wall`` (``specs``) and ``--force``."""
+        unknown = sorted(set(specs) - set(WRAPPERS))
+        if unknown:
             raise ReplearnError(
-                f"choose one of --flexible, --constraint, --wall; got {', '.join(chosen)}."
+                f"unknown plant keyword(s) {', '.join(unknown)}; use {', '.join(PLANT_KEYS)}."
             )
-        if not chosen:
-            return cls("rigid", "", force)
-        kind, spec = next(iter(chosen.items()))
-        return cls(kind, str(spec), force)
+        kind, spec = chosen_kind(dict(specs), force)
+        return cls(kind, "" if spec is None else str(spec), force)
 
     def flags(self) -> dict[str, Any]:
         """The keyword form: ``{"flexible": ...}`` or ``{"constraint": ..., "force": ...}``."""
@@ -122,8 +112,16 @@ class PlantConfig:
             out["force"] = self.force
         return out
 
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON and TOML form: kind, spec, force."""
+        return {"kind": self.kind, "spec": self.spec, "force": self.force}
 
-_EXAMPLES = {"flexible": "1e4,0.1", "constraint": "plane:z=0.30", "wall": "x>0.7"}
+    def build(
+        self, robot: Robot, trajectory: str = "auto", duration: float | None = None,
+        dt: float = 1e-3,
+    ) -> Setup:  # fmt: skip
+        """The plant and its reference on ``robot`` (the kind's builder, with the parsed spec)."""
+        return KINDS[self.kind].build(robot, self.parsed, self.force, trajectory, duration, dt)
 
 
 @dataclass(frozen=True)
@@ -255,8 +253,6 @@ class RunConfig(Options):
 
     def check_samples(self) -> None:
         """Refuse a run of more than ``max_samples`` samples per trial, before any is made."""
-        from replearn.scenarios import default_duration
-
         name = Path(self.robot).stem if self.robot.endswith(".urdf") else self.robot
         duration = self.duration
         if duration is None:
@@ -277,10 +273,7 @@ class RunConfig(Options):
 
     def law_options_all(self) -> tuple[Options, ...]:
         """The law's options, and its adapter's where it runs over this plant in one."""
-        from replearn.controllers.adapters import adapter_options
-        from replearn.controllers.registry import controller_class
-
-        kind = plant_type(self.plant.kind)
+        kind = self.plant.plant_class
         law = controller_class(self.controller, kind)
         return adapter_options(law, kind, dict(self.gains))
 
@@ -290,7 +283,7 @@ class RunConfig(Options):
         out = {"version": CONFIG_VERSION, **super().to_dict()}
         out["lock"] = list(self.lock)
         out["gains"] = dict(self.gains)
-        out["plant"] = dataclasses.asdict(self.plant)
+        out["plant"] = self.plant.to_dict()
         return out
 
     @classmethod
@@ -337,11 +330,10 @@ class RunConfig(Options):
 
         ``flexible``, ``constraint``, ``wall`` and ``force`` change the plant.
         """
-        plant_keys = {"flexible", "constraint", "wall", "force"}
-        flags = {k: changes.pop(k) for k in list(changes) if k in plant_keys}
+        flags = {k: changes.pop(k) for k in list(changes) if k in PLANT_KEYS}
         if flags:
             current = self.plant.flags()
-            if any(k in flags for k in ("flexible", "constraint", "wall")):
+            if any(k in flags for k in WRAPPERS):
                 current = {k: v for k, v in current.items() if k == "force"}
             current.update(flags)
             changes["plant"] = PlantConfig.from_flags(**current)
@@ -350,18 +342,7 @@ class RunConfig(Options):
 
 def plant_type(kind: str) -> type:
     """The plant class of a :class:`PlantConfig` kind (to pick a law's variant early)."""
-    from replearn.plants.constrained import ConstrainedPlant
-    from replearn.plants.contact import ContactPlant
-    from replearn.plants.flexible import FlexiblePlant
-    from replearn.plants.rigid import RigidPlant
-
-    types = {
-        "rigid": RigidPlant,
-        "flexible": FlexiblePlant,
-        "constraint": ConstrainedPlant,
-        "wall": ContactPlant,
-    }
-    return types[kind]
+    return plant_kind(kind).plant
 
 
 def _plain(value: Any) -> Any:

@@ -9,7 +9,7 @@ import numpy as np
 from replearn.errors import ReplearnWarning
 from replearn.model.robot import Robot
 from replearn.plants.flexible import STABLE_STEP, FlexiblePlant
-from replearn.scenarios.grammar import parse_flexible
+from replearn.scenarios.grammar import JointsSpec, parse_joints
 
 #: motor inertia when ``--flexible K`` gives none, as a fraction of the link inertia the joint
 #: sees at the robot's reference posture (our choice; the ch. 6 link has J / I = 0.13, and a
@@ -26,16 +26,17 @@ def default_motor_inertia(robot: Robot) -> np.ndarray:
     return DEFAULT_MOTOR_INERTIA_FRACTION * np.maximum(diag, 1e-6)
 
 
-def flexible_plant(robot: Robot, text: str) -> FlexiblePlant:
+def flexible_plant(robot: Robot, text: str | JointsSpec) -> FlexiblePlant:
     """The plant of ``replearn run ROBOT --flexible K[,J[,D]]``.
 
-    Syntax: :func:`~replearn.scenarios.grammar.parse_flexible`.
+    Syntax: :func:`~replearn.scenarios.grammar.parse_joints` (the text, or what it returns).
 
     Without J, each motor gets :func:`default_motor_inertia`. Warns (ReplearnWarning) when the
     springs are too stiff for RK4 at the default 1 ms step (the
     simulator then splits each step, :meth:`FlexiblePlant.substeps`).
     """
-    stiffness, inertia, damping = parse_flexible(text, robot.dof)
+    spec = parse_joints(text) if isinstance(text, str) else text
+    stiffness, inertia, damping = spec.per_joint(robot.dof)
     if inertia is None:
         inertia = default_motor_inertia(robot)
     plant = FlexiblePlant(robot, stiffness, inertia, damping)

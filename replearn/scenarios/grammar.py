@@ -10,6 +10,7 @@ m, forces in N, world frame.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -196,8 +197,52 @@ def parse_wall(text: str) -> tuple[Wall, str | None]:
     return Wall(point, normal, stiffness[0], damping[0]), options.get("frame")
 
 
-def parse_flexible(text: str, dof: int | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """Stiffness, motor inertia (None if not given) and damping from ``--flexible`` text.
+_FLEXIBLE_EXAMPLE = (
+    "--flexible takes K[,J[,D]]: stiffness N m/rad, motor inertia kg m^2, motor damping "
+    "N m s/rad, each one number or one per joint separated by ':' (e.g. 1000, 50,0.004 "
+    "or 1e4:5e3,0.3:0.1), or k=K:j=J:d=D (e.g. k=1e4,5e3:j=0.3,0.1)"
+)
+
+
+@dataclass(frozen=True)
+class JointsSpec:
+    """The ``--flexible`` text read: each field one value for every joint or one per joint.
+
+    Attributes:
+        stiffness: K, N m/rad (one value, or one per joint).
+        inertia: motor inertia J, kg m^2, or None (the scenario's default).
+        damping: motor damping D, N m s/rad, or None (0).
+    """
+
+    stiffness: np.ndarray
+    inertia: np.ndarray | None = None
+    damping: np.ndarray | None = None
+
+    def per_joint(self, dof: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """(K, J or None, D), one value per joint of a robot with ``dof`` joints.
+
+        Raises:
+            ReplearnError: a field with as many values as neither 1 nor ``dof``.
+        """
+        out: list[np.ndarray | None] = []
+        names = ("stiffness K", "motor inertia J", "motor damping D")
+        for name, values in zip(names, (self.stiffness, self.inertia, self.damping), strict=True):
+            if values is None:
+                out.append(None)
+                continue
+            if values.size not in (1, dof):
+                raise ReplearnError(
+                    f"{_FLEXIBLE_EXAMPLE}; {name} has {values.size} values but the robot has "
+                    f"{dof} joints."
+                )
+            out.append(np.full(dof, values[0]) if values.size == 1 else values.copy())
+        K, J, D = out
+        assert K is not None
+        return K, J, np.zeros(dof) if D is None else D
+
+
+def parse_joints(text: str) -> JointsSpec:
+    """The ``--flexible`` text as a :class:`JointsSpec` (the syntax alone, no robot).
 
     Syntax (:data:`FLEXIBLE_FORMS`): ``K``, ``K,J`` or ``K,J,D``, each field one number for
     every joint or one per joint separated by ``:`` (``K1:K2:...,J1:J2:...``); or, in the
@@ -208,11 +253,7 @@ def parse_flexible(text: str, dof: int | None) -> tuple[np.ndarray, np.ndarray |
     Raises:
         ReplearnError: anything else, with an example of what is expected.
     """
-    example = (
-        "--flexible takes K[,J[,D]]: stiffness N m/rad, motor inertia kg m^2, motor damping "
-        "N m s/rad, each one number or one per joint separated by ':' (e.g. 1000, 50,0.004 "
-        "or 1e4:5e3,0.3:0.1), or k=K:j=J:d=D (e.g. k=1e4,5e3:j=0.3,0.1)"
-    )
+    example = _FLEXIBLE_EXAMPLE
     text = str(text).strip()
     if "=" in text:
         keyed = _keyed(text, ("k", "j", "d"), example)
@@ -228,25 +269,27 @@ def parse_flexible(text: str, dof: int | None) -> tuple[np.ndarray, np.ndarray |
     values = []
     for name, field in zip(names, fields, strict=False):
         try:
-            numbers = [float(p) for p in field.split(":")]
+            arr = np.array([float(p) for p in field.split(":")])
         except ValueError:
             raise ReplearnError(f"{example}; '{field}' is not a number.") from None
-        if dof is not None and len(numbers) not in (1, dof):
-            raise ReplearnError(
-                f"{example}; {name} has {len(numbers)} values but the robot has {dof} joints."
-            )
-        # dof None: the syntax alone, each field as given.
-        one = dof is not None and len(numbers) == 1
-        arr = np.full(dof, numbers[0]) if one else np.array(numbers)
         damping_field = name.startswith("motor damping")
         if not np.all(np.isfinite(arr)) or np.any(arr < 0 if damping_field else arr <= 0):
             sign = ">= 0" if damping_field else "> 0"
             raise ReplearnError(f"{example}; {name} must be finite and {sign}, got '{field}'.")
         values.append(arr)
-    stiffness = values[0]
-    inertia = values[1] if len(values) > 1 else None
-    damping = values[2] if len(values) > 2 else np.zeros(dof or 1)
-    return stiffness, inertia, damping
+    return JointsSpec(*values)
+
+
+def parse_flexible(text: str, dof: int | None) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Stiffness, motor inertia (None if not given) and damping from ``--flexible`` text.
+
+    :func:`parse_joints`, then one value per joint of ``dof`` (None: as given).
+    """
+    spec = parse_joints(text)
+    if dof is not None:
+        return spec.per_joint(dof)
+    D = spec.damping if spec.damping is not None else np.zeros(1)
+    return spec.stiffness, spec.inertia, D
 
 
 FLEXIBLE_FORMS = (

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import numpy as np
 
 from replearn.errors import ReplearnError, UnreachableError
-from replearn.model.constraints import Constraint, FrameConstraint, position_jacobian
+from replearn.model.constraints import Constraint, FrameConstraint, Surface, position_jacobian
 from replearn.model.ik import seeded_guesses
 from replearn.model.reduced_form import ReducedForm
 from replearn.model.robot import Robot
@@ -255,7 +255,7 @@ def desired_force(constraint: Constraint, force: float | None, samples: int) -> 
 
 def surface_setup(
     robot: Robot,
-    text: str,
+    text: str | tuple[Surface, str | None],
     *,
     force: float | None = None,
     duration: float | None = None,
@@ -263,18 +263,18 @@ def surface_setup(
 ) -> Setup:
     """The plant, motion and force of ``replearn run ROBOT --constraint TEXT [--force F]``.
 
-    The surface (:func:`~replearn.scenarios.grammar.parse_surface`, e.g. ``plane:z=0.30`` or
-    ``sphere:c=0.5,0,0.3:r=0.2``) is in the world frame, touched by the end-effector frame
-    (or ``:frame=NAME``), and faces the robot's reference posture (the robot presses from
-    the side it starts on). The start is on the surface near the reference posture
-    (:func:`start_on_surface`); the motion is :func:`surface_curve` over ``duration``
-    (default 2 s); the desired force is ``force`` N (default 0: slide along the surface
-    without pressing, our choice).
+    The surface (the text of :func:`~replearn.scenarios.grammar.parse_surface`, e.g.
+    ``plane:z=0.30`` or ``sphere:c=0.5,0,0.3:r=0.2``, or what it returns) is in the world frame,
+    touched by the end-effector frame (or ``:frame=NAME``), and faces the robot's reference
+    posture (the robot presses from the side it starts on). The start is on the surface near the
+    reference posture (:func:`start_on_surface`); the motion is :func:`surface_curve` over
+    ``duration`` (default 2 s); the desired force is ``force`` N (default 0: slide along the
+    surface without pressing, our choice).
 
     Raises:
         ReplearnError: a bad surface text, a surface out of reach, or no curve within reach.
     """
-    surface, frame = parse_surface(text)
+    surface, frame = parse_surface(text) if isinstance(text, str) else text
     frame = frame or robot.ee_frame
     surface = surface.facing(robot.frame_position(robot.reference, frame))
     constraint = FrameConstraint(robot, surface, frame)

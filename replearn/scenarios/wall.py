@@ -167,7 +167,7 @@ def line_along_wall(
 
 def wall_setup(
     robot: Robot,
-    text: str,
+    text: str | tuple[Wall, str | None],
     *,
     force: float | None = None,
     duration: float | None = None,
@@ -175,16 +175,16 @@ def wall_setup(
 ) -> Setup:
     """The plant, motion and force of ``replearn run ROBOT --wall TEXT [--force F]``.
 
-    The wall is :func:`~replearn.scenarios.grammar.parse_wall`'s. The start presses
-    ``force`` N (default :data:`DEFAULT_FORCE`, 10 N, the thesis's) into it near the
-    reference posture (:func:`start_on_wall`); the motion is :func:`line_along_wall` over
-    ``duration`` (default 2 s), pressing the same force all along: the desired force is
+    The wall is :func:`~replearn.scenarios.grammar.parse_wall`'s (its text or what it returns).
+    The start presses ``force`` N (default :data:`DEFAULT_FORCE`, 10 N, the thesis's) into it
+    near the reference posture (:func:`start_on_wall`); the motion is :func:`line_along_wall`
+    over ``duration`` (default 2 s), pressing the same force all along: the desired force is
     ``force`` on every sample (the contact phase is the whole trial).
 
     Raises:
         ReplearnError: a bad wall text or force, or a wall out of reach.
     """
-    wall, frame = parse_wall(text)
+    wall, frame = parse_wall(text) if isinstance(text, str) else text
     frame = frame or robot.ee_frame
     robot._frame_id(frame)  # a missing frame is refused here, with the robot's name
     value = DEFAULT_FORCE if force is None else float(force)

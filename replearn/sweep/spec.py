@@ -48,9 +48,11 @@ import numpy as np
 
 from replearn.errors import ReplearnError
 from replearn.runs.config import RunConfig
+from replearn.scenarios import PLANT_KEYS
 
-#: axes that change the plant (``RunConfig.with_changes`` keys).
-PLANT_AXES = ("flexible", "constraint", "wall", "force")
+#: the plant as axes (``RunConfig.with_changes`` keys): one wrapper's spec (``false``: the
+#: rigid robot) and the force.
+PLANT_AXES = PLANT_KEYS
 #: RunConfig fields that cannot be an axis.
 _NOT_AXES = {"gains", "plant"}
 #: the version of the spec's layout, kept in a sweep's manifest.
