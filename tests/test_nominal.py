@@ -118,7 +118,7 @@ def test_payload_must_be_finite(bad):
 
 
 def _two_link_closed_form(m1, m2, l, q, v):  # noqa: E741 (the thesis's l)
-    """M, C q', g of CASES.md's equal-length two-link arm of rods."""
+    """M, C q', g of docs/cases.md's equal-length two-link arm of rods."""
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     M = l**2 * np.array(
         [[m1 / 3 + m2 * (4 / 3 + c2), m2 * (1 / 3 + c2 / 2)], [m2 * (1 / 3 + c2 / 2), m2 / 3]]

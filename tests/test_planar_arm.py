@@ -1,6 +1,6 @@
 """The planar-arm generator and the thesis arms shipped in replearn/robots/.
 
-The numbers below are the case studies' (/work/shared/CASES.md), read back from the loaded
+The numbers below are the case studies' (docs/cases.md), read back from the loaded
 robots, not from the generator's table. Tolerance 1e-12 (Pinocchio against a closed form).
 """
 
@@ -15,7 +15,7 @@ from replearn.model.planar_arm import THESIS_ARMS, planar_arm, planar_arm_urdf, 
 
 G = 9.81
 
-#: (masses kg, lengths m) as CASES.md gives them; None where it gives nothing.
+#: (masses kg, lengths m) as docs/cases.md gives them; None where it gives nothing.
 CASES = {
     "two_link_ch4": ((2.5, 2.0), None),  # ch. 4.4: equal lengths, not given
     "two_link_ch5": (None, None),  # ch. 5.4: link length L, masses not given

@@ -2,7 +2,7 @@
 
 Every check runs at seeded random states. Tolerances:
 
-- closed form (CASES.md, (8.9)/(9.17)): 1e-10 absolute (the terms are of order 1 to 10);
+- closed form (docs/cases.md, (8.9)/(9.17)): 1e-10 absolute (the terms are of order 1 to 10);
 - identities that Pinocchio computes exactly (Y theta = RNEA, ABA(RNEA(a)) = a, symmetry):
   1e-9 relative to the size of the terms;
 - finite differences (central, step h = 1e-6 along a motion): 1e-7 relative to the size of
@@ -69,11 +69,11 @@ def close(actual, expected, rtol, what):
     assert err <= rtol * scale, f"{what}: error {err:.3g} > {rtol:.0e} x {scale:.3g}"
 
 
-# -- the thesis two-link arm: closed form (8.9)/(9.17) of CASES.md ----------------------------
+# -- the thesis two-link arm: closed form (8.9)/(9.17) of docs/cases.md ----------------------------
 
 
 def closed_form(m1: float, m2: float, l: float, q, v):  # noqa: E741 (the thesis's l)
-    """M, C q', g of an equal-length two-link arm of uniform rods (CASES.md)."""
+    """M, C q', g of an equal-length two-link arm of uniform rods (docs/cases.md)."""
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     M = np.array(
         [

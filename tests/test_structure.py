@@ -228,3 +228,13 @@ def test_the_check_knows_no_law_and_every_law_says_whether_it_is_checkable():
         else:
             assert cls.not_checkable.strip(), name
     assert {"pd-feedforward", "arimoto-d", "norm-optimal", "gradient"} <= checkable
+
+
+def test_docs_architecture_names_every_layer_in_order():
+    """docs/architecture.md has a "## Layer N" heading per layer of LAYERS naming its modules."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    headings = re.findall(r"^## Layer (\d+): (.*)$", text, re.M)
+    assert [int(n) for n, _ in headings] == list(range(len(LAYERS)))
+    for (_, heading), members in zip(headings, LAYERS, strict=True):
+        named = set(re.findall(r"`(replearn[\w.]*)`", heading))
+        assert named == set(members), (heading, members)

@@ -67,7 +67,7 @@ def test_sinusoid_without_phase_starts_at_offset():
     np.testing.assert_allclose(traj.q[0], [0.2, -0.4], atol=1e-15)
 
 
-# -- the thesis trajectories, against the formulas of CASES.md -----------------------------
+# -- the thesis trajectories, against the formulas of docs/cases.md -----------------------------
 
 CASES_FORMULAS = {
     "ch4": lambda t: np.stack([np.sin(np.pi * t), np.cos(np.pi * t)], 1),
@@ -77,7 +77,7 @@ CASES_FORMULAS = {
         [3 * t**2 - 2 * t**3 + 0.375 * t**4, 4.5 * t**2 - 3 * t**3 + 0.5625 * t**4], 1
     ),
 }
-#: durations CASES.md gives (ch6: 2.5 s, ch10: 2 s) or that we chose (ch4, ch8: 2 s).
+#: durations docs/cases.md gives (ch6: 2.5 s, ch10: 2 s) or that we chose (ch4, ch8: 2 s).
 CASES_DURATIONS = {"ch4": 2.0, "ch6": 2.5, "ch8": 2.0, "ch10": 2.0}
 
 

@@ -30,7 +30,7 @@ def short():
 
 
 def closed_form_S(q, dq, v, dv, m1=2.5, m2=2.0, length=0.5):
-    """M v' + C v + g of the two-link arm of rods from CASES.md, C by Christoffel symbols."""
+    """M v' + C v + g of the two-link arm of rods from docs/cases.md, C by Christoffel symbols."""
     l = length  # noqa: E741 (the thesis's name)
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     M = np.array(

@@ -16,14 +16,16 @@ from collections.abc import Sequence
 from typing import Any
 
 from replearn.cli.learn import run_learn
-from replearn.cli.listing import controllers_command, robots_command
+from replearn.cli.listing import controllers_command, equations_command, robots_command
 from replearn.cli.parser import build_parser
 from replearn.cli.reproduce import reproduce_command
 from replearn.cli.run import check_command, run_command
 from replearn.cli.sweep import run_sweep_command
 from replearn.errors import ReplearnError, ReplearnWarning, Terminated
 
-_COMMANDS = ("run", "check", "reproduce", "robots", "controllers", "learn", "sweep")
+_COMMANDS = (
+    "run", "check", "reproduce", "robots", "controllers", "equations", "learn", "sweep",
+)  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -84,6 +86,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return reproduce_command(args)
         if command == "robots":
             return robots_command()
+        if command == "equations":
+            return equations_command(args)
         if command == "learn":
             return run_learn(args)
         if command == "sweep":

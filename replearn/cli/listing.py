@@ -1,4 +1,4 @@
-"""``replearn robots`` and ``replearn controllers``: what can be loaded and run."""
+"""``replearn robots``, ``controllers`` and ``equations``: what can be loaded and run, and where."""
 
 from __future__ import annotations
 
@@ -50,4 +50,15 @@ def controllers_command(args: argparse.Namespace) -> int:
         unit = f" [{r.unit}]" if r.unit else ""
         eq = f" {r.equation}" if r.equation else ""
         print(f"  {r.name:<20} {r.kind:<14} default {r.default}{unit}{eq}  {r.help}")
+    return 0
+
+
+def equations_command(args: argparse.Namespace) -> int:
+    """``replearn equations [NUMBER ...] [--markdown]``: where the code implements each one."""
+    from replearn.equations import build_index, lookup_lines
+
+    if args.markdown:
+        print(build_index().markdown(), end="")
+        return 0
+    print("\n".join(lookup_lines(args.query)))
     return 0

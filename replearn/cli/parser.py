@@ -256,6 +256,15 @@ def build_parser() -> argparse.ArgumentParser:
     ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
+    eqs = sub.add_parser("equations", help="where the code implements each thesis equation")
+    eqs.add_argument(
+        "query",
+        nargs="*",
+        metavar="NUMBER",
+        help="an equation (4.27 or (4.27)): its places; a law's name or a word of a source "
+        "(norm-optimal, Amann): the law's source or equations and its class (default: all)",
+    )
+    eqs.add_argument("--markdown", action="store_true", help="the whole index as docs/equations.md")
     add_learn_parser(sub)
     add_sweep_parser(sub)
     return parser
