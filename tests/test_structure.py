@@ -257,3 +257,13 @@ def test_a_plant_spec_is_read_once_when_the_config_is_made(monkeypatch):
 
     monkeypatch.setattr(surface, "parse_surface", again)
     assert build(config).plant.constraint is not None
+
+
+def test_docs_architecture_names_every_layer_in_order():
+    """docs/architecture.md has a "## Layer N" heading per layer of LAYERS naming its modules."""
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    headings = re.findall(r"^## Layer (\d+): (.*)$", text, re.M)
+    assert [int(n) for n, _ in headings] == list(range(len(LAYERS)))
+    for (_, heading), members in zip(headings, LAYERS, strict=True):
+        named = set(re.findall(r"`(replearn[\w.]*)`", heading))
+        assert named == set(members), (heading, members)
