@@ -37,7 +37,8 @@ def model_plant(model: Robot, joints: object | None = None) -> Plant:
     :class:`~replearn.plants.flexible.FlexibleJoints`, else the rigid robot.
     """
     if isinstance(joints, FlexibleJoints):
-        return FlexiblePlant(model, joints.stiffness, joints.motor_inertia, joints.damping)
+        damping = 0.0 if joints.damping is None else joints.damping
+        return FlexiblePlant(model, joints.stiffness, joints.motor_inertia, damping)
     return RigidPlant(model)
 
 
@@ -423,7 +424,7 @@ def trial_states(plant: Plant, trial: Trial) -> np.ndarray:
     Rigid: (q, q'); flexible: (q, theta, q', theta') from the motor measurements.
     """
     if isinstance(plant, FlexiblePlant):
-        if trial.motor_q is None:
+        if trial.motor_q is None or trial.motor_v is None:
             raise ReplearnError("a flexible trial model needs the trial's motor positions.")
         return np.hstack([trial.q, trial.motor_q, trial.v, trial.motor_v])
     if isinstance(plant, RigidPlant):

@@ -97,7 +97,7 @@ def thesis_setup(robot: Robot, duration: float = DURATION, dt: float = DT) -> Se
     length = float(np.linalg.norm(robot.frame_position(np.zeros(2)))) / 2
     q2 = np.pi / 2
     radius = float(np.sqrt(2 * length**2 * (1 + np.cos(q2))))  # (5.65) solved for r
-    circle = Circle((0.0, 0.0, 0.0), radius, sign=-1.0)  # a ring around the arm
+    circle = Circle(np.zeros(3), radius, sign=-1.0)  # a ring around the arm
     constraint = FrameConstraint(robot, circle)
     amp, w = np.pi / 4, 2 * np.pi / duration  # one sweep up and back over the trial
     traj = from_functions(
@@ -149,6 +149,7 @@ def run_case(
         trials=trials,
         progress=progress,
     )
+    assert isinstance(setup.plant, ConstrainedPlant)
     for trial in history:
         # The constraint violation of the true postures (the controller's is of the measured).
         constraint = setup.plant.constraint

@@ -195,8 +195,8 @@ def link_runs(trials: int = TRIALS, progress: Progress | None = None) -> dict[st
     plant = FlexiblePlant(true, TRUE["K"], TRUE["J"])
     motion = ch6_motion()
     nominal = one_link(ESTIMATE["I"], ESTIMATE["MgL"], f"{LINK}_nominal")
-    estimated = FlexibleJoints([ESTIMATE["K"]], [ESTIMATE["J"]])
-    exact = FlexibleJoints([TRUE["K"]], [TRUE["J"]])
+    estimated = FlexibleJoints(np.array([ESTIMATE["K"]]), np.array([ESTIMATE["J"]]))
+    exact = FlexibleJoints(np.array([TRUE["K"]]), np.array([TRUE["J"]]))
     runs = {
         ADAPTIVE: _run(plant, thesis_adaptive(True), motion, nominal, estimated, trials, progress),
         DEFLECTED: _run(

@@ -134,7 +134,7 @@ def run_case(
 
     return learn(
         setup.plant,
-        NeuralForce(**(gains or {})),
+        NeuralForce(None, **(gains or {})),
         setup.reference,
         model,
         trials=trials,
@@ -210,10 +210,11 @@ def bounce_stiffness(setup: Setup, model: Robot) -> float:
     from replearn.controllers.base import Task
     from replearn.controllers.neural import DEFAULT_BANDWIDTH
     from replearn.controllers.task_space_teacher import TaskSpaceTeacher
-    from replearn.plants.contact import normal_mass
+    from replearn.plants.contact import ContactPlant, normal_mass
 
     teacher = TaskSpaceTeacher(bandwidth=DEFAULT_BANDWIDTH)
     teacher.reset(Task(setup.reference, model, setup.plant.spec))
+    assert isinstance(setup.plant, ContactPlant)
     wall = setup.plant.wall
     m = normal_mass(model, teacher.frame, setup.trajectory.q[0], wall.normal)
     return 2.0 * m * teacher.kv / setup.trajectory.dt

@@ -7,7 +7,7 @@ Readings of the thesis, our choices and what was measured: ``docs/readings.md``
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -103,7 +103,7 @@ class Arimoto(FeedforwardILC):
         M = nominal_inertia_along(task)
         zero = np.zeros_like(M)
         use_d, use_p = "d" in self.kind, "p" in self.kind
-        o = self.options
+        o: Any = self.options  # each form's options have the gains of its terms (gamma, phi)
         self.gamma = per_joint(o.gamma, n, "gamma") if use_d else np.zeros(n)
         self.phi = per_joint(o.phi, n, "phi") if use_p else np.zeros(n)
         self.Gamma = self._operator(M, self.gamma) if use_d else zero

@@ -15,6 +15,7 @@ from replearn.core.task import Task
 from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
 from replearn.options import Options
+from replearn.options import Options as OptionsBase
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.rigid import RigidPlant
 
@@ -55,7 +56,7 @@ class Controller(ABC):
     Options: ClassVar[type[Options]] = Options
     #: the attributes that ARE what the law has learnt (tables, estimates, a network): what
     #: :meth:`memory_state` saves and :meth:`load_memory` puts back (``--save-memory``).
-    memory: ClassVar[tuple[str, ...]] = ()
+    memory_fields: ClassVar[tuple[str, ...]] = ()
     #: why ``replearn check`` cannot check this law, where it cannot (one line). A checkable
     #: law implements :meth:`learning_map` and :meth:`frozen_map` instead.
     not_checkable: ClassVar[str] = (
@@ -63,10 +64,10 @@ class Controller(ABC):
         "(adaptive within the trial, or nonlinear in the error)"
     )
 
-    options: Options
+    options: OptionsBase
     task: Task
 
-    def __init__(self, options: Options | None = None, **values: Any) -> None:
+    def __init__(self, options: OptionsBase | None = None, **values: Any) -> None:
         """Take an ``Options`` instance, or the options by keyword (checked by ``Options``)."""
         if options is not None and values:
             raise TypeError("give the options as one Options object or by keyword, not both")
@@ -133,7 +134,7 @@ class Controller(ABC):
         Raises:
             ReplearnError: the law names no memory (it learns nothing to keep).
         """
-        names = type(self).memory
+        names = type(self).memory_fields
         if not names:
             raise ReplearnError(
                 f"controller '{self.name}' keeps no memory between trials (its class names "
@@ -160,7 +161,7 @@ class Controller(ABC):
             ReplearnError: a name is missing, or an array's shape is not the one reset made
                 (a memory of another robot or motion).
         """
-        for name in type(self).memory:
+        for name in type(self).memory_fields:
             current = getattr(self, name, None)
             if f"{name}/none" in state:
                 setattr(self, name, None)

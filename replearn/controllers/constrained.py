@@ -102,7 +102,7 @@ class ConstrainedLearning(Controller):
     """
 
     name = "constrained"
-    memory = ("memory",)  # the parameter table theta(t) of the last trial
+    memory_fields = ("memory",)  # the parameter table theta(t) of the last trial
     summary = (
         "motion and force on a constraint, McClamroch-Wang reduced form, parameters "
         "learned across trials (5.29)-(5.38)"
@@ -118,7 +118,7 @@ class ConstrainedLearning(Controller):
     def reset(self, task: Task) -> None:
         """Build the reduced form along the motion, resolve the gains, theta_hat_0 = model's."""
         super().reset(task)
-        constraint = task.plant_spec(Constraint, self.name, "--constraint")
+        constraint = task.plant_spec(Constraint, self.name, "--constraint")  # type: ignore[type-abstract]
         model, tr = task.model, task.trajectory
         self.constraint = constraint.with_robot(model)
         off = max(

@@ -63,6 +63,7 @@ class DiscreteTime(FeedforwardILC):
         n, dt = task.model.dof, task.dt
         M = nominal_inertia_along(task)
         o = self.options
+        self.gamma: np.ndarray | None
         if o.l is None:
             self.gamma = per_joint(o.gamma, n, "gamma")
             self.L = 2.0 / dt * self.gamma[None, :, None] * M  # (2 / dt) diag(gamma) M~

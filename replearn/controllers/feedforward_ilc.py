@@ -63,7 +63,7 @@ class FeedforwardILC(Controller):
     """
 
     Options = FeedforwardILCOptions
-    memory = ("u",)
+    memory_fields = ("u",)
     options: FeedforwardILCOptions
 
     def reset(self, task: Task) -> None:

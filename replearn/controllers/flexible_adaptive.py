@@ -309,9 +309,8 @@ class FlexibleAdaptive(FlexibleNonsingular):
         theta1, J, K = (h[: k + 1].copy() for h in self._history)
         end = self.estimates
         start = self.trial_start
-        drift = float(
-            np.linalg.norm(end[0] - self.initial[0]) / max(np.linalg.norm(self.initial[0]), 1e-12)
-        )
+        size = max(float(np.linalg.norm(self.initial[0])), 1e-12)
+        drift = float(np.linalg.norm(end[0] - self.initial[0])) / size
         summary: dict[str, Any] = {
             "estimate_J": end[1].tolist(),
             "estimate_K": end[2].tolist(),

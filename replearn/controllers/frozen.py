@@ -6,7 +6,7 @@ a law's options (its forgetting, its Q-filter) for it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -18,26 +18,24 @@ from replearn.analysis.frozen import (
     frozen_rigid,
     samples,
 )
-from replearn.controllers.base import Controller, Task
-
-
-def forgetting_of(controller: Controller) -> float:
-    """The law's forgetting factor gamma (0 where it has none)."""
-    return float(getattr(controller.options, "forgetting", 0.0) or 0.0)
-
-
-def qfilter_of(controller: Controller) -> Any:
-    """The law's Q-filter (None where it has none)."""
-    return getattr(controller, "qfilter", None)
-
+from replearn.controllers.base import Task
 
 #: the gain margin of a model-chosen learning gain: the gain could be 1 / (1 - 0.1) times
 #: larger and still be monotone on the nominal model.
 AUTO_MARGIN = 0.1
 
 
+class PDLearner(Protocol):
+    """A law whose learning gain :func:`auto_gain` chooses: a PD and a learning term."""
+
+    name: str
+    kp: np.ndarray
+    kd: np.ndarray
+    options: Any
+
+
 def auto_gain(
-    controller: Controller,
+    controller: PDLearner,
     task: Task,
     margin: float = AUTO_MARGIN,
     *,
@@ -71,7 +69,7 @@ def auto_gain(
     z = np.exp(1j * w)
     qf = getattr(controller, "qfilter", None)
     q = (np.ones_like(w) if qf is None else qf.response(w))[:, None, None]
-    gamma = forgetting_of(controller)
+    gamma = float(getattr(controller.options, "forgetting", 0.0) or 0.0)
     probe = Frozen(A, B, K, n, lambda i, z: z, None, 0.0, None, np.ones(n), task.dt)
     parts = []
     arimoto = corrections is not None
@@ -80,6 +78,7 @@ def auto_gain(
         F = -np.einsum("ks,fsj->fkj", K, X)
         if arimoto:
             dv = X[:, n : 2 * n, :]
+            assert corrections is not None
             Gam, Phi = corrections[0][i], corrections[1][i]
             lead = (z - 1.0)[:, None, None] * Gam / task.dt + z[:, None, None] * Phi
             parts.append((F, -lead @ dv))

@@ -77,7 +77,7 @@ class HighGain(Controller):
         ContactPlant: "its acceleration feedback K e'' (2.6) acts on the wall's contact "
         "dynamics along the normal: on the Panda the force error grew 45-fold over 10 trials"
     }
-    memory = ("m",)
+    memory_fields = ("m",)
     summary = (
         "high-gain learning u = m + Q - K q'' - L q' - P q, "
         "m_i = m_{i-1} - (K e'' + L e' + P e) (2.6)-(2.12)"

@@ -9,6 +9,7 @@ cannot (:func:`replearn.controllers.adapters.refusal`, the error the run gives).
 from __future__ import annotations
 
 from replearn.controllers.registry import controller_class, controller_classes
+from replearn.plants.base import Plant
 from replearn.plants.constrained import ConstrainedPlant
 from replearn.plants.contact import ContactPlant
 from replearn.plants.flexible import FlexiblePlant
@@ -26,7 +27,7 @@ PLANT_COLUMNS = (
 _SHORT = {"OverFlexible": "motor loop", "OverConstraint": "projection", "OverWall": "projection"}
 
 
-def cell(name: str, plant: type) -> str:
+def cell(name: str, plant: type[Plant]) -> str:
     """'runs', 'runs over ...', 'as VARIANT', or 'no: REASON'."""
     from replearn.controllers.adapters import adapter_for, refusal
 

@@ -72,7 +72,7 @@ def save_memory(
     fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
     os.close(fd)
     try:
-        np.savez(tmp, **arrays)
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

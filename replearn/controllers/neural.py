@@ -85,7 +85,7 @@ class NeuralLearning(Controller):
 
     name = "neural"
     not_checkable = "its update trains a neural network, not a linear map of the error"
-    memory = ("network", "trained", "trainings", "last_report")
+    memory_fields = ("network", "trained", "trainings", "last_report")
     variants = {FlexiblePlant: "neural-flexible", ContactPlant: "neural-force"}
     summary = (
         "neural learning control: computed-torque teacher (8.8), then PD plus an MLP "

@@ -119,7 +119,7 @@ class NeuralFlexible(NeuralLearning):
     plant_reason = "its network takes the motor velocity, its teacher is (10.2)"
 
     equations = expand("(10.1)-(10.6)")
-    Options = NeuralFlexibleOptions
+    Options = NeuralFlexibleOptions  # type: ignore[assignment]  # a subclass of NeuralOptions
     options: NeuralFlexibleOptions
 
     def reset(self, task: Task) -> None:

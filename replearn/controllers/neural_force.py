@@ -119,7 +119,9 @@ class NeuralForce(NeuralLearning):
         if not self.trained:
             X, Y = self.training_data(trial)
             self.network.fit_scaling(X, Y)
-            self.network.x_scale[-1] = max(self.network.x_scale[-1], self.force_scale)
+            scale = self.network.x_scale
+            assert scale is not None  # set by fit_scaling
+            scale[-1] = max(scale[-1], self.force_scale)
         super().learn(trial)
 
     def training_data(self, trial: Trial) -> tuple[np.ndarray, np.ndarray]:
@@ -134,5 +136,10 @@ class NeuralForce(NeuralLearning):
     def record(self) -> dict[str, Any]:
         """The ch. 8 summary and the force gain used."""
         out = super().record()
-        out.setdefault("summary", {})["force_gain"] = self.teacher.kf if self.teaching else self.kf
+        gain = (
+            self.teacher.kf
+            if isinstance(self.teacher, TaskSpaceTeacher) and self.teaching
+            else self.kf
+        )
+        out.setdefault("summary", {})["force_gain"] = gain
         return out

@@ -61,7 +61,7 @@ class PDFeedforward(Controller):
 
     equations = expand("(2.16)-(2.20)")
     Options = PDFeedforwardOptions
-    memory = ("H",)
+    memory_fields = ("H",)
     options: PDFeedforwardOptions
 
     def reset(self, task: Task) -> None:

@@ -171,7 +171,7 @@ class Sadegh(Controller):
     """
 
     name = "sadegh"
-    memory = ("w_last",)
+    memory_fields = ("w_last",)
     summary = (
         "Sadegh's repetitive law u = w_hat - Kd r - Kp e - sigma r |e|^2, "
         "w_hat learned with projection (2.36)-(2.39)"

@@ -177,7 +177,7 @@ class TwoMode(Controller):
     variants = {ConstrainedPlant: "constrained"}
     equations = expand("(4.11)-(4.27)")
     Options = TwoModeOptions
-    memory = ("memory",)  # the class names S_hat_{k-1}; the instance holds it
+    memory_fields = ("memory",)  # the class names S_hat_{k-1}; the instance holds it
     options: TwoModeOptions
 
     #: whether the memory is carried to the next trial (False: single operational mode).

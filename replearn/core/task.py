@@ -25,7 +25,7 @@ T = TypeVar("T")
 PlantSpec = Union["FlexibleJoints", "Constraint", "WallContact", None]
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, init=False)
 class Task:
     """What a controller is told before the first trial.
 
@@ -41,9 +41,14 @@ class Task:
     model: Robot
     plant: PlantSpec = None
 
-    def __post_init__(self) -> None:
-        if isinstance(self.reference, Trajectory):
-            object.__setattr__(self, "reference", Reference(self.reference))
+    def __init__(
+        self, reference: Reference | Trajectory, model: Robot, plant: PlantSpec = None
+    ) -> None:
+        if isinstance(reference, Trajectory):
+            reference = Reference(reference)
+        object.__setattr__(self, "reference", reference)
+        object.__setattr__(self, "model", model)
+        object.__setattr__(self, "plant", plant)
 
     @property
     def trajectory(self) -> Trajectory:
@@ -60,7 +65,7 @@ class Task:
         """Sample time, s."""
         return self.trajectory.dt
 
-    def plant_spec(self, kind: type[T], law: str, option: str) -> T:
+    def plant_spec(self, kind: type[T], law: str, option: str) -> T:  # kind may be abstract
         """The plant's spec of type ``kind``, or a ReplearnError that says how to run ``law``.
 
         ``option`` is the command-line flag of that kind of plant (``--constraint``).

@@ -503,6 +503,7 @@ class FunctionConstraint(Constraint):
         return np.stack(cols, axis=1)
 
     def _check_jacobian(self, q0: np.ndarray) -> None:
+        assert self._jac is not None
         rng = np.random.default_rng(2)
         for q in [q0] + [q0 + 0.3 * rng.standard_normal(self.dof) for _ in range(3)]:
             given = np.asarray(self._jac(q), float)

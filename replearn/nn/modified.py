@@ -201,6 +201,8 @@ class _HiddenRecursion:
 
     def _correction(self, n: int, w_now: np.ndarray) -> np.ndarray:
         """Second-order term of (7.16) with the curvature (7.17), guarded as explained above."""
+        assert self.w is not None and self.w_before is not None
+        assert self.grad is not None and self.grad_before is not None
         dw_before = self.w[n] - self.w_before[n]
         curvature = np.divide(
             self.grad[n] - self.grad_before[n],

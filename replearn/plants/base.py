@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -50,7 +50,7 @@ class Plant(ABC):
     equations: ClassVar[tuple[str, ...]] = ()
 
     @property
-    def spec(self) -> object | None:
+    def spec(self) -> Any:
         """The typed description of what this plant adds to the rigid robot, or None.
 
         :class:`~replearn.plants.flexible.FlexibleJoints`, a

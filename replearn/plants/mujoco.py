@@ -50,8 +50,9 @@ def mujoco_urdf(robot: Robot) -> str:
         name = joint.get("name", "")
         if name in locked:
             _fix(joint, locked[name])
-        if joint.find("mimic") is not None:
-            joint.remove(joint.find("mimic"))
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            joint.remove(mimic)
     for el in root.findall("mujoco"):
         root.remove(el)
     ext = ET.SubElement(root, "mujoco")

@@ -140,7 +140,7 @@ class Built:
         return self.reference.trajectory
 
 
-def noise_defaults(law: type) -> dict[str, Any]:
+def noise_defaults(law: type[Controller]) -> dict[str, Any]:
     """The options a law gets when the run has sensor noise and the user did not set them.
 
     ``Options.noise_defaults`` where the law's options say (norm-optimal: the Q-filter at the
@@ -195,7 +195,7 @@ def build(
         nominal = setup.plant.robot.nominal(config.model_error)
     else:
         nominal = model or load_robot(
-            config.model, lock=config.lock, lock_gripper=config.lock_gripper
+            str(config.model), lock=config.lock, lock_gripper=config.lock_gripper
         )
         if nominal.dof != true_robot.dof:
             raise ReplearnError(

@@ -169,6 +169,17 @@ class _Run:
         self.error: BaseException | None = None
         self.done = False
 
+    @property
+    def pd(self) -> tuple[np.ndarray, np.ndarray]:
+        """The batched law's PD gains (kp, kd) per joint (pd and pd-feedforward have one)."""
+        from replearn.controllers.pd import PD
+        from replearn.controllers.pd_feedforward import PDFeedforward
+
+        law = self.law
+        if not isinstance(law, PD | PDFeedforward):
+            raise ReplearnError(f"batch: the law {law.name} is not batched")
+        return law.kp, law.kd
+
     def feedforward(self, steps: int, n: int) -> np.ndarray:
         """The law's feedforward table for the next trial, (N, n)."""
         from replearn.controllers.pd import PD
@@ -270,8 +281,8 @@ def _batched_trial(
     q0 = trajectory.q[0] + np.asarray(settings.initial_error, float)
     x0 = np.stack([r.plant.initial_state(q0, trajectory.v[0].copy()) for r in runs])
     x = x0.copy()
-    kp = np.stack([r.law.kp for r in runs])
-    kd = np.stack([r.law.kd for r in runs])
+    kp = np.stack([r.pd[0] for r in runs])
+    kd = np.stack([r.pd[1] for r in runs])
     H = np.ascontiguousarray(np.stack([r.feedforward(N, n) for r in runs], axis=1))  # (N, B, n)
     limits = [r.plant.robot.limits for r in runs]
     saturate = settings.saturate and all(lim.has_effort for lim in limits)
@@ -283,7 +294,8 @@ def _batched_trial(
     # whole trial at once, which is the same stream (Generator.standard_normal keeps no
     # state between calls).
     noisy = [r.config.noise for r in runs]
-    NQ = NV = None
+    NQ: np.ndarray | None = None
+    NV: np.ndarray | None = None
     if any(noisy):
         noise = MeasurementNoise()
         sigma_q = noise.position * np.sqrt(np.mean(trajectory.q**2, axis=0))
@@ -311,7 +323,7 @@ def _batched_trial(
     for i in range(N + 1):
         q, v = x[:, :n], x[:, n:]
         Q[:, i], V[:, i] = q, v
-        if NQ is not None:
+        if NQ is not None and NV is not None:
             q = q + NQ[i]
             v = v + NV[i]
             QM[:, i], VM[:, i] = q, v
@@ -320,13 +332,14 @@ def _batched_trial(
         fb = -kp * (q - qd[i]) - kd * (v - vd[i])
         ff = H[i]
         u = fb + ff
-        if effort is not None:
+        if effort is not None and least is not None:
             u = np.minimum(np.maximum(u, least), effort)
         FB[:, i], FF[:, i], U[:, i] = fb, ff, u
         x = step(derivative, x, u, dt)
         s = np.einsum("ij,ij->i", x, x)
         if not (s < limit2).all():
-            for b in np.flatnonzero(~(s < limit2)):
+            for hot in np.flatnonzero(~(s < limit2)):
+                b = int(hot)
                 if dead[b] or np.abs(x[b]).max() < limit:
                     continue
                 try:
@@ -379,7 +392,7 @@ def _dynamics(plants: list, n: int, how: str):
     # Runs share a true model unless their payloads differ: group them by the model object's
     # numbers (the robot is the same; the payload changes the last body's inertia).
     groups: dict[bytes, list[int]] = {}
-    models = {}
+    models: dict[bytes, pin.Model] = {}
     for b, p in enumerate(plants):
         model = p.robot.model
         key = np.concatenate([inertia.toDynamicParameters() for inertia in model.inertias])
@@ -390,7 +403,7 @@ def _dynamics(plants: list, n: int, how: str):
         for key, idx in groups.items()
     ]
 
-    def derivative(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def parallel(x: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.empty_like(x)
         out[:, :n] = x[:, n:]
         for idx, pool, whole in parts:
@@ -401,7 +414,7 @@ def _dynamics(plants: list, n: int, how: str):
                 out[idx, n:] = pin.abaInParallel(1, pool, xs[:, :n].T, xs[:, n:].T, us.T).T
         return out
 
-    return derivative
+    return parallel
 
 
 def _rk4(f, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:

@@ -72,7 +72,7 @@ class CheckResult:
 
     def report(self) -> str:
         """One line."""
-        if not self.checkable:
+        if not self.checkable or self.norm is None or self.radius is None:
             return f"{self.law}: not checkable because {self.reason}."
         note = ""
         d = self.details or {}

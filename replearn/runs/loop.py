@@ -106,7 +106,7 @@ def learn(
                 # Scale the last body rather than add or remove a point mass at the tool: a
                 # lighter part must not leave an impossible inertia behind (compact end links).
                 change = payload_variation * rng.uniform(-1.0, 1.0)
-                factors = np.ones(base.model.njoints - 1)
+                factors = [1.0] * (base.model.njoints - 1)
                 factors[last_joint - 1] = 1.0 + change
                 scaled = base.with_bodies_scaled(factors, f"{base.name}{change:+.1%}")
                 plant = plant.with_robot(scaled)

@@ -110,7 +110,9 @@ def run_trial(
     # Without noise the sensors read the true state: copied once at the end, not per step.
     qm, vm = (np.empty((N + 1, n)), np.empty((N + 1, n))) if noise is not None else (q, v)
     u_all, fb_all, ff_all = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
-    motor_q = motor_v = force = None
+    motor_q: np.ndarray | None = None
+    motor_v: np.ndarray | None = None
+    force: np.ndarray | None = None
     u = np.zeros(n)
     limit = settings.divergence_limit
     limit2 = limit * limit
@@ -124,7 +126,7 @@ def run_trial(
             )
             qm[i], vm[i] = y.q, y.v
         if y.motor_q is not None:
-            if motor_q is None:
+            if motor_q is None or motor_v is None:
                 motor_q, motor_v = np.empty((N + 1, n)), np.empty((N + 1, n))
             motor_q[i], motor_v[i] = y.motor_q, y.motor_v
         if y.force is not None:
@@ -135,7 +137,7 @@ def run_trial(
             break
         fb, ff = controller.command(i, y)
         u = fb + ff
-        if effort is not None:  # clip always (cheaper than testing); counted after the loop
+        if effort is not None and least is not None:  # clip always; counted after the loop
             u = np.minimum(np.maximum(u, least), effort)
         fb_all[i], ff_all[i], u_all[i] = fb, ff, u
         x = plant.project(step(plant, x, u, dt))

@@ -179,7 +179,7 @@ class SweepSpec:
         kinds = _field_kinds()
         draws = []
         for _ in range(self.draws):
-            draw = {}
+            draw: dict[str, float | int] = {}
             for name, (low, high) in self.random.items():
                 if kinds.get(name) == "integer":
                     draw[name] = int(rng.integers(int(low), int(high), endpoint=True))

@@ -228,7 +228,7 @@ def plot_history(
     ncols = min(dof, 4)
     joint_rows = int(np.ceil(dof / ncols))
     fig = Figure(figsize=(12, 3.2 * (2 + joint_rows)), layout="constrained")
-    top, middle, bottom = fig.subfigures(3, 1, height_ratios=[1, joint_rows, 1])
+    top, middle, bottom = fig.subfigures(3, 1, height_ratios=[1, joint_rows, 1])  # type: ignore[misc]
 
     axes = top.subplots(1, 3 if has_force else 2)
     plot_errors(history, axes[0])

@@ -268,7 +268,9 @@ def _poses(viz: Any, robot: Any, q: np.ndarray) -> _Poses:
     data = model.createData()
     fid = model.getFrameId(robot.ee_frame)
     configurations = np.array([robot.configuration(qi) for qi in q])
-    placements, ee, points = [], [], []
+    placements: list[list[np.ndarray]] = []
+    ee: list[np.ndarray] = []
+    points: list[np.ndarray] = []
     for qi in configurations:
         placements.append(_geometry_placements(viz, model, qi, data))
         pin.updateFramePlacement(model, data, fid)

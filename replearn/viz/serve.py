@@ -138,7 +138,13 @@ def _start_local_server() -> tuple[Any, str]:
         stderr=subprocess.PIPE,
         start_new_session=True,  # a Ctrl-C in a notebook does not take it down
     )
-    atexit.register(lambda: proc.poll() is None and (proc.kill(), proc.wait()))
+
+    def stop() -> None:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+    atexit.register(stop)
     line = ""
     while not line.startswith("zmq_url="):
         raw = proc.stdout.readline() if proc.stdout is not None else b""

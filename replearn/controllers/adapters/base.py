@@ -44,9 +44,10 @@ class OverPlant(Controller):
     def __init__(self, inner: Controller, options: Options | None = None, **values: Any) -> None:
         super().__init__(options, **values)
         self.inner = inner
-        self.name = inner.name
-        self.summary = f"{inner.summary}, over the plant through the {self.part}"
-        self.equations = inner.equations
+        # an adapter is named for its law, instance by instance
+        self.name = inner.name  # type: ignore[misc]
+        self.summary = f"{inner.summary}, over the plant through the {self.part}"  # type: ignore[misc]
+        self.equations = inner.equations  # type: ignore[misc]
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.inner.name!r})"

@@ -58,6 +58,12 @@ class _ForceAdapter(OverPlant):
 
     Options = ForceLoopOptions
     options: ForceLoopOptions
+    #: set by each adapter's reset: the desired force (steps + 1, m), N; the force loop's
+    #: gains; the force memory m_k (steps, m), N.
+    force_desired: np.ndarray
+    kp: float | np.ndarray
+    ki: float | np.ndarray
+    memory_force: np.ndarray
 
     def desired_force(self, task: Task, m: int) -> np.ndarray:
         """(steps + 1, m) desired force, N (zero when the task gives none)."""
@@ -121,7 +127,7 @@ class OverConstraint(_ForceAdapter):
 
     def setup(self, task: Task) -> None:
         """The constraint on the model, the desired multiplier, the gains."""
-        constraint = task.plant_spec(Constraint, self.name, "--constraint")
+        constraint = task.plant_spec(Constraint, self.name, "--constraint")  # type: ignore[type-abstract]
         self.constraint = constraint.with_robot(task.model)
         self.force_desired = self.desired_force(task, self.constraint.m)
         o = self.options
