@@ -21,6 +21,7 @@ from replearn.motion.trajectory import Trajectory
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History
 from replearn.runs.loop import OnTrial, Progress, learn
+from replearn.runs.realistic import true_plant
 from replearn.runs.simulate import MeasurementNoise, TrialSettings
 from replearn.scenarios import make_setup
 
@@ -222,6 +223,8 @@ def build(
         from replearn.plants.friction import FrictionPlant
 
         plant = FrictionPlant(true_robot)
+    # The true robot's differences from its URDF (the model above never sees them).
+    plant = true_plant(plant, config)
     if config.payload:
         plant = plant.with_robot(plant.robot.with_payload(config.payload))
     gains = dict(config.gains)
@@ -269,6 +272,9 @@ def execute(
         saturate=config.saturate,
         noise=MeasurementNoise() if config.noise else None,
         initial_error=config.initial_error,
+        measure_delay=config.measure_delay,
+        command_delay=config.command_delay,
+        resolution=config.encoder_resolution,
     )
 
     def embed(history: History) -> None:

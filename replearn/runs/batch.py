@@ -52,6 +52,9 @@ def refusal(config: RunConfig) -> str | None:
         return f"the simulator is {config.simulator}; only Pinocchio's is batched"
     if config.friction:
         return "the friction plant is not batched"
+    timing = config.measure_delay or config.command_delay or config.encoder_resolution
+    if config.joint_friction is not None or config.armature is not None or timing:
+        return "joint friction, armature, delays and encoder rounding are not batched"
     if config.payload_variation:
         return "payload_variation changes each run's true model per trial; not batched"
     if config.memory is not None:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from replearn.errors import ReplearnError
-from replearn.options import Options, integer, number, switch, word
+from replearn.options import Options, integer, joints, number, switch, word
 
 #: the version of the config's layout, written into every config.
 CONFIG_VERSION = 1
@@ -194,6 +194,53 @@ class RunConfig(Options):
     friction: bool = switch(
         False, help="the rigid plant gets the URDF's joint damping and Coulomb friction"
     )
+    # -- the true robot's differences from its URDF (plant side: the model keeps the URDF) --
+    perturb: float = number(
+        0.0,
+        help="random change of each body of the true robot (mass, centre, inertia together, "
+        "kept physical): every mass and moment times 1 +- at most this",
+        low=0.0,
+        high=0.9,
+    )
+    robot_seed: int | None = integer(
+        None, help="seeds the true robot's perturb", low=0, high=2**32 - 1, auto="seed"
+    )
+    tool: str | None = word(
+        None,
+        help="a tool on the true robot that the model lacks: MASS[:c=X,Y,Z][:i=IXX,IYY,IZZ"
+        "[,IXY,IXZ,IYZ]][:frame=NAME] (kg, m, kg m^2 about its centre)",
+        auto="none",
+    )
+    remove_tool: str | None = word(
+        None,
+        help="a link the true robot lacks with all below it (fixed or locked), the model "
+        "keeps: e.g. panda_hand",
+        auto="none",
+    )
+    joint_friction: str | None = word(
+        None,
+        help="joint friction of the true robot: panda (Gaz et al. 2019), coulomb:fc=F[:fv="
+        "F_V][:vs=V_S] or sigmoid:fc=F:s=S[:offset=O][:fv=F_V] (a value or one per joint)",
+        auto="none",
+    )
+    armature: float | tuple[float, ...] | None = joints(
+        None,
+        unit="kg m^2",
+        help="rotor inertia reflected to each joint of the true robot (added to M's diagonal)",
+        low=0.0,
+        low_open=False,
+        auto="none",
+    )
+    measure_delay: int = integer(
+        0, unit="samples", help="the controller reads the sensors this late", low=0, high=1000
+    )
+    command_delay: int = integer(
+        0, unit="samples", help="the command reaches the motors this late", low=0, high=1000
+    )
+    encoder_resolution: float = number(
+        0.0, unit="rad", help="measured positions rounded to a multiple of this (0: exact)", low=0.0
+    )
+    # -- end of the true robot's differences --------------------------------------------------
     simulator: str = word(
         "pinocchio",
         ("pinocchio", "mujoco"),
@@ -241,6 +288,7 @@ class RunConfig(Options):
             )
         if self.friction and plant.kind != "rigid":
             raise ReplearnError(f"run: --friction is for the rigid plant, not --{plant.kind}.")
+        self.check_differences(plant)
         self.check_samples()
         # The gains are checked by the law's own options, and kept as it reads them (so
         # "--gain kp=400,200" and gains={"kp": [400, 200]} are the same config).
@@ -251,6 +299,44 @@ class RunConfig(Options):
                 self,
                 "gains",
                 {k: _plain(getattr(o, k)) for o in every for k in o.names() if k in read},
+            )
+
+    def check_differences(self, plant: PlantConfig) -> None:
+        """The true robot's differences: their text read, and the plants that take them."""
+        from replearn.scenarios.grammar import parse_friction, parse_tool
+
+        if self.tool is not None:
+            parse_tool(self.tool)
+        if self.remove_tool is not None and not self.remove_tool.strip():
+            raise ReplearnError("run: remove_tool is empty; give a link's name (panda_hand).")
+        if self.joint_friction is not None:
+            parse_friction(self.joint_friction)
+            if self.friction:
+                raise ReplearnError(
+                    "run: --friction (the URDF's) and --joint-friction are two frictions; "
+                    "choose one."
+                )
+            if plant.kind != "rigid" or self.simulator != "pinocchio":
+                raise ReplearnError("run: --joint-friction is for the rigid Pinocchio plant.")
+        if self.armature is not None and plant.kind == "flexible":
+            raise ReplearnError(
+                "run: a flexible plant has its motors' inertia already (--flexible K,J); drop "
+                "--armature."
+            )
+        bodies = [
+            name
+            for name, on in (
+                ("perturb", self.perturb),
+                ("tool", self.tool),
+                ("remove_tool", self.remove_tool),
+                ("armature", self.armature),
+            )
+            if on
+        ]
+        if bodies and self.simulator != "pinocchio":
+            raise ReplearnError(
+                f"run: MuJoCo simulates the URDF as it is; {', '.join(bodies)} are the "
+                "Pinocchio plant's."
             )
 
     def check_samples(self) -> None:

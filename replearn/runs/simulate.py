@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +50,12 @@ class TrialSettings:
         initial_error: added to the desired initial position (rad), scalar or per joint;
             0 is the ILC reset x_k(0) = x_d(0).
         divergence_limit: a |state| above this (rad, rad/s) ends the trial with an error.
+        measure_delay: the controller reads at sample i what the sensors read at sample
+            i - k (the first reading before that), whole samples.
+        command_delay: the command of sample i reaches the plant at sample i + k (the first
+            command before that), whole samples; the trial records the commands as sent.
+        resolution: measured positions rounded to a multiple of this (rad or m; 0: exact),
+            after the noise; velocities are not rounded.
     """
 
     integrator: str = "rk4"
@@ -56,9 +63,18 @@ class TrialSettings:
     noise: MeasurementNoise | None = None
     initial_error: float | tuple[float, ...] = 0.0
     divergence_limit: float = 1e4
+    measure_delay: int = 0
+    command_delay: int = 0
+    resolution: float = 0.0
 
     def __post_init__(self) -> None:
         integrator(self.integrator)  # fails early on an unknown name
+        for name in ("measure_delay", "command_delay"):
+            k = getattr(self, name)
+            if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0:
+                raise ReplearnError(f"{name} is a whole number of samples >= 0; got {k!r}.")
+        if not (np.isfinite(self.resolution) and self.resolution >= 0):
+            raise ReplearnError(f"resolution must be finite and >= 0 (rad); got {self.resolution}.")
         if not np.all(np.isfinite(np.asarray(self.initial_error, float))):
             raise ReplearnError(f"initial_error must be finite (rad); got {self.initial_error}.")
 
@@ -106,9 +122,15 @@ def run_trial(
         sigma_q = noise.position * np.sqrt(np.mean(trajectory.q**2, axis=0))
         sigma_v = noise.velocity * np.sqrt(np.mean(trajectory.v**2, axis=0))
 
+    resolution = settings.resolution
+    # The sensors' readings k samples late, the commands k samples late: queues of k + 1.
+    readings = deque(maxlen=settings.measure_delay + 1) if settings.measure_delay else None
+    sent = deque(maxlen=settings.command_delay + 1) if settings.command_delay else None
+    sensed = noise is not None or readings is not None or resolution > 0
+
     q, v = np.empty((N + 1, n)), np.empty((N + 1, n))
-    # Without noise the sensors read the true state: copied once at the end, not per step.
-    qm, vm = (np.empty((N + 1, n)), np.empty((N + 1, n))) if noise is not None else (q, v)
+    # Sensors that read the true state: it is copied once at the end, not per step.
+    qm, vm = (np.empty((N + 1, n)), np.empty((N + 1, n))) if sensed else (q, v)
     u_all, fb_all, ff_all = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
     motor_q = motor_v = force = None
     u = np.zeros(n)
@@ -122,6 +144,12 @@ def run_trial(
             y = y._replace(
                 q=y.q + sigma_q * rng.standard_normal(n), v=y.v + sigma_v * rng.standard_normal(n)
             )
+        if resolution > 0:  # an encoder's count
+            y = y._replace(q=resolution * np.round(y.q / resolution))
+        if readings is not None:
+            readings.append(y)
+            y = readings[0]
+        if sensed:
             qm[i], vm[i] = y.q, y.v
         if y.motor_q is not None:
             if motor_q is None:
@@ -138,6 +166,9 @@ def run_trial(
         if effort is not None:  # clip always (cheaper than testing); counted after the loop
             u = np.minimum(np.maximum(u, least), effort)
         fb_all[i], ff_all[i], u_all[i] = fb, ff, u
+        if sent is not None:
+            sent.append(u)
+            u = sent[0]
         x = plant.project(step(plant, x, u, dt))
         # x.x < limit^2 implies max|x| < limit (and is False for NaN): a cheap first test.
         if not x.dot(x) < limit2 and not np.abs(x).max() < limit:
@@ -148,8 +179,8 @@ def run_trial(
         desired=trajectory,
         q=q,
         v=v,
-        q_measured=qm if noise is not None else q.copy(),
-        v_measured=vm if noise is not None else v.copy(),
+        q_measured=qm if sensed else q.copy(),
+        v_measured=vm if sensed else v.copy(),
         u=u_all,
         u_feedback=fb_all,
         u_feedforward=ff_all,

@@ -15,7 +15,9 @@ import numpy as np
 
 from replearn.errors import ReplearnError
 from replearn.model.constraints import Circle, Plane, Sphere, Surface
+from replearn.model.differences import Tool
 from replearn.plants.contact import DEFAULT_STIFFNESS, Wall
+from replearn.plants.friction import COULOMB_SPEED, FRICTION_PRESETS, JointFriction
 
 
 def _keyed(text: str, keys: tuple[str, ...], example: str) -> dict[str, str]:
@@ -266,3 +268,94 @@ GRAMMAR = (
     + "; ".join(FLEXIBLE_FORMS)
     + "."
 )
+
+
+# -- the true robot's differences from its URDF: --tool and --joint-friction ------------------
+TOOL_FORMS = (
+    "MASS (kg: a 3 cm solid sphere at the end effector, as --payload)",
+    "MASS:c=X,Y,Z (its centre in the frame, m)",
+    "...:i=IXX,IYY,IZZ[,IXY,IXZ,IYZ] (its inertia about its centre, frame axes, kg m^2)",
+    "...:frame=NAME (default: the end-effector frame)",
+)
+
+
+def parse_tool(text: str) -> Tool:
+    """The :class:`~replearn.model.differences.Tool` of a ``--tool`` text (:data:`TOOL_FORMS`).
+
+    Raises:
+        ReplearnError: a bad number or an impossible body, with the forms.
+    """
+    example = "--tool takes " + "; ".join(TOOL_FORMS)
+    head, _, rest = str(text).strip().partition(":")
+    keyed = _keyed(rest, ("c", "i", "frame"), example)
+
+    def numbers(value: str, sizes: tuple[int, ...], what: str) -> list[float]:
+        try:
+            out = [float(p) for p in value.split(",")]
+        except ValueError:
+            raise ReplearnError(f"{example}; {what} '{value}' is not numbers.") from None
+        if len(out) not in sizes or not all(np.isfinite(out)):
+            counts = " or ".join(str(s) for s in sizes)
+            raise ReplearnError(f"{example}; {what} takes {counts} finite numbers; got '{value}'.")
+        return out
+
+    mass = numbers(head, (1,), "the mass")[0]
+    centre = tuple(numbers(keyed["c"], (3,), "c=")) if "c" in keyed else (0.0, 0.0, 0.0)
+    inertia = None
+    if "i" in keyed:
+        v = numbers(keyed["i"], (3, 6), "i=")
+        xx, yy, zz = v[:3]
+        xy, xz, yz = v[3:] if len(v) == 6 else (0.0, 0.0, 0.0)
+        inertia = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+    return Tool(mass, centre, inertia, keyed.get("frame"))  # type: ignore[arg-type]
+
+
+FRICTION_FORMS = (
+    "panda (the Panda's identified sigmoid friction, Gaz et al. 2019)",
+    f"coulomb:fc=F_C[:fv=F_V][:vs=V_S]: F_V q' + F_C tanh(q'/V_S) (N m, N m s/rad, "
+    f"V_S default {COULOMB_SPEED:g} rad/s)",
+    "sigmoid:fc=F_C:s=S[:offset=O][:fv=F_V]: F_C/(1+exp(-S(q'+O))) - F_C/(1+exp(-S O)) + F_V q' "
+    "(N m, s/rad, rad/s, N m s/rad)",
+    "each value one number for every joint or one per joint separated by ','",
+)
+
+
+def parse_friction(text: str) -> JointFriction:
+    """The :class:`~replearn.plants.friction.JointFriction` of a ``--joint-friction`` text.
+
+    Forms: :data:`FRICTION_FORMS`. Per-joint values are checked against the robot later
+    (:meth:`JointFriction.for_joints`).
+
+    Raises:
+        ReplearnError: an unknown form or preset, a bad number, with the forms.
+    """
+    example = "--joint-friction takes " + "; ".join(FRICTION_FORMS)
+    head, _, rest = str(text).strip().partition(":")
+    head = head.strip().lower()
+    if head in FRICTION_PRESETS:
+        if rest.strip():
+            raise ReplearnError(f"{example}; the preset '{head}' takes no options.")
+        return FRICTION_PRESETS[head]
+    forms = {"coulomb": ("fc", "fv", "vs"), "sigmoid": ("fc", "s", "offset", "fv")}
+    if head not in forms:
+        raise ReplearnError(f"{example}; unknown form '{head}'.")
+    keyed = _keyed(rest, forms[head], example)
+    needed = ("fc",) if head == "coulomb" else ("fc", "s")
+    missing = [k for k in needed if k not in keyed]
+    if missing:
+        raise ReplearnError(f"{example}; '{text}' has no {'= or '.join(missing)}=.")
+
+    def values(key: str, default: float) -> np.ndarray:
+        if key not in keyed:
+            return np.array([default])
+        try:
+            return np.array([float(p) for p in keyed[key].split(",")])
+        except ValueError:
+            raise ReplearnError(f"{example}; {key}= '{keyed[key]}' is not numbers.") from None
+
+    name = f"--joint-friction {text.strip()}"
+    if head == "coulomb":
+        speed = values("vs", COULOMB_SPEED)
+        return JointFriction.coulomb(values("fc", 0.0), values("fv", 0.0), speed, name)
+    fc, s, offset, fv = (values(k, 0.0) for k in ("fc", "s", "offset", "fv"))
+    return JointFriction(fc, s, offset, fv, name)

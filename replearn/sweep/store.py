@@ -74,6 +74,7 @@ _KIND_TYPES = {
     "number": pa.float64(),
     "integer": pa.int64(),
     "switch": pa.bool_(),
+    "joints": pa.list_(pa.float64()),  # one value (all joints) is a list of one
 }
 
 
@@ -133,7 +134,10 @@ class Layout:
         row: dict[str, Any] = {"run": run.index, "key": run.key}
         for f in dataclasses.fields(RunConfig):
             if f.name not in ("gains", "plant"):
-                row[f.name] = data[f.name]
+                value = data[f.name]
+                if f.metadata.get("kind") == "joints" and isinstance(value, int | float):
+                    value = [value]
+                row[f.name] = value
         for name in self.schema.names:
             if name.startswith("gains."):
                 value = data["gains"].get(name[len("gains.") :])
