@@ -380,3 +380,19 @@ def test_hand_less_panda_with_the_stock_model():
     drop = built.nominal.gravity(q) - built.plant.robot.gravity(q)
     assert np.abs(drop).max() > 0.5  # N m of the hand's weight the model still compensates
     assert pseudo_inertia(built.plant.robot.model.inertias[7])[3, 3] == pytest.approx(0.735522)
+
+
+def test_a_sweep_row_holds_the_per_joint_armature():
+    pa = pytest.importorskip("pyarrow")
+    from replearn.sweep.spec import Run
+    from replearn.sweep.store import Layout
+
+    runs = [
+        Run(0, "a", {}, RunConfig(robot="panda", armature=0.1)),
+        Run(1, "b", {}, RunConfig(robot="panda", armature=(0.1,) * 7)),
+        Run(2, "c", {}, RunConfig(robot="panda")),
+    ]
+    layout = Layout.of(runs)
+    rows = [layout.row(r, {"status": "ok"}) for r in runs]
+    table = pa.Table.from_pylist(rows, schema=layout.schema)
+    assert table.column("armature").to_pylist() == [[0.1], [0.1] * 7, None]
