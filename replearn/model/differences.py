@@ -152,19 +152,20 @@ def _subtree_links(urdf: str, link: str) -> tuple[list[str], list[str]]:
             children.setdefault(parent.get("link", ""), []).append(
                 (joint.get("name", ""), child.get("link", ""))
             )
-    names = {ln.get("name") for ln in root.iter("link")}
+    names = {str(ln.get("name")) for ln in root.iter("link")}
     if link not in names:
         raise ReplearnError(
             f"remove_tool: the URDF has no link '{link}'; links: {', '.join(sorted(names))}."
         )
-    into = {child: name for kids in children.values() for name, child in kids}
-    links, joints, todo = [], [into.get(link, "")], [link]
+    into = {below: name for kids in children.values() for name, below in kids}
+    links: list[str] = []
+    joints, todo = [into.get(link, "")], [link]
     while todo:
         current = todo.pop()
         links.append(current)
-        for joint_name, child in children.get(current, []):
+        for joint_name, below in children.get(current, []):
             joints.append(joint_name)
-            todo.append(child)
+            todo.append(below)
     return links, [j for j in joints if j]
 
 

@@ -122,7 +122,8 @@ class JointFriction:
         speed = np.asarray(speed, float)
         if np.any(~(speed > 0)):
             raise ReplearnError(f"{name}: the smoothing speed vs must be > 0 rad/s; got {speed}.")
-        return cls(2.0 * np.asarray(coulomb, float), 2.0 / speed, np.zeros(1), viscous, name)
+        fc, fv = 2.0 * np.asarray(coulomb, float), np.asarray(viscous, float)
+        return cls(fc, 2.0 / speed, np.zeros(1), fv, name)
 
     @property
     def dof(self) -> int:
@@ -141,7 +142,8 @@ class JointFriction:
             raise ReplearnError(
                 f"{self.name} has values for {self.dof} joints; the robot has {dof}."
             )
-        return JointFriction(*(np.full(dof, a[0]) for a in self._values()), name=self.name)
+        fc, s, o, fv = (np.full(dof, a[0]) for a in self._values())
+        return JointFriction(fc, s, o, fv, self.name)
 
     def levels(self) -> tuple[np.ndarray, np.ndarray]:
         """The Coulomb levels at high speed, (forward, backward) magnitudes, N m."""

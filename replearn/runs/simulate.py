@@ -11,7 +11,7 @@ from replearn.controllers.base import Controller
 from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
 from replearn.motion.trajectory import Trajectory
-from replearn.plants.base import Plant
+from replearn.plants.base import Measurement, Plant
 from replearn.plants.integrators import integrator, split
 
 
@@ -124,8 +124,9 @@ def run_trial(
 
     resolution = settings.resolution
     # The sensors' readings k samples late, the commands k samples late: queues of k + 1.
-    readings = deque(maxlen=settings.measure_delay + 1) if settings.measure_delay else None
-    sent = deque(maxlen=settings.command_delay + 1) if settings.command_delay else None
+    late = settings.measure_delay, settings.command_delay
+    readings: deque[Measurement] | None = deque(maxlen=late[0] + 1) if late[0] else None
+    sent: deque[np.ndarray] | None = deque(maxlen=late[1] + 1) if late[1] else None
     sensed = noise is not None or readings is not None or resolution > 0
 
     q, v = np.empty((N + 1, n)), np.empty((N + 1, n))
