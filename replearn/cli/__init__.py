@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import signal
 import sys
@@ -15,17 +16,10 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
-from replearn.cli.learn import run_learn
-from replearn.cli.listing import controllers_command, equations_command, robots_command
-from replearn.cli.parser import build_parser
-from replearn.cli.reproduce import reproduce_command
-from replearn.cli.run import check_command, run_command
-from replearn.cli.sweep import run_sweep_command
+from replearn.cli.parser import COMMANDS, build_parser
 from replearn.errors import ReplearnError, ReplearnWarning, Terminated
 
-_COMMANDS = (
-    "run", "check", "reproduce", "robots", "controllers", "equations", "learn", "sweep",
-)  # fmt: skip
+_COMMANDS = tuple(COMMANDS)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -43,7 +37,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:  # not the main thread (a test calling main): leave SIGTERM alone
         previous = None
     try:
-        parser = build_parser()
+        parser = build_parser(options=argv[0] not in ("-h", "--help", "--version"))
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version, or a bad flag (said in one line)
@@ -76,23 +70,25 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     tqdm.write(text, file=sys.stderr)  # on a line of its own, above a progress bar
 
 
+#: command -> (module, function): imported when the command runs, so that --version,
+#: --help and a bad flag are answered without loading the dynamics and the laws.
+_HANDLERS = {
+    "run": ("replearn.cli.run", "run_command"),
+    "check": ("replearn.cli.run", "check_command"),
+    "reproduce": ("replearn.cli.reproduce", "reproduce_command"),
+    "robots": ("replearn.cli.listing", "robots_command"),
+    "equations": ("replearn.cli.listing", "equations_command"),
+    "learn": ("replearn.cli.learn", "run_learn"),
+    "sweep": ("replearn.cli.sweep", "run_sweep_command"),
+    "controllers": ("replearn.cli.listing", "controllers_command"),
+}
+
+
 def _dispatch(command: str, args: argparse.Namespace) -> int:
     try:
-        if command == "run":
-            return run_command(args)
-        if command == "check":
-            return check_command(args)
-        if command == "reproduce":
-            return reproduce_command(args)
-        if command == "robots":
-            return robots_command()
-        if command == "equations":
-            return equations_command(args)
-        if command == "learn":
-            return run_learn(args)
-        if command == "sweep":
-            return run_sweep_command(args)
-        return controllers_command(args)
+        module, function = _HANDLERS[command]
+        handler = getattr(importlib.import_module(module), function)
+        return int(handler() if command == "robots" else handler(args))
     except ReplearnError as exc:
         print(f"replearn: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

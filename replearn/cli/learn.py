@@ -6,15 +6,10 @@ import argparse
 import sys
 from typing import Any
 
-from replearn.runs.offline import prepared_law, read_trial, write_next
 
-
-def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
-    """The ``learn`` subcommand's parser."""
-    p = sub.add_parser(
-        "learn",
-        help="learn from one trial measured elsewhere: log + memory -> next feedforward",
-    )
+def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
+    """The ``learn`` subcommand's parser (``help``: its line in ``replearn --help``)."""
+    p = sub.add_parser("learn", help=help)
     p.add_argument("--config", required=True, metavar="RUN", help="the run (.toml or .json)")
     p.add_argument(
         "--trial",
@@ -31,6 +26,7 @@ def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
 def run_learn(args: argparse.Namespace) -> int:
     """``replearn learn``: replay the log through the law, learn, write what comes next."""
     from replearn.runs.config import load_config
+    from replearn.runs.offline import prepared_law, read_trial, write_next
 
     config = load_config(args.config)
     if args.memory is not None:

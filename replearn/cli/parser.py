@@ -218,8 +218,25 @@ def config_from_args(args: argparse.Namespace) -> Any:
     return base.with_changes(**given)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
+#: the subcommands and their one-line help, in the order ``replearn --help`` lists them.
+COMMANDS = {
+    "run": "learn a motion trial after trial and show the error fall (the default)",
+    "check": "predict, before any trial, whether a law's gains converge on a robot",
+    "reproduce": "run a thesis case study and check its claims",
+    "robots": "list the robots that can be loaded",
+    "controllers": "list the controllers, or one law's options",
+    "equations": "where the code implements each thesis equation",
+    "learn": "learn from one trial measured elsewhere: log + memory -> next feedforward",
+    "sweep": "many runs of a spec in parallel (Dask), rows into a Parquet folder, resumable",
+}
+
+
+def build_parser(options: bool = True) -> argparse.ArgumentParser:
+    """The argument parser of every subcommand.
+
+    ``options`` False: the subcommands without their flags (``replearn --help`` and
+    ``--version``, answered without importing the run description and the laws).
+    """
     from replearn._version import __version__
 
     parser = Parser(
@@ -229,21 +246,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"replearn {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=Parser)
+    if not options:
+        for name, text in COMMANDS.items():
+            sub.add_parser(name, help=text)
+        return parser
 
-    run = sub.add_parser(
-        "run", help="learn a motion trial after trial and show the error fall (the default)"
-    )
+    run = sub.add_parser("run", help=COMMANDS["run"])
     add_run_options(run)
 
-    chk = sub.add_parser(
-        "check", help="predict, before any trial, whether a law's gains converge on a robot"
-    )
+    chk = sub.add_parser("check", help=COMMANDS["check"])
     add_run_options(chk)
     chk.add_argument(
         "--exact", action="store_true", help="the lifted power iteration (slow) instead"
     )
 
-    rep = sub.add_parser("reproduce", help="run a thesis case study and check its claims")
+    rep = sub.add_parser("reproduce", help=COMMANDS["reproduce"])
     rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")
     rep.add_argument("--robot", default=None, help="run the case on another robot")
     rep.add_argument(
@@ -252,11 +269,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--quiet", action="store_true", help="no progress bar")
     add_view_options(rep)
 
-    sub.add_parser("robots", help="list the robots that can be loaded")
-    ctl = sub.add_parser("controllers", help="list the controllers, or one law's options")
+    sub.add_parser("robots", help=COMMANDS["robots"])
+    ctl = sub.add_parser("controllers", help=COMMANDS["controllers"])
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
-    eqs = sub.add_parser("equations", help="where the code implements each thesis equation")
+    eqs = sub.add_parser("equations", help=COMMANDS["equations"])
     eqs.add_argument(
         "query",
         nargs="*",
@@ -265,6 +282,6 @@ def build_parser() -> argparse.ArgumentParser:
         "(norm-optimal, Amann): the law's source or equations and its class (default: all)",
     )
     eqs.add_argument("--markdown", action="store_true", help="the whole index as docs/equations.md")
-    add_learn_parser(sub)
-    add_sweep_parser(sub)
+    add_learn_parser(sub, COMMANDS["learn"])
+    add_sweep_parser(sub, COMMANDS["sweep"])
     return parser

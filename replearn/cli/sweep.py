@@ -19,11 +19,11 @@ _EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow)"
 _DYNAMICS = {True: "parallel", False: "loop"}
 
 
-def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
+def add_sweep_parser(sub: Any, help: str) -> argparse.ArgumentParser:
     """Add ``sweep`` to the subcommands (``sub``: build_parser's ``add_subparsers``)."""
     p = sub.add_parser(
         "sweep",
-        help="many runs of a spec in parallel (Dask), rows into a Parquet folder, resumable",
+        help=help,
         description="Run every config of a sweep spec (a [base] RunConfig and [grid] or "
         "[random] axes) on a Dask cluster, writing one row per finished run. Started again "
         "with the same spec and --out, it runs only the runs that have no row yet. A [sweep] "
