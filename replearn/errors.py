@@ -1,4 +1,7 @@
-"""The one root exception of replearn."""
+"""The one root exception of replearn, its warnings, and optional dependencies said by name."""
+
+import importlib
+from types import ModuleType
 
 
 class ReplearnError(Exception):
@@ -21,3 +24,16 @@ class UnreachableError(ReplearnError):
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised where the run is (as Ctrl-C is) so that its finished trials are kept."""
+
+
+def optional_import(module: str, extra: str, what: str) -> ModuleType:
+    """``module``, an optional dependency, or a ReplearnError naming the extra that has it.
+
+    ``what`` is what needs it (``--motion with waypoints``); the message is one line:
+    ``--motion with waypoints needs ruckig: pip install 'replearn[motion]'.``
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        name = module.split(".")[0]
+        raise ReplearnError(f"{what} needs {name}: pip install 'replearn[{extra}]'.") from None

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from replearn.analysis.trial_model import TrialModel
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.errors import ReplearnWarning, optional_import
 
 
 class Riccati:
@@ -155,12 +155,7 @@ def qp_step(
     Raises:
         ReplearnError: OSQP is not installed (``pip install replearn[qp]``).
     """
-    try:
-        import osqp
-    except ImportError:  # pragma: no cover - optional dependency
-        raise ReplearnError(
-            "limits=true needs the QP solver OSQP: pip install osqp (or replearn[qp])."
-        ) from None
+    osqp = optional_import("osqp", "qp", "--gain qp=osqp")
     A, B, K = G.A, G.B, G.K
     N, n, ns = G.steps, G.dof, G.states
     nu, nx = N * n, N * ns

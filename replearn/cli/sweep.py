@@ -12,9 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from replearn.cli.flags import positive_int
-from replearn.errors import ReplearnError
+from replearn.errors import optional_import
 
-_EXTRA = "pip install 'replearn[sweep]' (dask[distributed], pyarrow)"
 #: --fast-dynamics / --no-fast-dynamics -> run_sweep's batch_dynamics.
 _DYNAMICS = {True: "parallel", False: "loop"}
 
@@ -78,11 +77,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     from replearn.errors import Terminated
     from replearn.runs.outputs import check_output
 
-    try:
-        import dask.distributed  # noqa: F401
-        import pyarrow  # noqa: F401
-    except ImportError as exc:
-        raise ReplearnError(f"replearn sweep needs {exc.name}: {_EXTRA}.") from None
+    optional_import("dask.distributed", "sweep", "replearn sweep")
+    optional_import("pyarrow", "sweep", "replearn sweep")
     from replearn.sweep.runner import run_sweep
     from replearn.sweep.spec import load_spec
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, optional_import
 from replearn.model.robot import Robot
 from replearn.motion.trajectory import Trajectory
 
@@ -46,8 +46,9 @@ def time_waypoints(
         ReplearnError: fewer than two waypoints, a wrong number of columns, or ruckig could
             not time a segment.
     """
-    from ruckig import InputParameter, Result, Ruckig
-    from ruckig import Trajectory as RuckigTrajectory
+    ruckig = optional_import("ruckig", "motion", "--motion with waypoints")
+    InputParameter, Result, Ruckig = ruckig.InputParameter, ruckig.Result, ruckig.Ruckig
+    RuckigTrajectory = ruckig.Trajectory
 
     w = np.asarray(waypoints, float)
     n = robot.dof

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, optional_import
 from replearn.model.robot import Robot
 from replearn.plants.rigid import RigidPlant
 
@@ -98,12 +98,7 @@ class MujocoPlant(RigidPlant):
     kind = "rigid"
 
     def __init__(self, robot: Robot, armature: np.ndarray | None = None) -> None:
-        try:
-            import mujoco
-        except ImportError:
-            raise ReplearnError(
-                "--plant mujoco needs MuJoCo: pip install 'replearn[mujoco]' (or mujoco)."
-            ) from None
+        mujoco = optional_import("mujoco", "mujoco", "--plant mujoco")
         super().__init__(robot)
         if robot.model.nq != robot.dof:
             raise ReplearnError(
