@@ -77,3 +77,23 @@ def test_panda_eleven_trials_equal_ten_plus_one(tmp_path):
     replearn.run("panda", trials=10, save_memory=tmp_path / "m.npz", **kw)
     two = replearn.run("panda", trials=1, memory=str(tmp_path / "m.npz"), **kw)
     assert np.max(np.abs(one.trials[10].q - two.trials[0].q)) <= 1e-12
+
+
+def test_outputs_are_written_whole_with_the_umask_mode(tmp_path):
+    """JSON, memories and tables get 0644 under umask 022 (mkstemp's 0600 is not kept)."""
+    import os
+
+    from replearn.files import write_atomically
+
+    old = os.umask(0o022)
+    try:
+        text = write_atomically(tmp_path / "a.json", "{}")
+        raw = write_atomically(tmp_path / "b.bin", b"\x00")
+        made = write_atomically(tmp_path / "c.npz", lambda tmp: np.savez(open(tmp, "wb"), x=1))
+    finally:
+        os.umask(old)
+    for p in (text, raw, made):
+        assert p.stat().st_mode & 0o777 == 0o644, p
+    assert text.read_text() == "{}" and raw.read_bytes() == b"\x00"
+    assert np.load(made)["x"] == 1
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.json", "b.bin", "c.npz"]

@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +21,7 @@ import numpy as np
 
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
+from replearn.files import write_atomically
 from replearn.model.robot import Robot
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
@@ -69,15 +68,12 @@ def save_memory(
     arrays["version"] = np.array(MEMORY_VERSION)
     arrays["meta"] = np.array(json.dumps(meta))
     arrays["config"] = np.array(config_json)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+
+    def save(tmp: str) -> None:
+        with open(tmp, "wb") as f:  # a file object: np.savez adds no .npz to it
+            np.savez(f, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
+
+    return write_atomically(p, save)
 
 
 def read_memory(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any], str]:
@@ -162,10 +158,13 @@ def feedforward_table(law: Controller, reference: Reference | Trajectory, index:
 
 
 def write_table(path: str | Path, t: np.ndarray, table: np.ndarray, joints: list[str]) -> Path:
-    """A CSV: ``t`` plus one column per joint name, full precision (%.17g)."""
+    """A CSV: ``t`` plus one column per joint name, full precision (%.17g), written whole."""
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join(["t", *joints])
-    np.savetxt(p, np.column_stack([t[: table.shape[0]], table]), delimiter=",", header=header,
-               comments="", fmt="%.17g")  # fmt: skip
-    return p
+
+    def save(tmp: str) -> None:
+        np.savetxt(tmp, np.column_stack([t[: table.shape[0]], table]), delimiter=",",
+                   header=header, comments="", fmt="%.17g")  # fmt: skip
+
+    return write_atomically(p, save)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 from replearn.errors import ReplearnError
+from replearn.files import write_atomically
 
 
 def check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) -> Path | None:
@@ -34,13 +34,4 @@ def check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) ->
     return p
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+__all__ = ["check_output", "write_atomically"]
