@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Any
 
+from replearn.runs.logs import DEFAULT_TOPIC
 from replearn.runs.offline import prepared_law, read_trial, write_next
 
 
@@ -18,9 +19,15 @@ def add_learn_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--config", required=True, metavar="RUN", help="the run (.toml or .json)")
     p.add_argument(
         "--trial",
-        metavar="LOG.csv",
-        help="the measured trial: t, q_NAME, dq_NAME, u_NAME per joint (force_K where one "
-        "is measured); none: write the first trial's feedforward",
+        metavar="LOG",
+        help="the measured trial: a CSV of t, q_NAME, dq_NAME, u_NAME per joint (force_K where "
+        "one is measured), or a ROS 2 bag (sqlite3 or MCAP) of sensor_msgs/JointState; none: "
+        "write the first trial's feedforward",
+    )
+    p.add_argument(
+        "--topic",
+        default=DEFAULT_TOPIC,
+        help=f"the JointState topic of a bag (default {DEFAULT_TOPIC}); effort is the command",
     )
     p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
@@ -38,7 +45,7 @@ def run_learn(args: argparse.Namespace) -> int:
     law, robot, reference, done = prepared_law(config)
     index = done + 1
     if args.trial is not None:
-        trial = read_trial(args.trial, law, robot, reference, index)
+        trial = read_trial(args.trial, law, robot, reference, index, topic=args.topic)
         law.learn(trial)
         m = trial.metrics()
         print(

@@ -1,7 +1,8 @@
 """``replearn learn``: one trial measured elsewhere (a robot, another simulator) learnt from.
 
 The run's config (``--config``: the robot, its model, the motion, dt, the law and its gains)
-says what was meant; the trial log (``--trial LOG.csv``) what happened: ``t``, then per joint
+says what was meant; the trial log (``--trial LOG.csv``, or a ROS 2 bag's JointState topic:
+:mod:`replearn.runs.logs`) what happened: ``t``, then per joint
 ``q_NAME`` (rad), ``dq_NAME`` (rad/s) and ``u_NAME`` (the command that was applied, N m,
 held over [t_i, t_{i+1}); the last row's is not used), and ``force_K`` (N) where a force is
 measured. The law is reset on the config, its memory loaded (``--memory``), and the trial
@@ -16,7 +17,6 @@ Without ``--trial`` it writes the feedforward and memory of the first trial (rou
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.runs.logs import DEFAULT_TOPIC, read_log
 from replearn.runs.simulate import clipped_steps
 
 
@@ -47,8 +48,18 @@ def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
     return law, robot, reference, done
 
 
-def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: int) -> Any:
-    """A Trial from a log, its command parts replayed through ``law`` (see the module).
+def read_trial(
+    path: str | Path,
+    law: Any,
+    robot: Any,
+    reference: Any,
+    index: int,
+    topic: str = DEFAULT_TOPIC,
+) -> Any:
+    """A Trial from a log (CSV or ROS 2 bag), its command parts replayed through ``law``.
+
+    The log is read by :func:`replearn.runs.logs.read_log` (a bag's JointState effort is the
+    applied command); see the module for the rest.
 
     Raises:
         ReplearnError: no file, a missing column (named), a non-number, or times that are
@@ -58,42 +69,20 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
     from replearn.plants.base import Measurement
 
     p = Path(path)
-    if not p.is_file():
-        raise ReplearnError(f"--trial: no file '{p}'; give a CSV trial log.")
-    with p.open(newline="") as f:
-        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
-    if len(rows) < 2:
-        raise ReplearnError(f"--trial {p}: needs a header and one row per sample.")
-    header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError:
-        raise ReplearnError(f"--trial {p}: not all values are numbers.") from None
-    names = robot.joint_names
-    wanted = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
-    missing = [c for c in wanted if c not in header]
-    if missing:
-        raise ReplearnError(
-            f"--trial {p}: missing column(s) {', '.join(missing)}; a log has t and, per "
-            f"joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied command, N m)."
-        )
-    col = {h: k for k, h in enumerate(header)}
-
-    def block(prefix: str) -> np.ndarray:
-        return data[:, [col[f"{prefix}_{n}"] for n in names]].copy()
-
+    log = read_log(p, robot.joint_names, need=("dq", "u"), topic=topic, flag="--trial")
     tr = reference.trajectory
-    t = data[:, col["t"]]
+    t = log.t
     if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
         raise ReplearnError(
             f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
             f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
         )
-    q, v, u_log = block("q"), block("dq"), block("u")[:-1]
-    force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
-    force = data[:, [col[h] for h in force_cols]] if force_cols else None
+    q, v, u_log, force = log.q, log.dq, log.u[:-1], log.force
     if reference.force is not None and force is None:
-        raise ReplearnError(f"--trial {p}: this task presses on a surface; log force_0, ...")
+        raise ReplearnError(
+            f"--trial {p}: this task presses on a surface; log the force as CSV columns "
+            "force_0, ... (a JointState bag has none)."
+        )
     N, n = tr.steps, robot.dof
     fb, ff = np.empty((N, n)), np.empty((N, n))
     law.start_trial(index)

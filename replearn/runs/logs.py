@@ -1,0 +1,229 @@
+"""A robot's joint log read from a CSV file or a ROS 2 bag: ``replearn learn`` and ``identify``.
+
+CSV: a header, then one row per sample: ``t`` (s), and per joint ``q_NAME`` (rad),
+``dq_NAME`` (rad/s), ``u_NAME`` (N m), and ``force_K`` (N) where a force is measured; lines
+starting with ``#`` are comments. The times may be irregular.
+
+ROS 2 bag (a bag folder with ``metadata.yaml``, or a single ``.db3`` / ``.mcap`` file):
+``sensor_msgs/msg/JointState`` messages on one topic (``/joint_states`` by default), read by
+joint name: ``position`` is q, ``velocity`` q', ``effort`` u. The time of a sample is the
+message's header stamp (the bag's receive time where every stamp is zero), counted from the
+first message. Messages that name none of the robot's joints (a gripper's own) are skipped.
+Read through the ``rosbags`` library (no ROS install): ``pip install 'replearn[ros]'``.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from replearn.errors import ReplearnError
+
+#: the topic of the joint states in a ROS 2 bag unless one is named.
+DEFAULT_TOPIC = "/joint_states"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+_BAG_SUFFIXES = (".db3", ".mcap")
+
+
+@dataclass(frozen=True)
+class JointLog:
+    """Samples of a robot's joints, columns in the robot's joint order.
+
+    Attributes:
+        source: the file or bag read.
+        t: sample times, s (N,), increasing.
+        q: positions, rad (N, dof).
+        dq: velocities, rad/s (N, dof), or None where the log has none.
+        u: torques, N m (N, dof) (the applied command or the measured effort), or None.
+        force: measured forces, N (N, K), or None.
+    """
+
+    source: str
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray | None
+    u: np.ndarray | None
+    force: np.ndarray | None = None
+
+
+def is_bag(path: str | Path) -> bool:
+    """Whether ``path`` is a ROS 2 bag: a folder with ``metadata.yaml`` or a .db3/.mcap file."""
+    p = Path(path)
+    return (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in _BAG_SUFFIXES
+
+
+def read_log(
+    path: str | Path,
+    joint_names: list[str],
+    *,
+    need: tuple[str, ...] = ("dq", "u"),
+    topic: str = DEFAULT_TOPIC,
+    flag: str = "--log",
+) -> JointLog:
+    """The log at ``path`` (CSV or ROS 2 bag, see the module), columns in ``joint_names``'s order.
+
+    Args:
+        path: the CSV file or the bag.
+        joint_names: the robot's moving joints.
+        need: which of ``dq`` and ``u`` must be in the log (q and t always are).
+        topic: the JointState topic of a bag.
+        flag: the command-line flag that named the file (for the messages).
+
+    Raises:
+        ReplearnError: no such file, a missing column or joint (named), a non-number, times
+            that do not increase, or rosbags missing for a bag.
+    """
+    p = Path(path)
+    if is_bag(p):
+        if not p.exists():
+            raise ReplearnError(f"{flag}: no bag '{p}'; give a ROS 2 bag folder or file.")
+        log = _read_bag(p, joint_names, topic, flag)
+    else:
+        if not p.is_file():
+            raise ReplearnError(
+                f"{flag}: no file '{p}'; give a CSV log or a ROS 2 bag (folder, .db3 or .mcap)."
+            )
+        log = _read_csv(p, joint_names, need, flag)
+    missing = [k for k in need if getattr(log, k) is None]
+    if missing:
+        what = {"dq": "velocities", "u": "efforts"}
+        raise ReplearnError(
+            f"{flag} {p}: the log has no joint {' or '.join(what[k] for k in missing)}; "
+            "they are needed here."
+        )
+    if log.t.size < 2 or np.any(np.diff(log.t) <= 0.0) or not np.all(np.isfinite(log.t)):
+        raise ReplearnError(f"{flag} {p}: the sample times must increase from row to row.")
+    for key in ("q", "dq", "u", "force"):
+        values = getattr(log, key)
+        if values is not None and not np.all(np.isfinite(values)):
+            row, col = np.argwhere(~np.isfinite(values))[0]
+            name = f"force_{col}" if key == "force" else f"{key}_{joint_names[col]}"
+            raise ReplearnError(
+                f"{flag} {p}: {name} is not finite at sample {row} (t = {log.t[row]:g} s); "
+                "a log needs a number in every place."
+            )
+    return log
+
+
+def _read_csv(p: Path, names: list[str], need: tuple[str, ...], flag: str) -> JointLog:
+    with p.open(newline="") as f:
+        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
+    if len(rows) < 2:
+        raise ReplearnError(f"{flag} {p}: needs a header and one row per sample.")
+    header = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(x) for x in r] for r in rows[1:]])
+    except ValueError:
+        raise ReplearnError(f"{flag} {p}: not all values are numbers.") from None
+    if data.ndim != 2 or data.shape[1] != len(header):
+        raise ReplearnError(f"{flag} {p}: every row needs a value per column of the header.")
+    prefixes = ("q",) + tuple(k for k in ("dq", "u") if k in need)
+    wanted = ["t"] + [f"{k}_{n}" for k in prefixes for n in names]
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise ReplearnError(
+            f"{flag} {p}: missing column(s) {', '.join(missing)}; a log has t and, per "
+            f"joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied command, N m)."
+        )
+    col = {h: k for k, h in enumerate(header)}
+
+    def block(prefix: str) -> np.ndarray | None:
+        if not all(f"{prefix}_{n}" in col for n in names):
+            return None
+        return data[:, [col[f"{prefix}_{n}"] for n in names]].copy()
+
+    force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
+    force = data[:, [col[h] for h in force_cols]].copy() if force_cols else None
+    return JointLog(
+        str(p), data[:, col["t"]].copy(), block("q"), block("dq"), block("u"), force
+    )
+
+
+def _reader(p: Path, flag: str):
+    """rosbags' reader of a bag folder or file, or one line naming the extra to install."""
+    try:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError:
+        raise ReplearnError(
+            f"{flag} {p}: reading a ROS 2 bag needs rosbags: pip install 'replearn[ros]'"
+        ) from None
+    # bags of ROS 2 Humble and before do not carry their message definitions
+    return AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+
+
+def _read_bag(p: Path, names: list[str], topic: str, flag: str) -> JointLog:
+    reader = _reader(p, flag)
+    try:
+        with reader:
+            found = [c for c in reader.connections if c.topic == topic]
+            if not found:
+                listed = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+                raise ReplearnError(
+                    f"{flag} {p}: no topic '{topic}' in the bag (its topics: {listed}); name "
+                    "the joint states' topic with --topic."
+                )
+            if any(c.msgtype != JOINT_STATE for c in found):
+                raise ReplearnError(
+                    f"{flag} {p}: topic '{topic}' holds {found[0].msgtype}, not {JOINT_STATE}."
+                )
+            samples = [
+                (stamp, reader.deserialize(raw, c.msgtype))
+                for c, stamp, raw in reader.messages(connections=found)
+            ]
+    except ReplearnError:
+        raise
+    except Exception as exc:  # rosbags' own errors: a broken or unknown bag
+        raise ReplearnError(
+            f"{flag} {p}: not a readable ROS 2 bag ({type(exc).__name__}: {exc})."
+        ) from None
+    return _joint_states(samples, names, f"{flag} {p}", str(p))
+
+
+def _joint_states(samples: list, names: list[str], where: str, source: str) -> JointLog:
+    """The JointLog of (bag time ns, JointState) pairs, columns by joint name."""
+    stamps, rows = [], {"q": [], "dq": [], "u": []}
+    fields = {"q": "position", "dq": "velocity", "u": "effort"}
+    present = {"dq": True, "u": True}
+    for bag_ns, msg in samples:
+        index = {n: k for k, n in enumerate(msg.name)}
+        have = [n for n in names if n in index]
+        if not have:
+            continue  # another device's joints on the same topic
+        if len(have) < len(names):
+            lacking = [n for n in names if n not in index]
+            raise ReplearnError(
+                f"{where}: a JointState message lacks joint(s) {', '.join(lacking)} (it names "
+                f"{', '.join(msg.name)})."
+            )
+        cols = [index[n] for n in names]
+        header_ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        stamps.append((header_ns, bag_ns))
+        for key, field in fields.items():
+            values = np.asarray(getattr(msg, field), dtype=float)
+            if key != "q" and values.size == 0:
+                present[key] = False
+                continue
+            if values.size != len(msg.name):
+                raise ReplearnError(
+                    f"{where}: a JointState message has {values.size} {field} values for "
+                    f"{len(msg.name)} names."
+                )
+            rows[key].append(values[cols])
+    if len(stamps) < 2:
+        raise ReplearnError(
+            f"{where}: fewer than two JointState messages name the joints {', '.join(names)}."
+        )
+    ns = np.array(stamps, dtype=np.int64)
+    clock = ns[:, 0] if np.any(ns[:, 0] != 0) else ns[:, 1]
+    t = (clock - clock[0]).astype(float) * 1e-9
+    return JointLog(
+        source,
+        t,
+        np.array(rows["q"]),
+        np.array(rows["dq"]) if present["dq"] else None,
+        np.array(rows["u"]) if present["u"] else None,
+    )
