@@ -1,8 +1,8 @@
 """The command line's entry point; one module per command beside it.
 
 ``replearn run``, ``check`` (:mod:`.run`), ``reproduce`` (:mod:`.reproduce`), ``learn``
-(:mod:`.learn`), ``sweep`` (:mod:`.sweep`), ``robots``, ``controllers``, ``equations``
-(:mod:`.listing`); the flags of all of them in :mod:`.parser`.
+(:mod:`.learn`), ``identify`` (:mod:`.identify`), ``sweep`` (:mod:`.sweep`), ``robots``,
+``controllers``, ``equations`` (:mod:`.listing`); the flags of all of them in :mod:`.parser`.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
+from replearn.cli.identify import run_identify
 from replearn.cli.learn import run_learn
 from replearn.cli.listing import controllers_command, robots_command
 from replearn.cli.parser import build_parser
@@ -23,7 +24,7 @@ from replearn.cli.run import check_command, run_command
 from replearn.cli.sweep import run_sweep_command
 from replearn.errors import ReplearnError, ReplearnWarning, Terminated
 
-_COMMANDS = ("run", "check", "reproduce", "robots", "controllers", "learn", "sweep")
+_COMMANDS = ("run", "check", "reproduce", "robots", "controllers", "learn", "identify", "sweep")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -86,6 +87,8 @@ def _dispatch(command: str, args: argparse.Namespace) -> int:
             return robots_command()
         if command == "learn":
             return run_learn(args)
+        if command == "identify":
+            return run_identify(args)
         if command == "sweep":
             return run_sweep_command(args)
         return controllers_command(args)

@@ -8,6 +8,7 @@ import sys
 from typing import Any, NoReturn
 
 from replearn.cli.flags import positive_int
+from replearn.cli.identify import add_identify_parser
 from replearn.cli.learn import add_learn_parser
 from replearn.cli.sweep import add_sweep_parser
 from replearn.errors import ReplearnError
@@ -257,5 +258,6 @@ def build_parser() -> argparse.ArgumentParser:
     ctl.add_argument("name", nargs="?", help="a law: list its options, units and equations")
     ctl.add_argument("--plants", action="store_true", help="which law runs on which kind of plant")
     add_learn_parser(sub)
+    add_identify_parser(sub)
     add_sweep_parser(sub)
     return parser
