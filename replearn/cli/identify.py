@@ -75,6 +75,7 @@ def run_identify(args: argparse.Namespace) -> int:
     if out.resolve() in inputs or side.resolve() in inputs:
         raise ReplearnError(f"--out {out}: that would overwrite an input; choose another name.")
     log = read_log(args.log, prior.joint_names, need=("u",), topic=args.topic)
+    assert log.u is not None  # read_log's need
     found = identify_log(prior, log.t, log.q, log.dq, log.u, cutoff=args.cutoff,
                          holdout=args.holdout, fixed=locked_parts(source, prior))  # fmt: skip
     note = f"identified by replearn identify from {source.name} and the log {Path(args.log).name}"

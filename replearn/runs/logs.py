@@ -137,9 +137,9 @@ def _read_csv(p: Path, names: list[str], need: tuple[str, ...], flag: str) -> Jo
 
     force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
     force = data[:, [col[h] for h in force_cols]].copy() if force_cols else None
-    return JointLog(
-        str(p), data[:, col["t"]].copy(), block("q"), block("dq"), block("u"), force
-    )
+    q = block("q")
+    assert q is not None  # checked among the wanted columns
+    return JointLog(str(p), data[:, col["t"]].copy(), q, block("dq"), block("u"), force)
 
 
 def _reader(p: Path, flag: str):
@@ -185,7 +185,8 @@ def _read_bag(p: Path, names: list[str], topic: str, flag: str) -> JointLog:
 
 def _joint_states(samples: list, names: list[str], where: str, source: str) -> JointLog:
     """The JointLog of (bag time ns, JointState) pairs, columns by joint name."""
-    stamps, rows = [], {"q": [], "dq": [], "u": []}
+    stamps: list[tuple[int, int]] = []
+    rows: dict[str, list[np.ndarray]] = {"q": [], "dq": [], "u": []}
     fields = {"q": "position", "dq": "velocity", "u": "effort"}
     present = {"dq": True, "u": True}
     for bag_ns, msg in samples:

@@ -77,6 +77,7 @@ def read_trial(
             f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
             f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
         )
+    assert log.dq is not None and log.u is not None  # read_log's need
     q, v, u_log, force = log.q, log.dq, log.u[:-1], log.force
     if reference.force is not None and force is None:
         raise ReplearnError(
