@@ -1,8 +1,8 @@
 """The command line's entry point; one module per command beside it.
 
 ``replearn run``, ``check`` (:mod:`.run`), ``reproduce`` (:mod:`.reproduce`), ``learn``
-(:mod:`.learn`), ``sweep`` (:mod:`.sweep`), ``robots``, ``controllers``, ``equations``
-(:mod:`.listing`); the flags of all of them in :mod:`.parser`.
+(:mod:`.learn`), ``identify`` (:mod:`.identify`), ``sweep`` (:mod:`.sweep`), ``robots``,
+``controllers``, ``equations`` (:mod:`.listing`); the flags of all of them in :mod:`.parser`.
 """
 
 from __future__ import annotations
@@ -79,6 +79,7 @@ _HANDLERS = {
     "robots": ("replearn.cli.listing", "robots_command"),
     "equations": ("replearn.cli.listing", "equations_command"),
     "learn": ("replearn.cli.learn", "run_learn"),
+    "identify": ("replearn.cli.identify", "run_identify"),
     "sweep": ("replearn.cli.sweep", "run_sweep_command"),
     "controllers": ("replearn.cli.listing", "controllers_command"),
 }

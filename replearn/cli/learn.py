@@ -9,13 +9,21 @@ from typing import Any
 
 def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
     """The ``learn`` subcommand's parser (``help``: its line in ``replearn --help``)."""
+    from replearn.runs.logs import DEFAULT_TOPIC
+
     p = sub.add_parser("learn", help=help)
     p.add_argument("--config", required=True, metavar="RUN", help="the run (.toml or .json)")
     p.add_argument(
         "--trial",
-        metavar="LOG.csv",
-        help="the measured trial: t, q_NAME, dq_NAME, u_NAME per joint (force_K where one "
-        "is measured); none: write the first trial's feedforward",
+        metavar="LOG",
+        help="the measured trial: a CSV of t, q_NAME, dq_NAME, u_NAME per joint (force_K where "
+        "one is measured), or a ROS 2 bag (sqlite3 or MCAP) of sensor_msgs/JointState; none: "
+        "write the first trial's feedforward",
+    )
+    p.add_argument(
+        "--topic",
+        default=DEFAULT_TOPIC,
+        help=f"the JointState topic of a bag (default {DEFAULT_TOPIC}); effort is the command",
     )
     p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
@@ -34,7 +42,7 @@ def run_learn(args: argparse.Namespace) -> int:
     law, robot, reference, done = prepared_law(config)
     index = done + 1
     if args.trial is not None:
-        trial = read_trial(args.trial, law, robot, reference, index)
+        trial = read_trial(args.trial, law, robot, reference, index, topic=args.topic)
         law.learn(trial)
         m = trial.metrics()
         print(

@@ -8,6 +8,7 @@ import sys
 from typing import Any, NoReturn
 
 from replearn.cli.flags import positive_int
+from replearn.cli.identify import add_identify_parser
 from replearn.cli.learn import add_learn_parser
 from replearn.cli.sweep import add_sweep_parser
 from replearn.errors import ReplearnError
@@ -227,6 +228,7 @@ COMMANDS = {
     "controllers": "list the controllers, or one law's options",
     "equations": "where the code implements each thesis equation",
     "learn": "learn from one trial measured elsewhere: log + memory -> next feedforward",
+    "identify": "fit a robot's inertial parameters and joint friction to its log -> a URDF",
     "sweep": "many runs of a spec in parallel (Dask), rows into a Parquet folder, resumable",
 }
 
@@ -283,5 +285,6 @@ def build_parser(options: bool = True) -> argparse.ArgumentParser:
     )
     eqs.add_argument("--markdown", action="store_true", help="the whole index as docs/equations.md")
     add_learn_parser(sub, COMMANDS["learn"])
+    add_identify_parser(sub, COMMANDS["identify"])
     add_sweep_parser(sub, COMMANDS["sweep"])
     return parser
