@@ -75,8 +75,10 @@ def grammar_markdown() -> str:
 
 
 def _escape(text: str) -> str:
-    """Text from the code set in Markdown: ``|`` and ``*`` taken literally."""
-    return text.replace("|", "\\|").replace("*", "\\*")
+    """Text from the code set in Markdown: ``| * [ ]`` taken literally."""
+    for char in "|*[]":
+        text = text.replace(char, "\\" + char)
+    return text
 
 
 def options_page() -> str:
