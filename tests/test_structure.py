@@ -94,7 +94,8 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 #: The layers, bottom first: a module imports only from its own layer or the ones below
 #: (type-only imports included). docs/architecture.md draws the same picture.
 LAYERS = (
-    ("replearn.errors", "replearn.options", "replearn._version"),  # the root error, options
+    # the root error, options, files read and written behind one wall
+    ("replearn.errors", "replearn.options", "replearn._version", "replearn.fileio"),
     ("replearn.model",),  # the robot: URDF, dynamics, constraints, IK, inertia-scaled gains
     ("replearn.motion",),  # desired motion and force
     ("replearn.plants",),  # dynamics only

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from replearn.cli.flags import positive_int
-from replearn.errors import optional_import
+from replearn.errors import ReplearnError, optional_import
 
 #: --fast-dynamics / --no-fast-dynamics -> run_sweep's batch_dynamics.
 _DYNAMICS = {True: "parallel", False: "loop"}
@@ -64,8 +64,35 @@ def add_sweep_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         "from `replearn run`'s by rounding (~1e-12); the default is the exact pin.aba loop, "
         "bit for bit (default: the spec's [sweep] fast_dynamics, else off)",
     )
+    p.add_argument(
+        "--max-runs",
+        type=positive_int,
+        metavar="N",
+        help="refuse a spec of more runs than this before any is built (default: the "
+        "spec's [sweep] max_runs, else 100000)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
+
+
+def scheduler_address(address: str) -> str:
+    """A Dask scheduler's address as Dask reads it (``tcp://HOST:PORT``), checked up front.
+
+    Raises:
+        ReplearnError: an address Dask cannot read (no port, an unknown protocol).
+    """
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise ReplearnError(
+            f"--scheduler {address}: not a scheduler's address ({exc}); write "
+            "tcp://HOST:8786 (what `dask scheduler` prints)."
+        ) from None
+    return address
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
@@ -75,15 +102,20 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     143) with the finished rows kept.
     """
     from replearn.errors import Terminated
-    from replearn.runs.outputs import check_output
+    from replearn.runs.outputs import check_output, refuse_clashes
 
     optional_import("dask.distributed", "sweep", "replearn sweep")
     optional_import("pyarrow", "sweep", "replearn sweep")
     from replearn.sweep.runner import run_sweep
     from replearn.sweep.spec import load_spec
 
-    spec = load_spec(args.spec)
+    if args.scheduler is not None:
+        scheduler_address(args.scheduler)
+    spec = load_spec(args.spec, max_runs=args.max_runs)
     out = Path(args.out) if args.out else Path(args.spec).with_suffix(".parquet")
+    refuse_clashes(
+        {"--out": out, "--plot": args.plot}, {"the spec": args.spec, **spec.base.input_files()}
+    )
     if args.plot:
         check_output(args.plot, "--plot", (".png", ".svg"))
     try:

@@ -13,9 +13,8 @@ controller would play, ``--export-feedforward``), read from the law itself.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from replearn.controllers.base import Controller
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path, read_npz, write_atomically
 from replearn.model.robot import Robot
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
@@ -59,50 +59,92 @@ def save_memory(
     config_json: str = "{}",
     trials: int = 0,
 ) -> Path:
-    """Write the law's memory, what it matches, and the config that made it (atomically)."""
+    """Write the law's memory, what it matches, and the config that made it (atomically).
+
+    Raises:
+        ReplearnError: not an .npz name, or the memory holds NaN or inf (nothing that
+            cannot be played on a robot is written).
+        OSError: the file cannot be written.
+    """
     p = Path(path)
     if p.suffix.lower() != ".npz":
         raise ReplearnError(f"--save-memory {path}: a memory file is NPZ; name it *.npz.")
-    p.parent.mkdir(parents=True, exist_ok=True)
     meta = fingerprint(law, robot, trajectory) | {"trials": trials}
     arrays = {f"memory/{k}": v for k, v in law.memory_state().items()}
+    for key, value in arrays.items():
+        if value.dtype.kind in "fc" and not np.all(np.isfinite(value)):
+            raise ReplearnError(
+                f"--save-memory {path}: the law's {key[len('memory/') :]} holds NaN or inf; "
+                "nothing is written (a diverged law's memory cannot be played)."
+            )
     arrays["version"] = np.array(MEMORY_VERSION)
     arrays["meta"] = np.array(json.dumps(meta))
     arrays["config"] = np.array(config_json)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    p.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
+    write_atomically(p, buffer.getvalue())
     return p
 
 
 def read_memory(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any], str]:
     """(state, what it matches, config JSON) of a memory file.
 
+    Read within the data cap of :mod:`replearn.fileio` (512 MB, ``REPLEARN_MAX_DATA_MB``).
+
     Raises:
-        ReplearnError: no such file, not a memory file, or a newer layout.
+        ReplearnError: no such file, too large, not an NPZ archive (a renamed .npy, empty,
+            truncated), not a memory file, a newer layout, a ``meta`` that is not a JSON
+            table, or a state that is not finite numbers.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise ReplearnError(f"--memory: no file '{p}'; give a file written by --save-memory.")
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise ReplearnError(f"--memory: '{p}' is not an NPZ memory file ({exc}).") from None
+    p = as_path(path, "--memory")
+    where = f"--memory {p}"
+    data = read_npz(p, "--memory", "give a file written by --save-memory")
     if "version" not in data or "meta" not in data:
-        raise ReplearnError(f"--memory: '{p}' is an NPZ file but not a replearn memory.")
-    version = int(data["version"])
-    if version != MEMORY_VERSION:
         raise ReplearnError(
-            f"--memory: '{p}' has layout version {version}; this replearn reads {MEMORY_VERSION}."
+            f"{where}: an NPZ file but not a replearn memory (no 'version' and 'meta'); give "
+            "a file written by --save-memory."
         )
-    state = {k[len("memory/") :]: v for k, v in data.items() if k.startswith("memory/")}
-    return state, json.loads(str(data["meta"])), str(data.get("config", "{}"))
+    version = data["version"]
+    if version.shape != () or version.dtype.kind not in "iu":
+        raise ReplearnError(f"{where}: its 'version' is not a whole number; not a memory file.")
+    if int(version) != MEMORY_VERSION:
+        raise ReplearnError(
+            f"{where}: has layout version {int(version)}; this replearn reads {MEMORY_VERSION}."
+        )
+    texts = {}
+    for key in ("meta", "config"):
+        value = data.get(key, np.array("{}"))
+        if value.shape != () or value.dtype.kind != "U":
+            raise ReplearnError(f"{where}: its '{key}' is not text (JSON); write it again.")
+        texts[key] = str(value)
+    try:
+        meta = json.loads(texts["meta"])
+    except (ValueError, RecursionError):
+        meta = None
+    if not isinstance(meta, dict):
+        raise ReplearnError(
+            f"{where}: its 'meta' is not a JSON table of what it was learnt on (law, robot, "
+            "dt, motion); the file was changed: save the memory again."
+        )
+    state = {}
+    for key, value in data.items():
+        if not key.startswith("memory/"):
+            continue
+        name = key[len("memory/") :]
+        if name.endswith("/record") and value.dtype.kind == "U":
+            state[name] = value
+            continue
+        if value.dtype.kind not in "biuf":
+            raise ReplearnError(
+                f"{where}: the memory's '{name}' holds {value.dtype} values, not numbers."
+            )
+        if not np.all(np.isfinite(value)):
+            raise ReplearnError(
+                f"{where}: the memory's '{name}' holds NaN or inf; it cannot be played."
+            )
+        state[name] = value
+    return state, meta, texts["config"]
 
 
 def load_into(
@@ -126,17 +168,32 @@ def load_into(
     }
     for key, label in labels.items():
         have = meta.get(key)
-        same = (
-            have is not None and abs(float(have) - float(want[key])) <= 1e-12 * float(want[key])
-            if key == "dt"
-            else have == want[key]
-        )
+        if key == "dt":
+            same = (
+                isinstance(have, int | float)
+                and not isinstance(have, bool)
+                and abs(float(have) - float(want[key])) <= 1e-12 * float(want[key])
+            )
+        else:
+            same = have == want[key]
         if not same:
             raise ReplearnError(
                 f"--memory {path}: learnt for {label} {have!r}, but this run has "
                 f"{want[key]!r}; give the same {label.split(' (')[0]} or start afresh."
             )
-    law.load_memory(state)
+    trials = meta.get("trials", 0)
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 0:
+        raise ReplearnError(
+            f"--memory {path}: its 'trials' is {trials!r:.40}, not a whole number >= 0; the "
+            "file was changed: save the memory again."
+        )
+    try:
+        law.load_memory(state)
+    except (ValueError, TypeError, KeyError, AttributeError, ImportError) as exc:
+        raise ReplearnError(
+            f"--memory {path}: its state cannot be loaded into {law.name} ({type(exc).__name__}: "
+            f"{exc}); the file was changed: save the memory again."
+        ) from None
     return meta
 
 
@@ -162,10 +219,22 @@ def feedforward_table(law: Controller, reference: Reference | Trajectory, index:
 
 
 def write_table(path: str | Path, t: np.ndarray, table: np.ndarray, joints: list[str]) -> Path:
-    """A CSV: ``t`` plus one column per joint name, full precision (%.17g)."""
+    """A CSV: ``t`` plus one column per joint name, full precision (%.17g), written atomically.
+
+    Raises:
+        ReplearnError: the table holds NaN or inf (nothing is written).
+        OSError: the file cannot be written.
+    """
     p = Path(path)
+    if not np.all(np.isfinite(table)):
+        raise ReplearnError(
+            f"--export-feedforward {path}: the table holds NaN or inf; nothing is written "
+            "(a robot cannot play it)."
+        )
     p.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join(["t", *joints])
-    np.savetxt(p, np.column_stack([t[: table.shape[0]], table]), delimiter=",", header=header,
-               comments="", fmt="%.17g")  # fmt: skip
+    text = io.StringIO()
+    np.savetxt(text, np.column_stack([t[: table.shape[0]], table]), delimiter=",",
+               header=header, comments="", fmt="%.17g")  # fmt: skip
+    write_atomically(p, text.getvalue())
     return p

@@ -19,14 +19,15 @@ resampled by quintic Hermite interpolation (exact at the samples); on the trial'
 
 from __future__ import annotations
 
-import csv
-import tomllib
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path, did_you_mean, parse_toml, read_csv, read_npz, read_text
 from replearn.model.robot import Robot
 from replearn.motion.timing import VELOCITY_SCALE, time_waypoints
 from replearn.motion.trajectory import Trajectory, time_grid
@@ -62,90 +63,178 @@ class MotionNotes:
         )
 
 
+#: the arrays an NPZ motion may hold.
+NPZ_KEYS = ("t", "q", "v", "a", "joints")
+#: the keys a TOML waypoints file may hold.
+TOML_KEYS = ("joints", "waypoints", "velocity_scale")
+#: most samples of a motion on the trial's grid unless the caller says (``max_samples``).
+MAX_SAMPLES = 200_000
+
+
 def read_motion(
-    path: str | Path, robot: Robot, dt: float, *, smoothing: float = 0.0
+    path: str | Path,
+    robot: Robot,
+    dt: float,
+    *,
+    smoothing: float = 0.0,
+    max_samples: int = MAX_SAMPLES,
 ) -> tuple[Trajectory, MotionNotes]:
     """The motion in ``path`` for ``robot`` on the grid t = k dt, and how it was made.
 
+    The file is read within the data cap of :mod:`replearn.fileio` (512 MB,
+    ``REPLEARN_MAX_DATA_MB``); text as UTF-8 with or without a byte-order mark.
+
     Raises:
-        ReplearnError: no such file, an unknown suffix, a missing or unknown joint column,
-            a non-number, too few samples, or a time column that does not increase.
+        ReplearnError: no such file, too large, an unknown suffix, not UTF-8, a missing,
+            unknown or repeated joint column or key, a value that is not a finite real
+            number (its line or sample), too few samples, a time column that does not
+            increase, or more than ``max_samples`` samples on the grid.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise ReplearnError(f"--motion: no file '{p}'; give a CSV, NPZ or TOML motion.")
+    p = as_path(path, "--motion")
+    where = f"--motion {p}"
     suffix = p.suffix.lower()
     name = p.stem
+    if suffix not in (".csv", ".npz", ".toml"):
+        raise ReplearnError(f"{where}: a motion file is .csv, .npz or .toml; got '{suffix}'.")
+    missing = "give a CSV, NPZ or TOML motion"
     if suffix == ".npz":
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
+        data = read_npz(p, "--motion", missing)
+        for key in data:
+            if key not in NPZ_KEYS:
+                hint = did_you_mean(key, NPZ_KEYS)
+                raise ReplearnError(
+                    f"{where}: the array '{key}' is not part of a motion.{hint} An NPZ motion "
+                    f"holds {', '.join(NPZ_KEYS)}."
+                )
         if "q" not in data:
-            raise ReplearnError(f"--motion {p}: an NPZ motion needs 'q' (and 't' for samples).")
-        names = [str(x) for x in data["joints"]] if "joints" in data else list(robot.joint_names)
-        q = _by_joint(np.atleast_2d(np.asarray(data["q"], float)), names, robot, p)
+            raise ReplearnError(f"{where}: an NPZ motion needs 'q' (and 't' for samples).")
+        names = _names(data["joints"], where, "joints") if "joints" in data else None
+        names = names or list(robot.joint_names)
+        raw = np.atleast_2d(_real(data["q"], where, "q"))
+        q = _by_joint(raw, names, robot, where)
         if "t" not in data:
-            return _waypoints(robot, q, dt, name, VELOCITY_SCALE)
-        t = np.asarray(data["t"], float)
-        v = _by_joint(np.asarray(data["v"], float), names, robot, p) if "v" in data else None
-        a = _by_joint(np.asarray(data["a"], float), names, robot, p) if "a" in data else None
-        return _samples(t, q, v, a, dt, name, smoothing, p)
+            return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples)
+        if ("v" in data) != ("a" in data):
+            have, lack = ("v", "a") if "v" in data else ("a", "v")
+            raise ReplearnError(
+                f"{where}: it has '{have}' but no '{lack}'; give both (velocities and "
+                "accelerations, used as given) or neither (fitted by a quintic spline)."
+            )
+        t = _real(data["t"], where, "t")
+        v = a = None
+        if "v" in data:
+            v, a = (_real(data[k], where, k) for k in ("v", "a"))
+            for key, arr in (("v", v), ("a", a)):
+                if arr.shape != raw.shape:
+                    raise ReplearnError(
+                        f"{where}: '{key}' has shape {arr.shape} but 'q' has {raw.shape}; "
+                        "give one row per sample and a column per joint in each."
+                    )
+            v, a = (_by_joint(x, names, robot, where) for x in (v, a))
+        return _samples(t, q, v, a, dt, name, smoothing, where, max_samples)
     if suffix == ".toml":
-        try:
-            doc = tomllib.loads(p.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise ReplearnError(f"--motion {p}: not valid TOML ({exc}).") from None
+        doc = parse_toml(read_text(p, "--motion", "data", missing), where)
+        for key in doc:
+            if key not in TOML_KEYS:
+                raise ReplearnError(
+                    f"{where}: unknown key '{key}'.{did_you_mean(key, TOML_KEYS)} A TOML motion "
+                    f"holds {', '.join(TOML_KEYS)}."
+                )
         if "waypoints" not in doc:
             raise ReplearnError(
-                f"--motion {p}: a TOML motion holds waypoints = [[...], ...] (and joints)."
+                f"{where}: a TOML motion holds waypoints = [[...], ...] (and joints)."
             )
-        names = [str(x) for x in doc.get("joints", robot.joint_names)]
-        q = _by_joint(np.asarray(doc["waypoints"], float), names, robot, p)
-        scale = float(doc.get("velocity_scale", VELOCITY_SCALE))
-        return _waypoints(robot, q, dt, name, scale)
-    if suffix == ".csv":
-        header, rows = _read_csv(p)
-        if "t" in header:
-            ti = header.index("t")
-            names = [h for k, h in enumerate(header) if k != ti]
-            q = _by_joint(np.delete(rows, ti, axis=1), names, robot, p)
-            return _samples(rows[:, ti], q, None, None, dt, name, smoothing, p)
-        return _waypoints(robot, _by_joint(rows, header, robot, p), dt, name, VELOCITY_SCALE)
-    raise ReplearnError(f"--motion {p}: a motion file is .csv, .npz or .toml; got '{suffix}'.")
+        names = _names(doc["joints"], where, "joints") if "joints" in doc else None
+        names = names or list(robot.joint_names)
+        q = _by_joint(_rows(doc["waypoints"], where, "waypoints"), names, robot, where)
+        scale = doc.get("velocity_scale", VELOCITY_SCALE)
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not 0 < scale <= 1:
+            raise ReplearnError(
+                f"{where}: velocity_scale is the fraction of the URDF's velocity limit in "
+                f"(0, 1] (default {VELOCITY_SCALE}); got {scale!r:.40}."
+            )
+        return _waypoints(robot, q, dt, name, float(scale), max_samples)
+    header, rows, _ = read_csv(p, "--motion", "joint position")
+    if "t" in header:
+        ti = header.index("t")
+        names = [h for k, h in enumerate(header) if k != ti]
+        q = _by_joint(np.delete(rows, ti, axis=1), names, robot, where)
+        return _samples(rows[:, ti], q, None, None, dt, name, smoothing, where, max_samples)
+    q = _by_joint(rows, header, robot, where)
+    return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples)
 
 
-def _read_csv(p: Path) -> tuple[list[str], np.ndarray]:
-    with p.open(newline="") as f:
-        reader = csv.reader(row for row in f if row.strip() and not row.startswith("#"))
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise ReplearnError(f"--motion {p}: the file is empty.") from None
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            try:
-                rows.append([float(x) for x in row])
-            except ValueError:
-                raise ReplearnError(f"--motion {p} line {line}: not all numbers: {row}.") from None
-            if len(row) != len(header):
+def _real(value: np.ndarray, where: str, key: str) -> np.ndarray:
+    """An NPZ array of finite real numbers as floats (its first bad entry said)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        kind = {"c": "complex numbers", "b": "true/false", "U": "text", "S": "bytes"}.get(
+            arr.dtype.kind, f"of type {arr.dtype}"
+        )
+        raise ReplearnError(
+            f"{where}: '{key}' holds {kind}; a motion is real numbers (rad, rad/s, rad/s^2, s)."
+        )
+    arr = arr.astype(float)
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        at = tuple(int(i) for i in np.argwhere(bad)[0])
+        place = f"sample {at[0]}" + (f", column {at[1]}" if len(at) > 1 else "")
+        raise ReplearnError(
+            f"{where}: '{key}' has {arr[at]} at {place} (counted from 0); every value is a "
+            "finite number."
+        )
+    return arr
+
+
+def _names(value: Any, where: str, key: str) -> list[str]:
+    """Joint names: a list of distinct, non-empty texts."""
+    items = value.tolist() if isinstance(value, np.ndarray) else value
+    if not isinstance(items, list) or not all(isinstance(n, str) and n.strip() for n in items):
+        raise ReplearnError(f"{where}: '{key}' is a list of joint names (text); got {value!r:.60}.")
+    if not items:
+        raise ReplearnError(f"{where}: '{key}' names no joint; name every joint or leave it out.")
+    names = [n.strip() for n in items]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            raise ReplearnError(f"{where}: the joint '{n}' is named twice in '{key}'; keep one.")
+    return names
+
+
+def _rows(value: Any, where: str, key: str) -> np.ndarray:
+    """A TOML list of rows of finite numbers (waypoints) as an array; the first bad one said."""
+    if not isinstance(value, list) or not value:
+        raise ReplearnError(
+            f"{where}: '{key}' is a list of rows, one number per joint: [[0.0, 0.1], ...]."
+        )
+    width = None
+    for i, row in enumerate(value, start=1):
+        if not isinstance(row, list):
+            raise ReplearnError(f"{where}: {key} row {i} is {row!r:.40}, not a list of numbers.")
+        if width is None:
+            width = len(row)
+        if len(row) != width:
+            raise ReplearnError(
+                f"{where}: {key} row {i} has {len(row)} value(s), row 1 has {width}; give one "
+                "per joint in every row."
+            )
+        for j, x in enumerate(row, start=1):
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
                 raise ReplearnError(
-                    f"--motion {p} line {line}: {len(row)} values for {len(header)} columns."
+                    f"{where}: {key} row {i}, value {j} is {x!r:.40}; every value is a finite "
+                    "number (rad)."
                 )
-    if not rows:
-        raise ReplearnError(f"--motion {p}: a header and no rows.")
-    return header, np.array(rows)
+    return np.array(value, dtype=float)
 
 
-def _by_joint(values: np.ndarray, names: list[str], robot: Robot, p: Path) -> np.ndarray:
+def _by_joint(values: np.ndarray, names: list[str], robot: Robot, where: str) -> np.ndarray:
     """Columns named ``names`` put in the robot's joint order (every joint needed)."""
     if values.ndim != 2 or values.shape[1] != len(names):
-        raise ReplearnError(
-            f"--motion {p}: {values.shape} values for the {len(names)} joints {names}."
-        )
+        raise ReplearnError(f"{where}: {values.shape} values for the {len(names)} joints {names}.")
     unknown = [n for n in names if n not in robot.joint_names]
     missing = [n for n in robot.joint_names if n not in names]
     if unknown or missing:
         raise ReplearnError(
-            f"--motion {p}: columns must be the joints of {robot.name} "
+            f"{where}: columns must be the joints of {robot.name} "
             f"({', '.join(robot.joint_names)})"
             + (f"; unknown: {', '.join(unknown)}" if unknown else "")
             + (f"; missing: {', '.join(missing)}" if missing else "")
@@ -155,9 +244,9 @@ def _by_joint(values: np.ndarray, names: list[str], robot: Robot, p: Path) -> np
 
 
 def _waypoints(
-    robot: Robot, q: np.ndarray, dt: float, name: str, scale: float
+    robot: Robot, q: np.ndarray, dt: float, name: str, scale: float, max_samples: int
 ) -> tuple[Trajectory, MotionNotes]:
-    traj = time_waypoints(robot, q, dt, velocity_scale=scale, name=name)
+    traj = time_waypoints(robot, q, dt, velocity_scale=scale, name=name, max_samples=max_samples)
     return traj, MotionNotes("waypoints", "timed by ruckig")
 
 
@@ -169,19 +258,31 @@ def _samples(
     dt: float,
     name: str,
     smoothing: float,
-    p: Path,
+    where: str,
+    max_samples: int,
 ) -> tuple[Trajectory, MotionNotes]:
     from scipy.interpolate import BPoly, UnivariateSpline
 
-    if t.ndim != 1 or t.size != q.shape[0] or t.size < 6:
+    # a quintic spline needs 6 samples, and its error estimate fits every other one (12)
+    need = 6 if v is not None else 12
+    if t.ndim != 1 or t.size != q.shape[0] or t.size < need:
         raise ReplearnError(
-            f"--motion {p}: need one time per sample and at least 6 samples; got "
+            f"{where}: need one time per sample and at least {need} samples; got "
             f"{t.size} times for {q.shape[0]} rows."
         )
     if np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))
-        raise ReplearnError(f"--motion {p}: t must increase; row {i + 2} has t = {t[i + 1]:g}.")
+        raise ReplearnError(
+            f"{where}: t must increase; sample {i + 2} has t = {t[i + 1]:g} after {t[i]:g}."
+        )
     t = t - t[0]
+    if not np.isfinite(t[-1]) or not np.all(np.diff(t) > 0) or t[-1] / dt > max_samples:
+        if not np.all(np.diff(t) > 0):
+            raise ReplearnError(f"{where}: t's steps are too small to tell the samples apart.")
+        raise ReplearnError(
+            f"{where}: the motion lasts {t[-1]:g} s, {t[-1] / dt:.3g} samples at dt {dt:g} s, "
+            f"above the cap of {max_samples}; use a larger dt or raise the cap (--max-samples)."
+        )
     grid = time_grid(float(t[-1]), dt)
     grid = grid[grid <= t[-1] + 1e-9 * dt]
     same_grid = grid.size == t.size and np.allclose(grid, t, rtol=0, atol=1e-9 * dt)

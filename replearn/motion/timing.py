@@ -39,12 +39,15 @@ def time_waypoints(
     velocity_scale: float = VELOCITY_SCALE,
     acceleration_per_velocity: float = ACCELERATION_PER_VELOCITY,
     name: str = "waypoints",
+    max_samples: int | None = None,
 ) -> Trajectory:
     """A motion through ``waypoints`` (rows of joint positions), at rest at each, on t = k dt.
 
+    ``max_samples``: refuse a timed motion of more samples (None: no cap).
+
     Raises:
-        ReplearnError: fewer than two waypoints, a wrong number of columns, or ruckig could
-            not time a segment.
+        ReplearnError: fewer than two waypoints, a wrong number of columns, a value that is
+            not finite, ruckig could not time a segment, or above ``max_samples``.
     """
     ruckig = optional_import("ruckig", "motion", "--motion with waypoints")
     InputParameter, Result, Ruckig = ruckig.InputParameter, ruckig.Result, ruckig.Ruckig
@@ -57,6 +60,8 @@ def time_waypoints(
             f"waypoints '{name}': need at least two rows of {n} joint positions "
             f"({', '.join(robot.joint_names)}); got shape {w.shape}."
         )
+    if not np.all(np.isfinite(w)):
+        raise ReplearnError(f"waypoints '{name}': every position is a finite number (rad).")
     if not 0 < velocity_scale <= 1:
         raise ReplearnError(f"velocity_scale is a fraction in (0, 1]; got {velocity_scale}.")
     vmax = np.where(np.isfinite(robot.limits.velocity), robot.limits.velocity, FALLBACK_VELOCITY)
@@ -85,6 +90,12 @@ def time_waypoints(
         segments.append(traj)
     ends = np.cumsum([s.duration for s in segments])
     starts = np.concatenate([[0.0], ends[:-1]])
+    if max_samples is not None and not ends[-1] / dt <= max_samples:
+        raise ReplearnError(
+            f"waypoints '{name}': the timed motion lasts {ends[-1]:.4g} s, {ends[-1] / dt:.3g} "
+            f"samples at dt {dt:g} s, above the cap of {max_samples}; use a larger dt or "
+            "raise the cap (--max-samples)."
+        )
     steps = max(int(np.ceil(ends[-1] / dt - 1e-9)), 2)
     t = np.arange(steps + 1) * dt
     q, v, a = (np.empty((t.size, n)) for _ in range(3))

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 from replearn.controllers.adapters import adapter_options
 from replearn.controllers.registry import controller_class
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path, did_you_mean, parse_json, parse_toml, read_text
 from replearn.model.robot import Robot
 from replearn.options import Options, integer, joints, number, switch, word
 from replearn.scenarios import (
@@ -66,6 +66,10 @@ class PlantConfig:
     parsed: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.kind, str):
+            raise ReplearnError(
+                f"a plant's kind is a word ({', '.join(KINDS)}); got {self.kind!r:.60}."
+            )
         kind = plant_kind(self.kind)
         if not isinstance(self.spec, str):
             raise ReplearnError(f"a plant's spec is text (e.g. 'plane:z=0.30'); got {self.spec!r}.")
@@ -115,6 +119,22 @@ class PlantConfig:
     def to_dict(self) -> dict[str, Any]:
         """The JSON and TOML form: kind, spec, force."""
         return {"kind": self.kind, "spec": self.spec, "force": self.force}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> PlantConfig:
+        """A plant from :meth:`to_dict`'s form (a config's ``[plant]`` table).
+
+        Raises:
+            ReplearnError: an unknown key (with the close one), or a bad value.
+        """
+        known = ("kind", "spec", "force")
+        for key in data:
+            if key not in known:
+                raise ReplearnError(
+                    f"run config: [plant] has no key {str(key)!r:.60}.{did_you_mean(key, known)} "
+                    f"It takes {', '.join(known)}."
+                )
+        return cls(**{str(k): v for k, v in data.items()})
 
     def build(
         self, robot: Robot, trajectory: str = "auto", duration: float | None = None,
@@ -261,8 +281,11 @@ class RunConfig(Options):
                 "run: the controller is empty; give a law of `replearn controllers`."
             )
         lock = (self.lock,) if isinstance(self.lock, str) else self.lock
-        if not all(isinstance(j, str) and j for j in lock):
-            raise ReplearnError(f"run: lock takes joint names; got {self.lock!r}.")
+        if not isinstance(lock, list | tuple) or not all(isinstance(j, str) and j for j in lock):
+            raise ReplearnError(
+                f'run: lock takes joint names (a list of text, e.g. ["panda_joint7"]); got '
+                f"{self.lock!r:.60}."
+            )
         object.__setattr__(self, "lock", tuple(lock))
         if not isinstance(self.gains, Mapping):
             raise ReplearnError(
@@ -271,7 +294,7 @@ class RunConfig(Options):
         object.__setattr__(self, "gains", {str(k): _plain(v) for k, v in self.gains.items()})
         plant = self.plant
         if isinstance(plant, Mapping):
-            plant = PlantConfig(**plant)
+            plant = PlantConfig.from_dict(plant)
         if not isinstance(plant, PlantConfig):
             raise ReplearnError(f"run: plant is a PlantConfig; got {plant!r}.")
         object.__setattr__(self, "plant", plant)
@@ -353,6 +376,23 @@ class RunConfig(Options):
                 "cap (--max-samples)."
             )
 
+    def input_files(self) -> dict[str, str]:
+        """The files this run reads, by flag: the motion, the memory, URDFs given as paths.
+
+        What an output of the run must not be (:func:`replearn.runs.outputs.refuse_clashes`).
+        """
+        out = {}
+        for flag, name in (("--motion", self.motion), ("--memory", self.memory)):
+            if name is not None:
+                out[flag] = name
+        for flag, name in (("the robot", self.robot), ("--model", self.model)):
+            try:
+                if name is not None and Path(name).is_file():
+                    out[flag] = name
+            except (OSError, ValueError):  # not a name a file can have: a robot's name
+                pass
+        return out
+
     def law_options(self) -> Options:
         """The law's options from ``gains`` (the variant for this plant, as the run uses)."""
         return self.law_options_all()[0]
@@ -379,23 +419,38 @@ class RunConfig(Options):
         Raises:
             ReplearnError: an unknown field, a newer layout, or a bad value.
         """
+        if not isinstance(data, Mapping):
+            raise ReplearnError(
+                "run config: a config is a table of fields (a dict such as "
+                f"{{'trials': 5}}); got {type(data).__name__} {data!r:.60}."
+            )
         data = dict(data)
         version = data.pop("version", CONFIG_VERSION)
+        if isinstance(version, bool) or not isinstance(version, int):
+            raise ReplearnError(
+                f"run config: version is the whole number {CONFIG_VERSION} (the layout's), "
+                f"not {version!r:.40}; write version = {CONFIG_VERSION}."
+            )
         if version != CONFIG_VERSION:
             raise ReplearnError(
                 f"this config has layout version {version}; this replearn reads version "
                 f"{CONFIG_VERSION}. Write it again with this version."
             )
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ReplearnError(
-                f"run config: unknown field(s) {', '.join(unknown)}; known: "
-                f"{', '.join(sorted(known))}."
-            )
+        cls._refuse_unknown(data, "unknown field")
         if "lock" in data and isinstance(data["lock"], list):
             data["lock"] = tuple(data["lock"])
         return cls(**data)
+
+    @classmethod
+    def _refuse_unknown(cls, names: Mapping[str, Any], what: str, extra: tuple = ()) -> None:
+        """A ReplearnError for the first name that is not a field (with the close ones)."""
+        known = sorted({f.name for f in dataclasses.fields(cls)} | set(extra))
+        for name in names:
+            if name not in known:
+                raise ReplearnError(
+                    f"run config: {what} {str(name)!r:.60}.{did_you_mean(name, known)} Known: "
+                    f"{', '.join(known)}."
+                )
 
     def to_json(self) -> str:
         """The config as JSON text."""
@@ -416,6 +471,7 @@ class RunConfig(Options):
 
         ``flexible``, ``constraint``, ``wall`` and ``force`` change the plant.
         """
+        self._refuse_unknown(changes, "no field", tuple(PLANT_KEYS))
         flags = {k: changes.pop(k) for k in list(changes) if k in PLANT_KEYS}
         if flags:
             current = self.plant.flags()
@@ -446,33 +502,39 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, int | float):
         return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
     if isinstance(value, str):
-        return json.dumps(value)
+        # TOML's basic string: JSON's escapes are TOML's, but DEL must be escaped too and
+        # characters beyond ASCII are written as they are (no surrogate pairs).
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     raise ReplearnError(f"cannot write {value!r} as TOML.")
 
 
 def load_config(path: str | Path) -> RunConfig:
-    """A RunConfig from a TOML or JSON file; a result JSON gives the config it embeds.
+    """A RunConfig from a TOML or JSON file (by its suffix); a result JSON gives its config.
+
+    The file is read as UTF-8 (with or without a byte-order mark), within the size cap of
+    :mod:`replearn.fileio` (64 MB; ``REPLEARN_MAX_CONFIG_MB`` raises it).
 
     Raises:
-        ReplearnError: the file is missing or unreadable, or holds a bad config.
+        ReplearnError: not a path, the file is missing, too large, not UTF-8, not .toml or
+            .json, not valid TOML or JSON (its line), or holds a bad config.
     """
-    p = Path(path)
-    if not p.is_file():
-        raise ReplearnError(f"--config: no file '{p}'; give a .toml or .json run description.")
-    text = p.read_text()
-    try:
-        if p.suffix.lower() == ".toml":
-            data: Any = tomllib.loads(text)
-        else:
-            data = json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+    p = as_path(path, "--config")
+    where = f"--config {p}"
+    suffix = p.suffix.lower()
+    if suffix not in (".toml", ".json"):
         raise ReplearnError(
-            f"--config: '{p}' is not valid {p.suffix[1:].upper()}: {exc}."
-        ) from None
+            f"{where}: a config is TOML or JSON by its suffix (.toml, .json); got "
+            f"'{p.suffix or 'no suffix'}'. Rename it, or write it with `replearn run ... --json`."
+        )
+    text = read_text(p, "--config", "config", "give a .toml or .json run description")
+    data = parse_toml(text, where) if suffix == ".toml" else parse_json(text, where)
     if not isinstance(data, dict):
-        raise ReplearnError(f"--config: '{p}' must hold a table of fields.")
+        raise ReplearnError(f"{where}: must hold a table of fields (e.g. trials = 5).")
     if "config" in data and "trials" in data and isinstance(data["config"], dict):
         data = data["config"]  # a result of `replearn run --json`
-    return RunConfig.from_dict(data)
+    try:
+        return RunConfig.from_dict(data)
+    except ReplearnError as exc:
+        raise ReplearnError(f"{where}: {' '.join(str(exc).split())}") from None

@@ -16,7 +16,6 @@ Without ``--trial`` it writes the feedforward and memory of the first trial (rou
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path, did_you_mean, read_csv
 from replearn.runs.simulate import clipped_steps
 
 
@@ -57,24 +57,22 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
     from replearn.core.trial import Trial
     from replearn.plants.base import Measurement
 
-    p = Path(path)
-    if not p.is_file():
-        raise ReplearnError(f"--trial: no file '{p}'; give a CSV trial log.")
-    with p.open(newline="") as f:
-        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
-    if len(rows) < 2:
-        raise ReplearnError(f"--trial {p}: needs a header and one row per sample.")
-    header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError:
-        raise ReplearnError(f"--trial {p}: not all values are numbers.") from None
+    p = as_path(path, "--trial")
+    where = f"--trial {p}"
+    header, data, _ = read_csv(p, "--trial", "logged value")
     names = robot.joint_names
     wanted = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
+    for h in header:
+        if h not in wanted and not (h.startswith("force_") and h[len("force_") :].isdigit()):
+            raise ReplearnError(
+                f"{where}: the column '{h}' is not part of a log.{did_you_mean(h, wanted)} A "
+                "log has t and, per joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied "
+                "command, N m), and force_0, ... where a force is measured."
+            )
     missing = [c for c in wanted if c not in header]
     if missing:
         raise ReplearnError(
-            f"--trial {p}: missing column(s) {', '.join(missing)}; a log has t and, per "
+            f"{where}: missing column(s) {', '.join(missing)}; a log has t and, per "
             f"joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied command, N m)."
         )
     col = {h: k for k, h in enumerate(header)}
@@ -86,14 +84,22 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
     t = data[:, col["t"]]
     if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
         raise ReplearnError(
-            f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
+            f"{where}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
             f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
         )
     q, v, u_log = block("q"), block("dq"), block("u")[:-1]
-    force_cols = sorted((h for h in header if h.startswith("force_")), key=header.index)
+    force_cols = sorted(
+        (h for h in header if h.startswith("force_")), key=lambda h: int(h[len("force_") :])
+    )
     force = data[:, [col[h] for h in force_cols]] if force_cols else None
-    if reference.force is not None and force is None:
-        raise ReplearnError(f"--trial {p}: this task presses on a surface; log force_0, ...")
+    if reference.force is not None:
+        k = reference.force.shape[1]
+        if force_cols != [f"force_{i}" for i in range(k)]:
+            raise ReplearnError(
+                f"{where}: this task presses on a surface; log its {k} force(s) as "
+                f"{', '.join(f'force_{i}' for i in range(k))} (N); got "
+                f"{', '.join(force_cols) or 'none'}."
+            )
     N, n = tr.steps, robot.dof
     fb, ff = np.empty((N, n)), np.empty((N, n))
     law.start_trial(index)
@@ -141,13 +147,26 @@ def write_next(
     out: str | None,
     save: str | None,
 ) -> None:
-    """The feedforward of trial ``index`` to ``out``, the memory to ``save``."""
+    """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
+
+    Raises:
+        ReplearnError: an output that cannot be written (which, and why), in one line.
+    """
     from replearn.controllers.memory import feedforward_table, save_memory, write_table
+    from replearn.runs.outputs import reason
 
     tr = reference.trajectory
-    if save is not None:
-        meta_config = json.loads(config.to_json())
-        meta_config["memory"] = None
-        save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
-    if out is not None:
-        write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+    flag, path = "--save-memory", save
+    try:
+        if save is not None:
+            meta_config = json.loads(config.to_json())
+            meta_config["memory"] = None
+            save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
+        flag, path = "--out", out
+        if out is not None:
+            write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+    except OSError as exc:
+        raise ReplearnError(
+            f"{flag} {path}: could not write it ({reason(exc)}); give a writable path (the "
+            "inputs are unchanged, so the same command can be run again)."
+        ) from None

@@ -20,6 +20,7 @@ The TOML form::
     [sweep]                     # how the runs are made (not what they are): optional
     batch = 64                  # most runs per lockstep task (1: no batching)
     fast_dynamics = false       # abaInParallel in a batch: equal to rounding (~1e-12)
+    max_runs = 100000           # the cap on grid points x draws (the default)
 
 An axis is a field of :class:`~replearn.runs.config.RunConfig` (``robot``, ``trials``,
 ``model_error``, ...), a gain as ``gains.NAME``, or the plant as ``flexible``,
@@ -29,6 +30,10 @@ Every run is made and checked before any runs, so a bad spec is one error. The `
 table says how the runs are made, not which: it is not part of the spec's fingerprint, so a
 sweep's folder can be finished with other settings (``--batch``, ``--fast-dynamics`` on the
 command line win over it).
+
+A spec is refused before any run is built when it makes more than :data:`MAX_RUNS` runs
+(the grid's product times the draws); ``max_runs`` in ``[sweep]`` or ``--max-runs`` raises
+the cap. The file is read within the config cap of :mod:`replearn.fileio` (64 MB).
 """
 
 from __future__ import annotations
@@ -38,7 +43,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +51,7 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path, did_you_mean, parse_toml, read_text
 from replearn.runs.config import RunConfig
 from replearn.scenarios import PLANT_KEYS
 
@@ -58,7 +63,9 @@ _NOT_AXES = {"gains", "plant"}
 #: the version of the spec's layout, kept in a sweep's manifest.
 SPEC_VERSION = 1
 #: the settings of the ``[sweep]`` table (how the runs are made).
-SWEEP_SETTINGS = ("batch", "fast_dynamics")
+SWEEP_SETTINGS = ("batch", "fast_dynamics", "max_runs")
+#: most runs a spec may make (grid points x draws) unless ``max_runs`` raises it.
+MAX_RUNS = 100_000
 
 
 def canonical_json(data: Any) -> str:
@@ -131,8 +138,9 @@ class SweepSpec:
         source: where the spec was read from (for messages), or ''.
         batch: the ``[sweep]`` table's most runs per lockstep task, or None (the default).
         fast_dynamics: the ``[sweep]`` table's choice of abaInParallel in a batch, or None.
-            Neither is part of :meth:`to_dict` (nor the fingerprint): they do not change
-            which runs a sweep holds.
+        max_runs: the cap on the number of runs this spec was checked against.
+            None of the last three is part of :meth:`to_dict` (nor the fingerprint): they do
+            not change which runs a sweep holds.
     """
 
     base: RunConfig
@@ -143,6 +151,7 @@ class SweepSpec:
     source: str = ""
     batch: int | None = None
     fast_dynamics: bool | None = None
+    max_runs: int = MAX_RUNS
 
     @property
     def axes(self) -> list[str]:
@@ -245,21 +254,33 @@ def _number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
+def spec_from_dict(
+    data: Mapping[str, Any], source: str = "", *, max_runs: int | None = None
+) -> SweepSpec:
     """A SweepSpec from the TOML's tables (``base``, ``grid``, ``random``, ``sweep``).
+
+    ``max_runs``: the cap on grid points x draws (None: the ``[sweep]`` table's
+    ``max_runs``, else :data:`MAX_RUNS`), checked before any run is built.
 
     Raises:
         ReplearnError: an unknown table or axis, an empty list, a bad range, a bad run, a
-            bad ``[sweep]`` setting.
+            bad ``[sweep]`` setting, more runs than the cap.
     """
     where = f"sweep{' ' + source if source else ''}"
-    unknown = sorted(set(data) - {"base", "grid", "random", "sweep"})
-    if unknown:
+    if not isinstance(data, Mapping):
         raise ReplearnError(
-            f"{where}: unknown table(s) {', '.join(unknown)}; a spec has [base], [grid], "
-            "[random] and [sweep]."
+            f"{where}: a spec is a table of tables ([base], [grid], ...); got "
+            f"{type(data).__name__}."
         )
-    batch, fast_dynamics = _settings(data.get("sweep", {}), where)
+    tables = ("base", "grid", "random", "sweep")
+    for name in data:
+        if name not in tables:
+            raise ReplearnError(
+                f"{where}: unknown table {str(name)!r:.60}.{did_you_mean(name, tables)} A spec "
+                "has [base], [grid], [random] and [sweep]."
+            )
+    batch, fast_dynamics, table_cap = _settings(data.get("sweep", {}), where)
+    cap = _cap(max_runs, where) if max_runs is not None else table_cap or MAX_RUNS
     base_data = data.get("base", {})
     if not isinstance(base_data, Mapping):
         raise ReplearnError(f"{where}: [base] must be a table of RunConfig fields.")
@@ -267,8 +288,6 @@ def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
         base = RunConfig.from_dict(base_data)
     except ReplearnError as exc:
         raise ReplearnError(f"{where}: [base]: {' '.join(str(exc).split())}") from None
-    except TypeError as exc:
-        raise ReplearnError(f"{where}: [base]: {exc}.") from None
 
     grid_data = data.get("grid", {})
     if not isinstance(grid_data, Mapping):
@@ -292,7 +311,7 @@ def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
         draws = random_data.pop("draws", None)
         seed = random_data.pop("seed", 0)
         if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
-            raise ReplearnError(f"{where}: [random] needs draws = N (N >= 1); got {draws!r}.")
+            raise ReplearnError(f"{where}: [random] needs draws = N (N >= 1); got {draws!r:.40}.")
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ReplearnError(f"{where}: [random] seed is a whole number >= 0; got {seed!r}.")
         if not random_data:
@@ -323,19 +342,34 @@ def spec_from_dict(data: Mapping[str, Any], source: str = "") -> SweepSpec:
         raise ReplearnError(
             f"{where}: nothing to vary; add a [grid] (field = [values]) or a [random] table."
         )
-    return SweepSpec(base, grid, random, draws, seed, source, batch, fast_dynamics)
-
-
-def _settings(table: Any, where: str) -> tuple[int | None, bool | None]:
-    """The ``[sweep]`` table's ``batch`` and ``fast_dynamics`` (None where not given)."""
-    if not isinstance(table, Mapping):
-        raise ReplearnError(f"{where}: [sweep] must be a table (batch, fast_dynamics).")
-    unknown = sorted(set(table) - set(SWEEP_SETTINGS))
-    if unknown:
+    total = math.prod(len(v) for v in grid.values()) * max(draws, 1)
+    if total > cap:
+        sizes = [*(str(len(v)) for v in grid.values()), *([f"{draws} draws"] if draws else [])]
         raise ReplearnError(
-            f"{where}: [sweep] has no setting {', '.join(unknown)}; it takes "
-            f"{' and '.join(SWEEP_SETTINGS)}."
+            f"{where}: {' x '.join(sizes)} make {total} runs, above the cap of {cap}; vary "
+            "fewer values, or raise the cap (max_runs in [sweep], or --max-runs)."
         )
+    return SweepSpec(base, grid, random, draws, seed, source, batch, fast_dynamics, cap)
+
+
+def _cap(value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ReplearnError(
+            f"{where}: max_runs is a whole number >= 1 (default {MAX_RUNS}); got {value!r:.40}."
+        )
+    return value
+
+
+def _settings(table: Any, where: str) -> tuple[int | None, bool | None, int | None]:
+    """The ``[sweep]`` table's ``batch``, ``fast_dynamics``, ``max_runs`` (None: not given)."""
+    if not isinstance(table, Mapping):
+        raise ReplearnError(f"{where}: [sweep] must be a table ({', '.join(SWEEP_SETTINGS)}).")
+    for name in table:
+        if name not in SWEEP_SETTINGS:
+            raise ReplearnError(
+                f"{where}: [sweep] has no setting {str(name)!r:.60}."
+                f"{did_you_mean(name, SWEEP_SETTINGS)} It takes {', '.join(SWEEP_SETTINGS)}."
+            )
     batch = table.get("batch")
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
         raise ReplearnError(
@@ -344,24 +378,25 @@ def _settings(table: Any, where: str) -> tuple[int | None, bool | None]:
     fast = table.get("fast_dynamics")
     if fast is not None and not isinstance(fast, bool):
         raise ReplearnError(f"{where}: [sweep] fast_dynamics is true or false; got {fast!r}.")
-    return batch, fast
+    cap = table.get("max_runs")
+    return batch, fast, None if cap is None else _cap(cap, f"{where}: [sweep]")
 
 
-def load_spec(spec: str | Path | Mapping[str, Any] | SweepSpec) -> SweepSpec:
+def load_spec(
+    spec: str | Path | Mapping[str, Any] | SweepSpec, *, max_runs: int | None = None
+) -> SweepSpec:
     """A SweepSpec from a TOML file, a mapping of its tables, or a SweepSpec.
 
+    ``max_runs`` raises (or lowers) the cap on the number of runs (:func:`spec_from_dict`).
+
     Raises:
-        ReplearnError: a missing or unreadable file, or a bad spec.
+        ReplearnError: a missing, too large, non-UTF-8 or invalid file, or a bad spec.
     """
     if isinstance(spec, SweepSpec):
         return spec
     if isinstance(spec, Mapping):
-        return spec_from_dict(spec)
-    path = Path(spec)
-    if not path.is_file():
-        raise ReplearnError(f"sweep: no spec file '{path}'; give a .toml file.")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ReplearnError(f"sweep: '{path}' is not valid TOML: {exc}.") from None
-    return spec_from_dict(data, str(path))
+        return spec_from_dict(spec, max_runs=max_runs)
+    path = as_path(spec, "sweep")
+    text = read_text(path, "sweep", "config", "give a .toml file")
+    data = parse_toml(text, f"sweep: '{path}'")
+    return spec_from_dict(data, str(path), max_runs=max_runs)

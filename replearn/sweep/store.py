@@ -31,6 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from replearn.errors import ReplearnError
+from replearn.fileio import parse_json, read_text
 from replearn.runs.config import RunConfig
 from replearn.sweep.spec import Run, SweepSpec, canonical_json, load_spec
 
@@ -176,14 +177,19 @@ class SweepStore:
         if spec is None:
             if not manifest.is_file():
                 raise ReplearnError(f"{self.path} holds no sweep (no {MANIFEST}).")
-            self.manifest = json.loads(manifest.read_text())
-            self.spec = load_spec(_spec_tables(self.manifest["spec"]))
+            self.manifest = _read_manifest(manifest)
+            cap = self.manifest.get("max_runs")
+            self.spec = load_spec(
+                _spec_tables(self.manifest["spec"]),
+                max_runs=cap if isinstance(cap, int) and not isinstance(cap, bool) else None,
+            )
         else:
             self.spec = spec
             self.manifest = {
                 "fingerprint": spec.fingerprint(),
                 "spec": spec.to_dict(),
                 "source": spec.source,
+                "max_runs": spec.max_runs,
             }
         self.runs = self.spec.runs()
         self.layout = Layout.of(self.runs)
@@ -207,7 +213,7 @@ class SweepStore:
                 ) from None
             self._lock_fd = fd
         if manifest.is_file():
-            held = json.loads(manifest.read_text())
+            held = _read_manifest(manifest)
             if held.get("fingerprint") != self.manifest["fingerprint"]:
                 self.close()
                 was = f" (made from {held['source']})" if held.get("source") else ""
@@ -245,10 +251,17 @@ class SweepStore:
         return sorted(self.path.glob("part-*.parquet"))
 
     def done_keys(self) -> set[str]:
-        """The keys of the runs with a row on disk."""
+        """The keys of the runs with a row on disk.
+
+        Raises:
+            ReplearnError: a part file that cannot be read (named, with the fix).
+        """
         keys: set[str] = set()
         for part in self.parts():
-            keys.update(pq.read_table(part, columns=["key"]).column("key").to_pylist())
+            try:
+                keys.update(pq.read_table(part, columns=["key"]).column("key").to_pylist())
+            except (pa.ArrowException, OSError) as exc:
+                raise _bad_part(part, exc) from None
         return keys
 
     def write(self, rows: list[dict[str, Any]]) -> Path:
@@ -278,11 +291,41 @@ class SweepStore:
         parts = self.parts()
         if not parts:
             return self.layout.schema.empty_table()
-        table = pa.concat_tables(pq.read_table(p, schema=self.layout.schema) for p in parts)
+        tables = []
+        for part in parts:
+            try:
+                tables.append(pq.read_table(part, schema=self.layout.schema))
+            except (pa.ArrowException, OSError) as exc:
+                raise _bad_part(part, exc) from None
+        table = pa.concat_tables(tables)
         keys = table.column("key").to_pylist()
         if len(set(keys)) != len(keys):
             raise ReplearnError(f"{self.path}: a run has two rows; the folder was changed.")
         return table.sort_by("run")
+
+
+def _read_manifest(path: Path) -> dict[str, Any]:
+    """A folder's ``_sweep.json``: a table with the spec and its fingerprint."""
+    where = f"sweep manifest {path}"
+    data = parse_json(read_text(path, "sweep manifest", "config"), where)
+    if (
+        not isinstance(data, dict)
+        or not isinstance(data.get("spec"), dict)
+        or not isinstance(data["spec"].get("base"), dict)
+        or not isinstance(data["spec"].get("grid"), dict)
+    ):
+        raise ReplearnError(
+            f"{where} is not a sweep's manifest (a table with its spec); the folder was "
+            "changed: give a new --out."
+        )
+    return data
+
+
+def _bad_part(part: Path, exc: Exception) -> ReplearnError:
+    return ReplearnError(
+        f"{part}: cannot be read as Parquet ({type(exc).__name__}: {exc}); move it out of the "
+        "folder and start the sweep again (its runs are run again)."
+    )
 
 
 def _spec_tables(stored: Mapping[str, Any]) -> dict[str, Any]:
