@@ -27,10 +27,16 @@ def run_learn(args: argparse.Namespace) -> int:
     """``replearn learn``: replay the log through the law, learn, write what comes next."""
     from replearn.runs.config import load_config
     from replearn.runs.offline import prepared_law, read_trial, write_next
+    from replearn.runs.outputs import check_output, refuse_clashes
 
     config = load_config(args.config)
     if args.memory is not None:
         config = config.with_changes(memory=args.memory)
+    outputs = {"--out": args.out, "--save-memory": args.save_memory}
+    inputs = {"--config": args.config, "--trial": args.trial, **config.input_files()}
+    refuse_clashes(outputs, inputs)
+    check_output(args.out, "--out", (".csv",))
+    check_output(args.save_memory, "--save-memory", (".npz",))
     law, robot, reference, done = prepared_law(config)
     index = done + 1
     if args.trial is not None:

@@ -12,7 +12,13 @@ from typing import Any
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
 from replearn.errors import ReplearnError, ReplearnWarning, Terminated
-from replearn.runs.outputs import check_output, write_atomically
+from replearn.runs.outputs import (
+    OutputError,
+    check_output,
+    reason,
+    refuse_clashes,
+    write_atomically,
+)
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -53,31 +59,57 @@ def _saturation_note(history: Any) -> str | None:
     )
 
 
-def _finish(history: Any, args: argparse.Namespace, json_path: Path | None) -> None:
+def _finish(history: Any, args: argparse.Namespace, json_path: Path | None) -> list[str]:
+    """Print the header and the table, write --json; returns what could not be written."""
     print(_header(history))
     print(history.table())
     note = _saturation_note(history)
     if note:
         warnings.warn(note, ReplearnWarning, stacklevel=1)
     if json_path is not None:
-        write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+        try:
+            write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+        except OSError as exc:
+            return [f"--json {json_path} ({reason(exc)})"]
+    return []
+
+
+def _outputs(args: argparse.Namespace) -> dict[str, str | None]:
+    return {
+        "--json": args.json,
+        "--plot": args.plot,
+        "--html": args.html,
+        "--save-memory": args.save_memory,
+        "--export-feedforward": args.export_feedforward,
+    }
 
 
 def run_command(args: argparse.Namespace) -> int:
-    """``replearn run``: trial after trial, the table, and the files asked for."""
+    """``replearn run``: trial after trial, the table, and the files asked for.
+
+    Every output is checked before the first trial: not an input of the run (the config,
+    the motion, the memory, a URDF; the same file by name, link or inode), not another
+    output, and writable. One that still cannot be written at the end is said in one line
+    after the table (exit 2); the trials are kept.
+    """
     from replearn.runs.api import execute
 
     config = config_from_args(args)
+    refuse_clashes(_outputs(args), {"--config": args.config, **config.input_files()})
     json_path = check_output(args.json, "--json")
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
 
     def save(history: Any) -> None:
         if json_path is not None:
-            write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+            try:
+                write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
+            except OSError:  # the run goes on; written again at the end, and said then
+                pass
 
     save_memory = check_output(args.save_memory, "--save-memory", (".npz",))
     export = check_output(args.export_feedforward, "--export-feedforward", (".csv",))
+    failed: list[str] = []
     try:
         with ProgressBar(config.robot, args.quiet) as progress:  # closed before what follows
             history = execute(
@@ -93,21 +125,37 @@ def run_command(args: argparse.Namespace) -> int:
         code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
         if history is not None:
             history.config = history.config or config
-            _finish(history, args, json_path)
+            lost = _finish(history, args, json_path)
             kept = f"; {len(history)} finished trial(s) kept"
-            kept += f" in {json_path}" if json_path else ""
+            kept += f" in {json_path}" if json_path and not lost else ""
+            kept += f" (could not write {lost[0]})" if lost else ""
         else:
             kept = ""
         print(f"replearn: {what}{kept}.", file=sys.stderr)
         return code
+    except OutputError as exc:  # the trials ran; an output at the end could not be written
+        history, failed = exc.history, list(exc.failed)
     except ReplearnError as exc:
         history = getattr(exc, "history", None)
         if history is not None and len(history):
             history.config = history.config or config
-            _finish(history, args, json_path)
+            lost = _finish(history, args, json_path)
+            if lost:
+                raise ReplearnError(f"{exc} (and could not write {lost[0]})") from None
         raise
-    _finish(history, args, json_path)
-    show_outputs(history, args)
+    failed = _finish(history, args, json_path) + failed
+    try:
+        show_outputs(history, args)
+    except OSError as exc:
+        failed.append(f"--plot/--html ({reason(exc)})")
+    if failed:
+        kept = f" (the {len(history)} trial(s) are in the table above"
+        kept += f" and in {json_path})" if json_path and not failed[0].startswith("--json") else ")"
+        print(
+            f"replearn: error: could not write {'; '.join(failed)}{kept}; give a writable path.",
+            file=sys.stderr,
+        )
+        return 2
     return 0
 
 

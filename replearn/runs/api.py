@@ -13,6 +13,7 @@ from replearn.controllers.memory import feedforward_table, load_into, write_tabl
 from replearn.controllers.memory import save_memory as save_memory_file
 from replearn.controllers.registry import controller_class, make_controller
 from replearn.errors import ReplearnError
+from replearn.fileio import did_you_mean
 from replearn.model.loading import load_robot
 from replearn.model.robot import Robot
 from replearn.motion.limits import check_motion
@@ -21,6 +22,7 @@ from replearn.motion.trajectory import Trajectory
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History
 from replearn.runs.loop import OnTrial, Progress, learn
+from replearn.runs.outputs import OutputError, reason, refuse_clashes
 from replearn.runs.realistic import true_plant
 from replearn.runs.simulate import MeasurementNoise, TrialSettings
 from replearn.scenarios import PLANT_KEYS
@@ -45,12 +47,13 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
     known = {f.name for f in dataclasses.fields(RunConfig)} | set(PLANT_KEYS)
     known |= {"save_memory", "export_feedforward"}
     fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
-    unknown = sorted(set(fields) - known)
-    if unknown:
-        raise ReplearnError(
-            f"replearn.run has no argument {', '.join(unknown)}; it takes "
-            f"{', '.join(sorted(known))}, progress and on_trial."
-        )
+    for name in fields:
+        if name not in known:
+            raise ReplearnError(
+                f"replearn.run has no argument {name}.{did_you_mean(name, known)} It takes "
+                f"{', '.join(sorted(known))}, progress and on_trial."
+            )
+    fields = {name: _python_value(value) for name, value in fields.items()}
     for name, value in fields.items():
         _refuse_text_for_numbers(name, value)
     if isinstance(robot, RunConfig):
@@ -73,6 +76,25 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
     if isinstance(fields.get("lock"), list):
         fields["lock"] = tuple(fields["lock"])
     return RunConfig().with_changes(**fields)
+
+
+def _python_value(value: Any) -> Any:
+    """NumPy's numbers as Python's (``np.int64(2)`` is 2), in lists, tuples and dicts too.
+
+    A float of fewer than 64 bits is read as its shortest decimal: ``np.float32(0.001)`` is
+    0.001, the number that was meant, not 0.0010000000474974513.
+    """
+    if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+        return float(str(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return [_python_value(x) for x in value] if value.ndim else _python_value(value[()])
+    if isinstance(value, list | tuple):
+        return type(value)(_python_value(x) for x in value)
+    if isinstance(value, dict):
+        return {k: _python_value(v) for k, v in value.items()}
+    return value
 
 
 def _refuse_text_for_numbers(name: str, value: Any) -> None:
@@ -107,6 +129,12 @@ def run(
     Returns:
         The History, with the config that made it (``history.config``).
     """
+    if "robot" in fields:
+        if robot is not None:
+            raise ReplearnError(
+                "replearn.run: the robot is given twice (first and as robot=); give it once."
+            )
+        robot = fields.pop("robot")
     robot_object = robot if isinstance(robot, Robot) else None
     model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
     traj = fields.get("trajectory")
@@ -251,9 +279,18 @@ def execute(
     its update from that trial) to this NPZ; ``export_feedforward``: the next trial's
     feedforward as CSV.
     """
+    refuse_clashes(
+        {"save_memory": save_memory, "export_feedforward": export_feedforward},
+        config.input_files(),
+    )
     built = build(config, robot=robot, model=model, trajectory=trajectory)
     plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
     reference = built.reference
+    if save_memory is not None and not type(law).memory_fields:
+        raise ReplearnError(
+            f"controller '{law.name}' keeps no memory between trials, so there is nothing to "
+            "save; drop --save-memory (save_memory) or choose a learning law."
+        )
     if on_check is not None:
         _check_before(built, on_check)
     prepare = None
@@ -298,14 +335,51 @@ def execute(
     if save_memory is not None or export_feedforward is not None:
         if history.status == "complete":
             law.learn(history.trials[-1])  # what the next trial would start from
-        if save_memory is not None:
-            save_memory_file(
-                save_memory, law, true_robot, reference.trajectory, config.to_json(), len(history)
+        failed = _write_outputs(history, law, true_robot, reference, config, save_memory,
+                                export_feedforward)  # fmt: skip
+        if failed:
+            error = OutputError(
+                f"the {len(history)} trial(s) ran, but could not write {' or '.join(failed)}; "
+                "run again with a writable path (the trials are in exc.history)."
             )
+            error.history, error.failed = history, failed
+            raise error
+    return history
+
+
+def _write_outputs(
+    history: History,
+    law: Controller,
+    robot: Robot,
+    reference: Reference,
+    config: RunConfig,
+    save_memory: str | Path | None,
+    export_feedforward: str | Path | None,
+) -> list[str]:
+    """Write the memory and the next feedforward; returns those that failed, with why.
+
+    Raises:
+        ReplearnError: a refusal of the writer (a table with NaN), with ``history`` attached.
+    """
+    failed = []
+    try:
+        if save_memory is not None:
+            try:
+                save_memory_file(
+                    save_memory, law, robot, reference.trajectory, config.to_json(), len(history)
+                )
+            except OSError as exc:
+                failed.append(f"the memory to {save_memory} ({reason(exc)})")
         if export_feedforward is not None:
             table = feedforward_table(law, reference, len(history) + 1)
-            write_table(export_feedforward, reference.trajectory.t, table, true_robot.joint_names)
-    return history
+            try:
+                write_table(export_feedforward, reference.trajectory.t, table, robot.joint_names)
+            except OSError as exc:
+                failed.append(f"the feedforward table to {export_feedforward} ({reason(exc)})")
+    except ReplearnError as exc:
+        exc.history = history  # type: ignore[attr-defined]
+        raise
+    return failed
 
 
 def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
@@ -345,7 +419,7 @@ def user_motion(
     if config.motion is not None:
         from replearn.motion.files import read_motion
 
-        motion, how = read_motion(config.motion, robot, config.dt)
+        motion, how = read_motion(config.motion, robot, config.dt, max_samples=config.max_samples)
         return motion, how.line()
     if trajectory is None:
         if config.trajectory.startswith(PYTHON_MOTION):

@@ -1,12 +1,40 @@
-"""Output files: paths made ready before a run, and files written whole or not at all."""
+"""Output files: paths made ready before a run, never an input, and written whole or not at all."""
 
 from __future__ import annotations
 
 import os
-import tempfile
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from replearn.errors import ReplearnError
+from replearn.fileio import write_atomically
+
+__all__ = [
+    "OutputError",
+    "check_output",
+    "reason",
+    "refuse_clashes",
+    "same_file",
+    "write_atomically",
+]
+
+
+class OutputError(ReplearnError):
+    """An output that could not be written after the trials ran.
+
+    ``history`` holds the finished run (the command line prints its table, then one line),
+    ``failed`` what could not be written, each with why (``the memory to m.npz (Permission
+    denied)``).
+    """
+
+    history: Any = None
+    failed: list[str] = []  # noqa: RUF012 - replaced, never changed in place
+
+
+def reason(exc: OSError) -> str:
+    """An OSError in a few words (``Permission denied``)."""
+    return exc.strerror or str(exc) or type(exc).__name__
 
 
 def check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) -> Path | None:
@@ -28,19 +56,55 @@ def check_output(path: str | None, flag: str, suffixes: tuple[str, ...] = ()) ->
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ReplearnError(f"{flag} {path}: cannot make its folder ({exc.strerror}).") from None
+        raise ReplearnError(f"{flag} {path}: cannot make its folder ({reason(exc)}).") from None
     if not os.access(p.parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
         raise ReplearnError(f"{flag} {path}: not writable; choose another path.")
     return p
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half a file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether two paths name one file (resolved names, or the same device and inode).
+
+    The same name resolved covers ``..`` and symbolic links of the file or of its folders;
+    ``os.path.samefile`` (device and inode) covers hard links.
+    """
+    pa, pb = Path(a), Path(b)
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        if pa.exists() and pb.exists() and os.path.samefile(pa, pb):
+            return True
+    except OSError:
+        pass
+    try:
+        return pa.resolve() == pb.resolve()
+    except (OSError, RuntimeError):  # a loop of links
+        return os.path.abspath(pa) == os.path.abspath(pb)
+
+
+def refuse_clashes(
+    outputs: Mapping[str, str | Path | None], inputs: Mapping[str, str | Path | None]
+) -> None:
+    """Refuse, before anything runs or is written, an output that is an input or another output.
+
+    ``outputs`` and ``inputs`` map a flag (``--json``, ``--motion``) to its path (None: not
+    given). Compared by :func:`same_file`.
+
+    Raises:
+        ReplearnError: in one line, which output is which input (or which two outputs are
+            one file), and the fix.
+    """
+    outs = [(flag, p) for flag, p in outputs.items() if p is not None]
+    ins = [(flag, p) for flag, p in inputs.items() if p is not None]
+    for i, (flag, path) in enumerate(outs):
+        for in_flag, in_path in ins:
+            if same_file(path, in_path):
+                also = "" if str(path) == str(in_path) else f" ({in_path})"
+                raise ReplearnError(
+                    f"{flag} {path} is the input file of {in_flag}{also}: writing it would "
+                    "destroy it; write the output to another file."
+                )
+        for other_flag, other in outs[:i]:
+            if same_file(path, other):
+                raise ReplearnError(
+                    f"{flag} {path} and {other_flag} {other} are one file: one output would "
+                    "overwrite the other; give each its own file."
+                )
