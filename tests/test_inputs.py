@@ -110,14 +110,21 @@ def test_the_python_api_refuses_an_output_that_is_its_motion(files):
     assert Path("m.csv").read_bytes() == before
 
 
-def test_a_urdf_given_as_a_path_is_an_input(files, capsys):
+def test_a_urdf_a_spec_and_its_motion_are_inputs(files, capsys):
     from replearn.model.loading import load_robot
 
     urdf = Path(load_robot("two_link_ch4").source).read_text()
     Path("arm.urdf").write_text(urdf)
     assert main(["run", "arm.urdf", *QUICK, "--json", "arm.urdf"]) == 2
     assert "--json arm.urdf is the input file of the robot" in one_line_error(capsys)
-    assert Path("arm.urdf").read_text() == urdf
+    assert main(["reproduce", "ch4", "--robot", "arm.urdf", "--html", "arm.urdf"]) == 2
+    assert "--html arm.urdf is the input file of --robot" in one_line_error(capsys)
+    spec = Path("s.toml")
+    spec.write_text('[base]\nmotion = "m.csv"\n[grid]\nseed = [1]\n')
+    pytest.importorskip("dask.distributed")
+    assert main(["sweep", "s.toml", "--out", "m.csv"]) == 2
+    assert "--out m.csv is the input file of --motion" in one_line_error(capsys)
+    assert Path("arm.urdf").read_text() == urdf and spec.exists()
 
 
 # -- 2. readers behind one wall ----------------------------------------------------------------

@@ -113,7 +113,7 @@ def read_motion(
         raw = np.atleast_2d(_real(data["q"], where, "q"))
         q = _by_joint(raw, names, robot, where)
         if "t" not in data:
-            return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples)
+            return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples, where)
         if ("v" in data) != ("a" in data):
             have, lack = ("v", "a") if "v" in data else ("a", "v")
             raise ReplearnError(
@@ -153,7 +153,7 @@ def read_motion(
                 f"{where}: velocity_scale is the fraction of the URDF's velocity limit in "
                 f"(0, 1] (default {VELOCITY_SCALE}); got {scale!r:.40}."
             )
-        return _waypoints(robot, q, dt, name, float(scale), max_samples)
+        return _waypoints(robot, q, dt, name, float(scale), max_samples, where)
     header, rows, _ = read_csv(p, "--motion", "joint position")
     if "t" in header:
         ti = header.index("t")
@@ -161,7 +161,7 @@ def read_motion(
         q = _by_joint(np.delete(rows, ti, axis=1), names, robot, where)
         return _samples(rows[:, ti], q, None, None, dt, name, smoothing, where, max_samples)
     q = _by_joint(rows, header, robot, where)
-    return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples)
+    return _waypoints(robot, q, dt, name, VELOCITY_SCALE, max_samples, where)
 
 
 def _real(value: np.ndarray, where: str, key: str) -> np.ndarray:
@@ -244,9 +244,24 @@ def _by_joint(values: np.ndarray, names: list[str], robot: Robot, where: str) ->
 
 
 def _waypoints(
-    robot: Robot, q: np.ndarray, dt: float, name: str, scale: float, max_samples: int
+    robot: Robot,
+    q: np.ndarray,
+    dt: float,
+    name: str,
+    scale: float,
+    max_samples: int,
+    where: str,
 ) -> tuple[Trajectory, MotionNotes]:
-    traj = time_waypoints(robot, q, dt, velocity_scale=scale, name=name, max_samples=max_samples)
+    try:
+        traj = time_waypoints(
+            robot, q, dt, velocity_scale=scale, name=name, max_samples=max_samples
+        )
+    except ReplearnError as exc:  # said of the file: "--motion way.toml: ..."
+        prefix = f"waypoints '{name}': "
+        text = str(exc)
+        if not text.startswith(prefix):
+            raise
+        raise ReplearnError(f"{where}: {text[len(prefix) :]}") from None
     return traj, MotionNotes("waypoints", "timed by ruckig")
 
 
