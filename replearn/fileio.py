@@ -302,8 +302,8 @@ def read_npz(path: Any, flag: str, missing: str = "") -> dict[str, np.ndarray]:
         raise ReplearnError(f"{where}: the file is empty (0 bytes); write it again.")
     if head.startswith(b"\x93NUMPY"):
         raise ReplearnError(
-            f"{where}: a single .npy array named .npz; save the arrays by name with "
-            "np.savez(path, t=..., q=...)."
+            f"{where}: a single .npy array named .npz; an NPZ holds arrays by name: save "
+            "them with np.savez(path, name=array, ...)."
         )
     if not head.startswith(b"PK"):
         raise ReplearnError(

@@ -30,6 +30,7 @@ settings.register_profile(
     max_examples=60,
     deadline=2000,  # ms per example: a waypoint motion is timed by ruckig
     derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )
 settings.register_profile("long", parent=settings.get_profile("fast"), max_examples=600)
