@@ -83,17 +83,18 @@ def test_outputs_are_written_whole_with_the_umask_mode(tmp_path):
     """JSON, memories and tables get 0644 under umask 022 (mkstemp's 0600 is not kept)."""
     import os
 
-    from replearn.files import write_atomically
+    from replearn.controllers.memory import write_table
+    from replearn.fileio import write_atomically
 
+    text, raw, table = tmp_path / "a.json", tmp_path / "b.bin", tmp_path / "c.csv"
     old = os.umask(0o022)
     try:
-        text = write_atomically(tmp_path / "a.json", "{}")
-        raw = write_atomically(tmp_path / "b.bin", b"\x00")
-        made = write_atomically(tmp_path / "c.npz", lambda tmp: np.savez(open(tmp, "wb"), x=1))
+        write_atomically(text, "{}")
+        write_atomically(raw, b"\x00")
+        write_table(table, np.arange(3.0), np.ones((2, 1)), ["j"])
     finally:
         os.umask(old)
-    for p in (text, raw, made):
+    for p in (text, raw, table):
         assert p.stat().st_mode & 0o777 == 0o644, p
     assert text.read_text() == "{}" and raw.read_bytes() == b"\x00"
-    assert np.load(made)["x"] == 1
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.json", "b.bin", "c.npz"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.json", "b.bin", "c.csv"]

@@ -14,13 +14,13 @@ Read through the ``rosbags`` library (no ROS install): ``pip install 'replearn[r
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.fileio import did_you_mean, read_csv
 
 #: the topic of the joint states in a ROS 2 bag unless one is named.
 DEFAULT_TOPIC = "/joint_states"
@@ -109,19 +109,19 @@ def read_log(
 
 
 def _read_csv(p: Path, names: list[str], need: tuple[str, ...], flag: str) -> JointLog:
-    with p.open(newline="") as f:
-        rows = list(csv.reader(line for line in f if line.strip() and not line.startswith("#")))
-    if len(rows) < 2:
+    header, data, _ = read_csv(p, flag, "logged value")  # size, encoding, finite numbers
+    if len(data) < 1:
         raise ReplearnError(f"{flag} {p}: needs a header and one row per sample.")
-    header = [h.strip() for h in rows[0]]
-    try:
-        data = np.array([[float(x) for x in r] for r in rows[1:]])
-    except ValueError:
-        raise ReplearnError(f"{flag} {p}: not all values are numbers.") from None
-    if data.ndim != 2 or data.shape[1] != len(header):
-        raise ReplearnError(f"{flag} {p}: every row needs a value per column of the header.")
     prefixes = ("q",) + tuple(k for k in ("dq", "u") if k in need)
     wanted = ["t"] + [f"{k}_{n}" for k in prefixes for n in names]
+    known = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
+    for h in header:
+        if h not in known and not (h.startswith("force_") and h[len("force_") :].isdigit()):
+            raise ReplearnError(
+                f"{flag} {p}: the column '{h}' is not part of a log.{did_you_mean(h, known)} A "
+                "log has t and, per joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied "
+                "command, N m), and force_0, ... where a force is measured."
+            )
     missing = [c for c in wanted if c not in header]
     if missing:
         raise ReplearnError(

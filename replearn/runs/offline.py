@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
+from replearn.fileio import as_path
 from replearn.runs.logs import DEFAULT_TOPIC, read_log
 from replearn.runs.simulate import clipped_steps
 
@@ -68,13 +69,14 @@ def read_trial(
     from replearn.core.trial import Trial
     from replearn.plants.base import Measurement
 
-    p = Path(path)
+    p = as_path(path, "--trial")
+    where = f"--trial {p}"
     log = read_log(p, robot.joint_names, need=("dq", "u"), topic=topic, flag="--trial")
     tr = reference.trajectory
     t = log.t
     if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
         raise ReplearnError(
-            f"--trial {p}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
+            f"{where}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
             f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
         )
     assert log.dq is not None and log.u is not None  # read_log's need
@@ -131,13 +133,26 @@ def write_next(
     out: str | None,
     save: str | None,
 ) -> None:
-    """The feedforward of trial ``index`` to ``out``, the memory to ``save``."""
+    """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
+
+    Raises:
+        ReplearnError: an output that cannot be written (which, and why), in one line.
+    """
     from replearn.controllers.memory import feedforward_table, save_memory, write_table
+    from replearn.runs.outputs import reason
 
     tr = reference.trajectory
-    if save is not None:
-        meta_config = json.loads(config.to_json())
-        meta_config["memory"] = None
-        save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
-    if out is not None:
-        write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+    flag, path = "--save-memory", save
+    try:
+        if save is not None:
+            meta_config = json.loads(config.to_json())
+            meta_config["memory"] = None
+            save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
+        flag, path = "--out", out
+        if out is not None:
+            write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+    except OSError as exc:
+        raise ReplearnError(
+            f"{flag} {path}: could not write it ({reason(exc)}); give a writable path (the "
+            "inputs are unchanged, so the same command can be run again)."
+        ) from None
