@@ -96,6 +96,16 @@ class Controller(ABC):
     def learn(self, trial: Trial) -> None:
         """Update the memory from a finished trial (between trials)."""
 
+    def back_off(self, factor: float) -> bool:
+        """Multiply the law's learning gain by ``factor`` (in (0, 1)) from now on.
+
+        The trial loop's supervisor (:mod:`replearn.runs.supervisor`) calls it after a trial
+        got worse, once it has put back the best trial's memory (:meth:`load_memory`); which
+        gain that is, is the law's to say (its docstring). Returns False where the law has no
+        learning gain to lower (the default): the supervisor then stops its learning.
+        """
+        return False
+
     def learning_map(self, task: Task) -> tuple[Operator, Operator]:
         """(T, T^T): the law's update of its feedforward on the nominal trial model.
 

@@ -79,6 +79,7 @@ class FeedforwardILC(Controller):
         self._q, self._v = tr.q, tr.v
         self.u_first = self.u.copy()
         self.qfilter = make_qfilter(o.qfilter, tr.dt, o.bandwidth)
+        self.rate = 1.0  # the share of the law's correction applied (back_off lowers it)
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """The optional PD (feedback) and the learned u_k(i) (feedforward)."""
@@ -101,11 +102,21 @@ class FeedforwardILC(Controller):
         learned command is filtered: u_{k+1} = u_k + Q(trial.u - u_k + correction) -
         gamma (u_k - u_0); with both off that is the update above.
         """
+        correction = self.rate * self.correction(trial)
         if self.qfilter is None and not self.options.forgetting:
-            self.u = trial.u + self.correction(trial)
+            self.u = trial.u + correction
             return
-        step = apply_filter(self.qfilter, trial.u - self.u + self.correction(trial))
+        step = apply_filter(self.qfilter, trial.u - self.u + correction)
         self.u = self.u + step + forget(self.u, self.u_first, self.options.forgetting)
+
+    def back_off(self, factor: float) -> bool:
+        """The law's correction times ``factor``: its learning operator scaled.
+
+        Arimoto's Gamma and Phi (2.3), the discrete-time law's L (2.24), Newton's gain (2.30):
+        each correction is linear in it. The command the robot got is still taken over whole.
+        """
+        self.rate *= factor
+        return True
 
     @abstractmethod
     def correction(self, trial: Trial) -> np.ndarray:

@@ -64,6 +64,11 @@ class Gradient(ModelILC):
         b = self.options.beta
         self.beta = 1.0 / self.sigma**2 if b is None else b
 
+    def back_off(self, factor: float) -> bool:
+        """The step beta times ``factor``."""
+        self.beta = self.beta * factor
+        return True
+
     def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
         """-beta W^-1 G^T Q e."""
         return -self.beta * G.adjoint(self.Q * e) / self.W

@@ -126,6 +126,7 @@ class HighGain(Controller):
         )
         self._tr = tr
         self._dt = tr.dt
+        self.rate = 1.0  # the share of (2.10)'s step applied (back_off lowers it)
 
     def start_trial(self, index: int) -> None:
         """Forget the last velocity error (the acceleration at t_0 is taken as 0)."""
@@ -144,4 +145,10 @@ class HighGain(Controller):
         """(2.10): m_{i+1} = m_i - (K e'' + L e' + P e) of trial i, e'' by forward difference."""
         e, ev = trial.measured_error, trial.measured_velocity_error
         ea = (ev[1:] - ev[:-1]) / trial.desired.dt
-        self.m = self.m - (np.einsum("ijk,ik->ij", self.K, ea) + self.L * ev[:-1] + self.P * e[:-1])
+        step = np.einsum("ijk,ik->ij", self.K, ea) + self.L * ev[:-1] + self.P * e[:-1]
+        self.m = self.m - (step if self.rate == 1.0 else self.rate * step)
+
+    def back_off(self, factor: float) -> bool:
+        """The step of (2.10) times ``factor``; the feedback K, L, P within the trial is kept."""
+        self.rate *= factor
+        return True

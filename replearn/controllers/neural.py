@@ -121,6 +121,7 @@ class NeuralLearning(Controller):
         self.desired_inputs = network_inputs(tr.q[:-1], tr.v[:-1], tr.a[:-1])
         self.feedforward: np.ndarray | None = None
         self._q, self._v = tr.q, tr.v
+        self.rate = 1.0  # the share of each retraining's change of the weights kept
 
     def start_trial(self, index: int) -> None:
         """Evaluate the network along the desired motion once: the trial's feedforward."""
@@ -149,9 +150,20 @@ class NeuralLearning(Controller):
         }
         if o.method == "modified" and not first:
             settings["alpha"] = o.alpha
+        before = None if first or self.rate == 1.0 else self.network.copy()
         self.last_report = train(self.network, X, Y, **settings)
+        if before is not None:  # a warm start keeps the scaling: the weights can be mixed
+            self.network.weights = [
+                w0 + self.rate * (w - w0)
+                for w0, w in zip(before.weights, self.network.weights, strict=True)
+            ]
         self.trained = True
         self.trainings += 1
+
+    def back_off(self, factor: float) -> bool:
+        """Keep ``factor`` times as much of each later retraining's change of the weights."""
+        self.rate *= factor
+        return True
 
     def training_data(self, trial: Trial) -> tuple[np.ndarray, np.ndarray]:
         """Inputs (measured q, q', desired q'') and targets (u) of a trial, filtered, strided.

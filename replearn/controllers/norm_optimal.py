@@ -126,6 +126,7 @@ class ModelILC(Controller):
     """
 
     plants = (RigidPlant, FlexiblePlant)
+    memory = ("u",)  # the learned feedforward
     options: ModelILCOptions
 
     def reset(self, task: Task) -> None:
@@ -330,6 +331,12 @@ class NormOptimal(ModelILC):
         scale = self.sigma**2 / self.kp**2
         self.S, self.R = o.s * scale, o.r * scale
         self.W = self.S + self.R
+
+    def back_off(self, factor: float) -> bool:
+        """The weight S of the change of u divided by ``factor``: smaller, surer steps."""
+        self.S = self.S / factor
+        self.W = self.S + self.R
+        return True
 
     def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
         """The minimiser du of J (Riccati, CG, or the QP with limits)."""

@@ -92,6 +92,11 @@ class PDFeedforward(Controller):
         step = apply_filter(self.qfilter, self.beta * trial.u_feedback)
         self.H = self.H + step + forget(self.H, self.H_first, self.options.forgetting)
 
+    def back_off(self, factor: float) -> bool:
+        """The learning factor beta of (2.20) times ``factor``."""
+        self.beta = self.beta * factor
+        return True
+
     def learning_map(self, task: Task) -> tuple[Operator, Operator]:
         """T = (1 - gamma) I + Q beta F of (2.20), F the PD's change per feedforward change."""
         self.reset(task)

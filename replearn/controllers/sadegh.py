@@ -236,6 +236,16 @@ class Sadegh(Controller):
         """The w_hat of this trial becomes w_hat(t - T) of the next."""
         self.w_last = self.w_hat.copy()
 
+    def back_off(self, factor: float) -> bool:
+        """K_L of the update (2.38) times ``factor``; K_d takes the rest of it.
+
+        The gain on r within the trial, K_d + K_L, is unchanged; w_hat learns ``factor`` times
+        as much per trial.
+        """
+        self.kd = self.kd + (1.0 - factor) * self.kl
+        self.kl = factor * self.kl
+        return True
+
     def record(self) -> dict[str, Any]:
         """How many samples of the trial the projection (2.39) changed."""
         return {"summary": {"projected_samples": self._projected}}

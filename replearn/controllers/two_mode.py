@@ -256,6 +256,18 @@ class TwoMode(Controller):
         step = apply_filter(self.qfilter, self._current - self._used)
         self.memory = self._used + step + forget(self._used, self._first, self.options.forgetting)
 
+    def back_off(self, factor: float) -> bool:
+        """K_L of the update (4.27) times ``factor``; kp takes the rest of it.
+
+        The feedback on r within the trial, kp + K_L, is unchanged (the trial's own loop keeps
+        its damping); the memory learns ``factor`` times as much per trial.
+        """
+        if not self.learns_across_trials:
+            return False
+        self.kp = self.kp + (1.0 - factor) * self.kl
+        self.kl = factor * self.kl
+        return True
+
     def record(self) -> dict[str, Any]:
         """S_hat_k over the trial (N m), and the RMS of the learning step K_L r_k."""
         step = self._current - self._used

@@ -111,6 +111,39 @@ class OverPlant(Controller):
     def learn_outer(self, trial: Trial) -> None:
         """What the adapter itself keeps from a trial (a force memory, say)."""
 
+    # -- memory and gains: the inner law's, then the adapter's own -------------------------
+    def memory_state(self) -> dict[str, np.ndarray]:
+        """The inner law's memory (``inner/NAME``) and the adapter's own (its ``memory``).
+
+        Raises:
+            ReplearnError: neither keeps a memory.
+        """
+        out: dict[str, np.ndarray] = {}
+        if type(self.inner).memory:
+            out.update({f"inner/{k}": v for k, v in self.inner.memory_state().items()})
+        if type(self).memory or not out:
+            out.update(super().memory_state())
+        return out
+
+    def load_memory(self, state: dict[str, np.ndarray]) -> None:
+        """Put back what :meth:`memory_state` gave, into the inner law and the adapter."""
+        if type(self.inner).memory:
+            prefix = "inner/"
+            self.inner.load_memory(
+                {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
+            )
+        if type(self).memory:
+            super().load_memory(state)
+
+    def back_off(self, factor: float) -> bool:
+        """The inner law's learning gain and the adapter's own (:meth:`back_off_outer`)."""
+        inner = self.inner.back_off(factor)
+        return self.back_off_outer(factor) or inner
+
+    def back_off_outer(self, factor: float) -> bool:
+        """The adapter's own learning gain times ``factor``; False where it has none."""
+        return False
+
     def record(self) -> dict[str, Any]:
         """The inner law's record, with the adapter's figures added to its summary."""
         out = dict(self.inner.record())

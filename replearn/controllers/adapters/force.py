@@ -58,6 +58,12 @@ class _ForceAdapter(OverPlant):
 
     Options = ForceLoopOptions
     options: ForceLoopOptions
+    memory = ("memory_force",)
+
+    def reset(self, task: Task) -> None:
+        """As OverPlant's; the whole beta_f again."""
+        self.force_rate = 1.0  # the share of beta_f applied (back_off_outer lowers it)
+        super().reset(task)
 
     def desired_force(self, task: Task, m: int) -> np.ndarray:
         """(steps + 1, m) desired force, N (zero when the task gives none)."""
@@ -92,7 +98,14 @@ class _ForceAdapter(OverPlant):
 
     def learn_outer(self, trial: Trial) -> None:
         """m_{k+1}(t) = m_k(t) + beta_f (force feedback of trial k)(t)."""
-        self.memory_force = self.memory_force + self.options.force_learning * self.correction
+        self.memory_force = self.memory_force + (
+            self.options.force_learning * self.force_rate * self.correction
+        )
+
+    def back_off_outer(self, factor: float) -> bool:
+        """beta_f of the force memory times ``factor``."""
+        self.force_rate = self.force_rate * factor
+        return True
 
     def summary_outer(self) -> dict[str, float]:
         """The RMS force feedback and force memory, N."""
