@@ -9,7 +9,8 @@ the mean of the last 10 trials over the floor's, the largest of the last 10 over
 trial (of all 30, and of the last 10), and the same for the paired ratio law_k / floor_k
 (same seed, so trial k of both sees the same noise samples). ``--floor-only`` prints the
 floor's trial-to-trial scatter alone. A 1 s trial costs ~0.05 s (floor, two-mode,
-pd-feedforward) and ~0.35 s (norm-optimal, its learning step) on one core.
+pd-feedforward) and ~0.35 s (norm-optimal, its learning step) on one core. The laws run as
+given (``supervise=False``: the trial loop's supervisor would act on the noise's scatter).
 """
 
 from __future__ import annotations
@@ -59,16 +60,29 @@ def floor_rms(duration: float, trials: int = 30, seed: int = 0) -> np.ndarray:
     law = ExactFeedforwardPD(built.true_robot)
     settings = TrialSettings(noise=MeasurementNoise())
     plant, reference, nominal = built.plant, built.reference, built.nominal
-    history = learn(plant, law, reference, nominal, trials=trials, settings=settings, seed=seed)
+    history = learn(
+        plant, law, reference, nominal, trials=trials, settings=settings, seed=seed, supervise=False
+    )
     return np.asarray(history.series("rms_error"))
 
 
-def law_rms(controller: str, duration: float, trials: int = 30, seed: int = 0) -> np.ndarray:
-    """Per-trial RMS error of a law with its noise defaults (model error 0.2, the default)."""
+def law_rms(
+    controller: str, duration: float, trials: int = 30, seed: int = 0, supervise: bool = False
+) -> np.ndarray:
+    """Per-trial RMS error of a law with its noise defaults (model error 0.2, the default).
+
+    ``supervise``: with the trial loop's supervisor (off: the law as given, these figures).
+    """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ReplearnWarning)
         history = run(
-            "panda", controller=controller, noise=True, trials=trials, duration=duration, seed=seed
+            "panda",
+            controller=controller,
+            noise=True,
+            trials=trials,
+            duration=duration,
+            seed=seed,
+            supervise=supervise,
         )
     return np.asarray(history.series("rms_error"))
 

@@ -4,7 +4,7 @@ For each law and each plant (rigid; ``--flexible 1e4,0.1``; ``--constraint plane
 --force 10``; ``--wall x>0.7 --force 10``), model error 0.2, default gains: the RMS link
 position error of the last trial over the first's, and on a surface the mean |f - f_d| of
 the last trial over the first's. A refused cell prints its reason; a run that diverges
-says so. One line per cell, as it is measured.
+says so. The laws run as given (``supervise=False``). One line per cell, as it is measured.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def measure(robot: str, law: str, plant: str, trials: int, duration: float | Non
     try:
         h = replearn.run(
             robot, controller=law, trials=trials, model_error=0.2, duration=duration,
-            **PLANTS[plant],
+            supervise=False, **PLANTS[plant],
         )  # fmt: skip
     except ReplearnError as exc:
         return f"no: {str(exc).splitlines()[0][:110]}"

@@ -35,7 +35,8 @@ def rows(robot_name: str, trials: int) -> list[str]:
         result = check(RigidPlant(robot), make_controller(name), tr, model)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ReplearnWarning)
-            h = learn(RigidPlant(robot), make_controller(name), tr, model, trials=trials)
+            law = make_controller(name)
+            h = learn(RigidPlant(robot), law, tr, model, trials=trials, supervise=False)
         rms = np.array([t.metrics()["rms_error"] for t in h.trials])
         ratios = rms[1:] / rms[:-1]
         line = (

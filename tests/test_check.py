@@ -56,7 +56,8 @@ def test_diverging_gain_is_said_and_the_run_grows(two_link):
     result = check(plant, make_controller("arimoto-d", gamma=3.5), tr, model)
     assert result.verdict == "diverges" and result.radius > 2
     with pytest.warns(Warning):
-        history = learn(plant, make_controller("arimoto-d", gamma=3.5), tr, model, trials=10)
+        law = make_controller("arimoto-d", gamma=3.5)
+        history = learn(plant, law, tr, model, trials=10, supervise=False)  # as printed
     rms = [m["rms_error"] for m in history.metrics()]
     assert rms[-1] > 10 * min(rms)
 

@@ -282,6 +282,7 @@ NOT_IN_CONFIG = {
     "view",
     "save_memory",
     "export_feedforward",
+    "save_last",
 }
 #: the plant's flags, which make RunConfig.plant.
 PLANT_FLAGS = {"flexible", "constraint", "wall", "force"}

@@ -17,7 +17,7 @@ def test_saved_memory_continues_the_run(tmp_path, law):
     kw = dict(controller=law, duration=0.5)
     one = replearn.run("two_link_ch4", trials=4, **kw)
     mem = tmp_path / "m.npz"
-    replearn.run("two_link_ch4", trials=3, save_memory=mem, **kw)
+    replearn.run("two_link_ch4", trials=3, save_memory=mem, save_last=True, **kw)
     two = replearn.run("two_link_ch4", trials=1, memory=str(mem), **kw)
     assert np.max(np.abs(one.trials[3].q - two.trials[0].q)) <= 1e-12
     assert np.max(np.abs(one.trials[3].u - two.trials[0].u)) <= 1e-12
@@ -41,7 +41,7 @@ def test_memory_file_holds_config_and_export_is_the_table(tmp_path):
 
     mem, ff = tmp_path / "m.npz", tmp_path / "ff.csv"
     h = replearn.run("two_link_ch4", controller="pd-feedforward", trials=2, duration=0.5,
-                     save_memory=mem, export_feedforward=ff)  # fmt: skip
+                     save_memory=mem, export_feedforward=ff, save_last=True)  # fmt: skip
     state, meta, config = read_memory(mem)
     assert meta["controller"] == "pd-feedforward" and meta["trials"] == 2
     assert '"controller": "pd-feedforward"' in config
@@ -59,7 +59,7 @@ def test_cli_save_then_load(tmp_path):
 
     mem = tmp_path / "m.npz"
     base = ["two_link_ch4", "--controller", "pd-feedforward", "--duration", "0.5", "--quiet"]
-    assert main([*base, "--trials", "2", "--save-memory", str(mem)]) == 0
+    assert main([*base, "--trials", "2", "--save-memory", str(mem), "--save-last"]) == 0
     assert main([*base, "--trials", "1", "--memory", str(mem)]) == 0
     assert main([*base, "--trials", "1", "--memory", str(tmp_path / "x.npz")]) == 2
 
@@ -74,6 +74,6 @@ def test_a_law_without_memory_says_so(tmp_path):
 def test_panda_eleven_trials_equal_ten_plus_one(tmp_path):
     kw = dict(controller="pd-feedforward", model_error=0.2)
     one = replearn.run("panda", trials=11, **kw)
-    replearn.run("panda", trials=10, save_memory=tmp_path / "m.npz", **kw)
+    replearn.run("panda", trials=10, save_memory=tmp_path / "m.npz", save_last=True, **kw)
     two = replearn.run("panda", trials=1, memory=str(tmp_path / "m.npz"), **kw)
     assert np.max(np.abs(one.trials[10].q - two.trials[0].q)) <= 1e-12

@@ -70,7 +70,7 @@ def test_offline_learn_is_the_simulated_learn(tmp_path):
     from replearn.cli import main
 
     h = replearn.run("two_link_ch4", controller="two-mode", trials=2, duration=0.5,
-                     save_memory=tmp_path / "sim.npz")  # fmt: skip
+                     save_memory=tmp_path / "sim.npz", save_last=True)  # fmt: skip
     cfg = tmp_path / "run.json"
     cfg.write_text(h.config.with_changes(trials=1).to_json())
     assert main(["learn", "--config", str(cfg), "--save-memory", str(tmp_path / "m0.npz")]) == 0

@@ -46,7 +46,8 @@ def make_controller(name, **options):
 
 
 def rms_series(robot, law, motion, model, trials=10):
-    history = learn(RigidPlant(robot), law, motion, model, trials=trials)
+    """The RMS error per trial of the law as printed (no supervisor)."""
+    history = learn(RigidPlant(robot), law, motion, model, trials=trials, supervise=False)
     return np.array(history.series("rms_error"))
 
 

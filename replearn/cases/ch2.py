@@ -48,7 +48,14 @@ def reproduce(
     name = robot or ROBOT
     n = TRIALS if trials is None else trials
     runs = {
-        law: run(name, controller=law, trials=n, model_error=MODEL_ERROR, progress=progress)
+        law: run(
+            name,
+            controller=law,
+            trials=n,
+            model_error=MODEL_ERROR,
+            supervise=False,  # the laws as printed
+            progress=progress,
+        )
         for law in SURVEY_LAWS
     }
     claims = [

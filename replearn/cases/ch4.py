@@ -100,6 +100,7 @@ def reproduce(
             trials=n,
             model_error=MODEL_ERROR,
             gains=gains,
+            supervise=False,  # the laws as printed
             progress=progress,
         )
     result = CaseResult("ch4", runs, claims(runs))

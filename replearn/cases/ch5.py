@@ -148,6 +148,7 @@ def run_case(
         robot.nominal(model_error),
         trials=trials,
         progress=progress,
+        supervise=False,  # the law as printed
     )
     for trial in history:
         # The constraint violation of the true postures (the controller's is of the measured).

@@ -246,7 +246,14 @@ def _run(
 ) -> History:
     """``controller`` on the flexible plant, told ``known`` of its joints."""
     history = learn(
-        plant, controller, motion, model, knowledge=known, trials=trials, progress=progress
+        plant,
+        controller,
+        motion,
+        model,
+        knowledge=known,
+        trials=trials,
+        progress=progress,
+        supervise=False,  # the laws as printed
     )
     history.info.update(
         {

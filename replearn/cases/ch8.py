@@ -110,6 +110,7 @@ def run_variant(a: Arm, variant: str, trials: int, progress: Progress | None = N
         seed=SEED,
         payload_variation=PAYLOAD_VARIATION if variant == "+payload" else 0.0,
         progress=progress,
+        supervise=False,  # the law as printed
     )
     history.info.update(
         {

@@ -139,6 +139,7 @@ def run_case(
         model,
         trials=trials,
         progress=progress,
+        supervise=False,  # the law as printed
     )
 
 

@@ -185,12 +185,20 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     run.add_argument(
         "--save-memory",
         metavar="PATH",
-        help="after the last trial, write what the law learnt (NPZ, with this config)",
+        help="write the memory the best trial (lowest RMS error) ran on (NPZ, with this "
+        "config); with --save-last the memory after the last trial",
     )
     run.add_argument(
         "--export-feedforward",
         metavar="FILE",
-        help="write the next trial's feedforward torque (CSV: t and a column per joint)",
+        help="write the best trial's feedforward torque (CSV: t and a column per joint); "
+        "with --save-last the next trial's",
+    )
+    run.add_argument(
+        "--save-last",
+        action="store_true",
+        help="--save-memory and --export-feedforward write what the last trial leaves "
+        "(to go on from it) rather than the best trial's",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     add_view_options(run)
@@ -198,7 +206,7 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
 
 _NOT_CONFIG = {
     "command", "config", "quiet", "json", "plot", "html", "view", "save_memory",
-    "export_feedforward", "exact",
+    "export_feedforward", "save_last", "exact",
 }  # fmt: skip
 
 

@@ -86,6 +86,7 @@ def run_command(args: argparse.Namespace) -> int:
                 on_trial=save,
                 save_memory=save_memory,
                 export_feedforward=export,
+                save_last=args.save_last,
                 on_check=print,
             )
     except KeyboardInterrupt as exc:

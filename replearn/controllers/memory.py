@@ -13,6 +13,7 @@ controller would play, ``--export-feedforward``), read from the law itself.
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
 import tempfile
@@ -51,6 +52,25 @@ def fingerprint(law: Controller, robot: Robot, trajectory: Trajectory) -> dict[s
     }
 
 
+def refuse_non_finite(values: Any, what: str) -> None:
+    """Refuse to write an array (or a memory's arrays by name) that holds NaN or inf.
+
+    Raises:
+        ReplearnError: one line naming what and where.
+    """
+    arrays = values.items() if isinstance(values, dict) else [("", values)]
+    for name, value in arrays:
+        a = np.asarray(value)
+        if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))
+            at = f" at index {tuple(int(i) for i in bad[0])}" if a.ndim else ""
+            part = f" '{name}'" if name else ""
+            raise ReplearnError(
+                f"{what}: the table{part} holds NaN or inf{at}; refused, nothing is written "
+                "(a robot must not play a non-finite table)."
+            )
+
+
 def save_memory(
     path: str | Path,
     law: Controller,
@@ -59,13 +79,19 @@ def save_memory(
     config_json: str = "{}",
     trials: int = 0,
 ) -> Path:
-    """Write the law's memory, what it matches, and the config that made it (atomically)."""
+    """Write the law's memory, what it matches, and the config that made it (atomically).
+
+    Raises:
+        ReplearnError: not an NPZ name, or the memory holds NaN or inf (nothing is written).
+    """
     p = Path(path)
     if p.suffix.lower() != ".npz":
         raise ReplearnError(f"--save-memory {path}: a memory file is NPZ; name it *.npz.")
+    state = law.memory_state()
+    refuse_non_finite(state, f"--save-memory {path}")
     p.parent.mkdir(parents=True, exist_ok=True)
     meta = fingerprint(law, robot, trajectory) | {"trials": trials}
-    arrays = {f"memory/{k}": v for k, v in law.memory_state().items()}
+    arrays = {f"memory/{k}": v for k, v in state.items()}
     arrays["version"] = np.array(MEMORY_VERSION)
     arrays["meta"] = np.array(json.dumps(meta))
     arrays["config"] = np.array(config_json)
@@ -102,6 +128,7 @@ def read_memory(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]
             f"--memory: '{p}' has layout version {version}; this replearn reads {MEMORY_VERSION}."
         )
     state = {k[len("memory/") :]: v for k, v in data.items() if k.startswith("memory/")}
+    refuse_non_finite(state, f"--memory {p}")
     return state, json.loads(str(data["meta"])), str(data.get("config", "{}"))
 
 
@@ -162,10 +189,24 @@ def feedforward_table(law: Controller, reference: Reference | Trajectory, index:
 
 
 def write_table(path: str | Path, t: np.ndarray, table: np.ndarray, joints: list[str]) -> Path:
-    """A CSV: ``t`` plus one column per joint name, full precision (%.17g)."""
+    """A CSV: ``t`` plus one column per joint name, full precision (%.17g), written whole.
+
+    Raises:
+        ReplearnError: the table holds NaN or inf (nothing is written).
+    """
+    refuse_non_finite(table, f"feedforward {path}")
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join(["t", *joints])
-    np.savetxt(p, np.column_stack([t[: table.shape[0]], table]), delimiter=",", header=header,
+    out = io.StringIO()
+    np.savetxt(out, np.column_stack([t[: table.shape[0]], table]), delimiter=",", header=header,
                comments="", fmt="%.17g")  # fmt: skip
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(out.getvalue())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return p

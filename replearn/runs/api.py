@@ -9,7 +9,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from replearn.controllers.memory import feedforward_table, load_into, write_table
+from replearn.controllers.memory import (
+    feedforward_table,
+    load_into,
+    refuse_non_finite,
+    write_table,
+)
 from replearn.controllers.memory import save_memory as save_memory_file
 from replearn.controllers.registry import controller_class, make_controller
 from replearn.errors import ReplearnError
@@ -22,6 +27,7 @@ from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History
 from replearn.runs.loop import OnTrial, Progress, learn
 from replearn.runs.simulate import MeasurementNoise, TrialSettings
+from replearn.runs.supervisor import Supervisor
 from replearn.scenarios import make_setup
 
 if TYPE_CHECKING:
@@ -31,6 +37,8 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
 
 _PLANT_KEYS = ("flexible", "constraint", "wall", "force")
+#: what replearn.run takes beside the config's fields: the files a run writes (execute).
+_OUTPUTS = ("save_memory", "export_feedforward", "save_last")
 
 #: how a Trajectory given from Python is named in the config's ``trajectory``: its arrays
 #: are not in the JSON, so such a config cannot be rerun alone (save it as NPZ, --motion).
@@ -44,8 +52,8 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
         ReplearnError: an unknown field or a bad value, in one line.
     """
     known = {f.name for f in dataclasses.fields(RunConfig)} | set(_PLANT_KEYS)
-    known |= {"save_memory", "export_feedforward"}
-    fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
+    known |= set(_OUTPUTS)
+    fields = {k: v for k, v in fields.items() if k not in _OUTPUTS}
     unknown = sorted(set(fields) - known)
     if unknown:
         raise ReplearnError(
@@ -112,7 +120,7 @@ def run(
     model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
     traj = fields.get("trajectory")
     trajectory_object = traj if isinstance(traj, Trajectory) else None
-    outputs = {k: fields.pop(k) for k in ("save_memory", "export_feedforward") if k in fields}
+    outputs = {k: fields.pop(k) for k in _OUTPUTS if k in fields}
     config = config_of(robot, **fields)
     return execute(
         config,
@@ -243,20 +251,22 @@ def execute(
     trajectory: Trajectory | None = None,
     save_memory: str | Path | None = None,
     export_feedforward: str | Path | None = None,
+    save_last: bool = False,
 ) -> History:
     """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
 
     ``on_check``: called with :func:`replearn.runs.check.check`'s one line before the first trial
     when the law is checkable (``replearn run`` prints it); a predicted divergence is also
-    a ReplearnWarning then. ``save_memory``: write the law's memory after the last trial (and
-    its update from that trial) to this NPZ; ``export_feedforward``: the next trial's
-    feedforward as CSV.
+    a ReplearnWarning then. ``save_memory``: write to this NPZ the memory the best trial
+    (lowest RMS error) ran on, or with ``save_last`` the law's memory after the last trial
+    (and its update from that trial); ``export_feedforward``: that memory's feedforward as
+    CSV (the best trial's, or the next trial's). Nothing non-finite is written.
     """
     built = build(config, robot=robot, model=model, trajectory=trajectory)
     plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
     reference = built.reference
     if on_check is not None:
-        _check_before(built, on_check)
+        _check_before(built, on_check, config.supervise)
     prepare = None
     if config.memory is not None:
         memory_path = config.memory
@@ -270,6 +280,9 @@ def execute(
         noise=MeasurementNoise() if config.noise else None,
         initial_error=config.initial_error,
     )
+    # Off, it only watches: the best trial's memory is still there for --save-memory.
+    scattered = config.noise or config.payload_variation > 0  # trials that scatter by themselves
+    supervisor = Supervisor(act=config.supervise, noise=scattered)
 
     def embed(history: History) -> None:
         _describe(history, config, nominal, true_robot)
@@ -289,25 +302,52 @@ def execute(
         progress=progress,
         on_trial=embed,
         prepare=prepare,
+        supervise=supervisor,
     )
     _describe(history, config, nominal, true_robot)
     if built.notes is not None:
         history.info["motion_notes"] = built.notes
     if save_memory is not None or export_feedforward is not None:
-        if history.status == "complete":
-            law.learn(history.trials[-1])  # what the next trial would start from
-        if save_memory is not None:
-            save_memory_file(
-                save_memory, law, true_robot, reference.trajectory, config.to_json(), len(history)
-            )
-        if export_feedforward is not None:
-            table = feedforward_table(law, reference, len(history) + 1)
-            write_table(export_feedforward, reference.trajectory.t, table, true_robot.joint_names)
+        _write_outputs(
+            history, built, config, supervisor, save_last, save_memory, export_feedforward
+        )
     return history
 
 
-def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
-    """The fast check's line, and a warning when it predicts divergence (none if it fails)."""
+def _write_outputs(
+    history: History,
+    built: Built,
+    config: RunConfig,
+    supervisor: Supervisor,
+    last: bool,
+    save_memory: str | Path | None,
+    export_feedforward: str | Path | None,
+) -> None:
+    """The memory and feedforward of the best trial (or after the last), checked, written."""
+    law, robot, reference = built.law, built.true_robot, built.reference
+    done = None if last else supervisor.restore_best()  # the memory the best trial ran on
+    if done is None:  # the last (asked for, or a law that keeps no memory to go back to)
+        done = history.trials[-1].index if len(history) else 0
+        learner = supervisor.controller  # the law as the loop ran it (in its adapter)
+        ready = supervisor.learning and supervisor.learns_last
+        if history.status == "complete" and ready and learner is not None:
+            learner.learn(history.trials[-1])  # what the next trial starts from
+    table = None
+    if export_feedforward is not None:
+        table = feedforward_table(law, reference, done + 1)
+        refuse_non_finite(table, f"--export-feedforward {export_feedforward}")
+    if save_memory is not None:
+        save_memory_file(save_memory, law, robot, reference.trajectory, config.to_json(), done)
+    if table is not None:
+        write_table(export_feedforward, reference.trajectory.t, table, robot.joint_names)
+
+
+def _check_before(built: Built, on_check: Callable[[str], None], supervised: bool) -> None:
+    """The fast check's line, and a warning when it predicts divergence (none if it fails).
+
+    A predicted divergence does not change the gains: the prediction is of the nominal model;
+    a supervised run (``supervised``) acts on the trials themselves, and the warning says so.
+    """
     import warnings
 
     from replearn.errors import ReplearnWarning
@@ -321,9 +361,15 @@ def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
         return
     on_check(f"check: {result.report()}")
     if result.verdict == "diverges":
+        then = (
+            "the run is supervised: a trial that gets worse sends it back to the best trial's "
+            "memory with the learning gain lowered (--supervise off: the law as given)"
+            if supervised
+            else "the run is not supervised (--supervise off): the law runs as given"
+        )
         warnings.warn(
             f"the trial model predicts that {result.law} diverges with these gains "
-            f"(spectral radius {result.radius:.4g}); `replearn check` says more.",
+            f"(spectral radius {result.radius:.4g}); {then}; `replearn check` says more.",
             ReplearnWarning,
             stacklevel=3,
         )

@@ -20,6 +20,7 @@ from replearn.model.robot import Robot
 from replearn.runs.config import RunConfig
 from replearn.runs.history import History
 from replearn.runs.simulate import DivergenceError, TrialSettings, _diverged, clipped_steps
+from replearn.runs.supervisor import Supervisor
 
 #: the laws whose command is vectorised here: PD feedback plus a per-sample feedforward.
 BATCH_LAWS = ("pd", "pd-feedforward")
@@ -168,6 +169,9 @@ class _Run:
         )
         self.error: BaseException | None = None
         self.done = False
+        # as execute's: acting where the config supervises, else only watching
+        self.supervisor = Supervisor(act=config.supervise, noise=config.noise)
+        self.supervisor.start(law, trajectory.steps, self.history.info)
 
     def feedforward(self, steps: int, n: int) -> np.ndarray:
         """The law's feedforward table for the next trial, (N, n)."""
@@ -238,6 +242,12 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
             break
         results = _batched_trial(active, k, settings, dynamics)
         for run, trial in zip(active, results, strict=True):
+            if trial is None and run.supervisor.diverged(run.error, k):  # type: ignore[arg-type]
+                run.error = None  # learning stopped; the trials go on with the best memory
+                if k == trials:
+                    run.history.status = "complete"
+                    run.done = True
+                continue
             if trial is None:  # diverged: the error is the run's
                 run.history.status = f"diverged: {run.error}"
                 run.error.history = run.history  # type: ignore[union-attr]
@@ -246,6 +256,7 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
             history = run.history
             history.trials.append(trial)
             metrics = trial.metrics()
+            learns = run.supervisor.review(trial, metrics)
             stop = run.config.stop_rms
             if stop is not None and metrics["rms_error"] < stop:
                 history.status = "stopped: RMS error below stop_rms"
@@ -254,8 +265,9 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
             if k == trials:
                 history.status = "complete"
                 run.done = True
-            else:
+            elif learns:
                 run.law.learn(trial)
+                run.supervisor.learnt(trial)
 
 
 def _batched_trial(

@@ -186,6 +186,12 @@ class RunConfig(Options):
         low_open=True,
         auto="never",
     )
+    supervise: bool = switch(
+        True,
+        help="after a trial that got worse, go back to the best trial's memory and lower the "
+        "law's learning gain; after a divergence, go on without learning (off: the law as "
+        "given)",
+    )
     memory: str | None = word(
         None,
         help="a law's memory (NPZ of --save-memory) loaded before the first trial",

@@ -16,6 +16,7 @@ from replearn.motion.trajectory import Trajectory
 from replearn.plants.base import Plant
 from replearn.runs.history import History
 from replearn.runs.simulate import DivergenceError, TrialSettings, run_trial
+from replearn.runs.supervisor import Supervisor, supervisor_for
 
 Progress = Callable[[int, int, dict[str, float]], None]
 #: called with the History after each finished trial (the command line saves it there).
@@ -37,6 +38,7 @@ def learn(
     progress: Progress | None = None,
     on_trial: OnTrial | None = None,
     prepare: Callable[[Controller], None] | None = None,
+    supervise: bool | Supervisor = True,
 ) -> History:
     """Repeat the task: reset the controller, then run trials and let it learn after each.
 
@@ -60,6 +62,10 @@ def learn(
         on_trial: called with the History after each finished trial.
         prepare: called with the controller once it is reset, before the first trial (to
             load a saved memory in place of what reset made: ``--memory``).
+        supervise: True: a :class:`~replearn.runs.supervisor.Supervisor` goes back to the best
+            trial's memory and lowers the law's learning gain when a trial gets worse, and
+            lets the trials go on without learning after a divergence; False: the law as
+            printed (the thesis cases); or a Supervisor to use (and read after the run).
 
     Returns:
         The History of every trial; its ``status`` says how the run ended.
@@ -97,6 +103,9 @@ def learn(
         true_robot=plant.robot,
         force_axes=reference.force_axes,
     )
+    supervisor = supervisor_for(supervise, settings.noise is not None or payload_variation > 0)
+    if supervisor is not None:
+        supervisor.start(controller, trajectory.steps, history.info)
     base = plant.robot
     last_joint = base.model.frames[base.ee_frame_id].parentJoint
     last_mass = base.model.inertias[last_joint].mass
@@ -111,7 +120,12 @@ def learn(
                 scaled = base.with_bodies_scaled(factors, f"{base.name}{change:+.1%}")
                 plant = plant.with_robot(scaled)
                 extra = change * last_mass
-            trial = run_trial(plant, controller, trajectory, k, settings, rng, force)
+            try:
+                trial = run_trial(plant, controller, trajectory, k, settings, rng, force)
+            except DivergenceError as exc:
+                if supervisor is None or not supervisor.diverged(exc, k):
+                    raise
+                continue  # learning stopped; the next trial runs on the best memory
             if payload_variation:
                 trial.extras.setdefault("summary", {})["payload_change_kg"] = (
                     0.0 if k == 1 else float(extra)
@@ -120,6 +134,7 @@ def learn(
             metrics = trial.metrics()
             if progress is not None:
                 progress(k, trials, metrics)
+            learns = supervisor is None or supervisor.review(trial, metrics)
             if stop_rms is not None and metrics["rms_error"] < stop_rms:
                 history.status = "stopped: RMS error below stop_rms"
                 break  # before learning: nothing would use what the controller learns now
@@ -127,8 +142,14 @@ def learn(
                 history.status = "complete"
             if on_trial is not None:
                 on_trial(history)
-            if k < trials:
+            if k < trials and learns:
                 controller.learn(trial)
+                if supervisor is not None:
+                    supervisor.learnt(trial)
+        if history.status == "running":  # the last trial diverged and the supervisor went on
+            history.status = "complete"
+            if on_trial is not None:
+                on_trial(history)
     except DivergenceError as exc:
         history.status = f"diverged: {exc}"
         exc.history = history  # type: ignore[attr-defined]

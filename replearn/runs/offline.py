@@ -69,6 +69,13 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
         data = np.array([[float(x) for x in r] for r in rows[1:]])
     except ValueError:
         raise ReplearnError(f"--trial {p}: not all values are numbers.") from None
+    if not np.all(np.isfinite(data)):
+        row, column = (int(i) for i in np.argwhere(~np.isfinite(data))[0])
+        name = header[column] if column < len(header) else f"column {column + 1}"
+        raise ReplearnError(
+            f"--trial {p}: row {row + 1} has {data[row, column]} in '{name}'; a log must "
+            "hold no NaN or inf (a sensor dropout?). Nothing was learnt or written."
+        )
     names = robot.joint_names
     wanted = ["t"] + [f"{k}_{n}" for k in ("q", "dq", "u") for n in names]
     missing = [c for c in wanted if c not in header]
@@ -141,13 +148,31 @@ def write_next(
     out: str | None,
     save: str | None,
 ) -> None:
-    """The feedforward of trial ``index`` to ``out``, the memory to ``save``."""
-    from replearn.controllers.memory import feedforward_table, save_memory, write_table
+    """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
+
+    Both are computed and checked before either is written: a NaN or inf in the memory or the
+    table writes nothing, and the files keep their last good version.
+
+    Raises:
+        ReplearnError: the memory or the table is not finite.
+    """
+    from replearn.controllers.memory import (
+        feedforward_table,
+        refuse_non_finite,
+        save_memory,
+        write_table,
+    )
 
     tr = reference.trajectory
+    if type(law).memory:  # (an instance may hold its table under the same name)
+        refuse_non_finite(law.memory_state(), f"the memory of {law.name} after this trial")
+    table = None
+    if out is not None:
+        table = feedforward_table(law, reference, index)
+        refuse_non_finite(table, f"--out {out}")
     if save is not None:
         meta_config = json.loads(config.to_json())
         meta_config["memory"] = None
         save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
-    if out is not None:
-        write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+    if table is not None:
+        write_table(out, tr.t, table, robot.joint_names)
