@@ -338,7 +338,7 @@ def _write_outputs(
         refuse_non_finite(table, f"--export-feedforward {export_feedforward}")
     if save_memory is not None:
         save_memory_file(save_memory, law, robot, reference.trajectory, config.to_json(), done)
-    if table is not None:
+    if export_feedforward is not None and table is not None:
         write_table(export_feedforward, reference.trajectory.t, table, robot.joint_names)
 
 

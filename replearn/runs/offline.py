@@ -174,5 +174,5 @@ def write_next(
         meta_config = json.loads(config.to_json())
         meta_config["memory"] = None
         save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
-    if table is not None:
+    if out is not None and table is not None:
         write_table(out, tr.t, table, robot.joint_names)
