@@ -148,6 +148,7 @@ def run_case(
         robot.nominal(model_error),
         trials=trials,
         progress=progress,
+        supervise=False,  # the law as printed
     )
     assert isinstance(setup.plant, ConstrainedPlant)
     for trial in history:

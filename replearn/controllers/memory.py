@@ -51,6 +51,25 @@ def fingerprint(law: Controller, robot: Robot, trajectory: Trajectory) -> dict[s
     }
 
 
+def refuse_non_finite(values: Any, what: str) -> None:
+    """Refuse to write an array (or a memory's arrays by name) that holds NaN or inf.
+
+    Raises:
+        ReplearnError: one line naming what and where.
+    """
+    arrays = values.items() if isinstance(values, dict) else [("", values)]
+    for name, value in arrays:
+        a = np.asarray(value)
+        if a.dtype.kind in "fc" and not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))
+            at = f" at index {tuple(int(i) for i in bad[0])}" if a.ndim else ""
+            part = f" '{name}'" if name else ""
+            raise ReplearnError(
+                f"{what}: the table{part} holds NaN or inf{at}; refused, nothing is written "
+                "(a robot must not play a non-finite table)."
+            )
+
+
 def save_memory(
     path: str | Path,
     law: Controller,
@@ -69,14 +88,11 @@ def save_memory(
     p = Path(path)
     if p.suffix.lower() != ".npz":
         raise ReplearnError(f"--save-memory {path}: a memory file is NPZ; name it *.npz.")
+    state = law.memory_state()
+    refuse_non_finite(state, f"--save-memory {path}")
+    p.parent.mkdir(parents=True, exist_ok=True)
     meta = fingerprint(law, robot, trajectory) | {"trials": trials}
-    arrays = {f"memory/{k}": v for k, v in law.memory_state().items()}
-    for key, value in arrays.items():
-        if value.dtype.kind in "fc" and not np.all(np.isfinite(value)):
-            raise ReplearnError(
-                f"--save-memory {path}: the law's {key[len('memory/') :]} holds NaN or inf; "
-                "nothing is written (a diverged law's memory cannot be played)."
-            )
+    arrays = {f"memory/{k}": v for k, v in state.items()}
     arrays["version"] = np.array(MEMORY_VERSION)
     arrays["meta"] = np.array(json.dumps(meta))
     arrays["config"] = np.array(config_json)

@@ -9,7 +9,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from replearn.controllers.memory import feedforward_table, load_into, write_table
+from replearn.controllers.memory import (
+    feedforward_table,
+    load_into,
+    refuse_non_finite,
+    write_table,
+)
 from replearn.controllers.memory import save_memory as save_memory_file
 from replearn.controllers.registry import controller_class, make_controller
 from replearn.errors import ReplearnError
@@ -25,6 +30,7 @@ from replearn.runs.loop import OnTrial, Progress, learn
 from replearn.runs.outputs import OutputError, reason, refuse_clashes
 from replearn.runs.realistic import true_plant
 from replearn.runs.simulate import MeasurementNoise, TrialSettings
+from replearn.runs.supervisor import Supervisor
 from replearn.scenarios import PLANT_KEYS
 
 if TYPE_CHECKING:
@@ -32,6 +38,9 @@ if TYPE_CHECKING:
     from replearn.plants.base import Plant
 
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
+
+#: what replearn.run takes beside the config's fields: the files a run writes (execute).
+_OUTPUTS = ("save_memory", "export_feedforward", "save_last")
 
 #: how a Trajectory given from Python is named in the config's ``trajectory``: its arrays
 #: are not in the JSON, so such a config cannot be rerun alone (save it as NPZ, --motion).
@@ -45,8 +54,8 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
         ReplearnError: an unknown field or a bad value, in one line.
     """
     known = {f.name for f in dataclasses.fields(RunConfig)} | set(PLANT_KEYS)
-    known |= {"save_memory", "export_feedforward"}
-    fields = {k: v for k, v in fields.items() if k not in ("save_memory", "export_feedforward")}
+    known |= set(_OUTPUTS)
+    fields = {k: v for k, v in fields.items() if k not in _OUTPUTS}
     for name in fields:
         if name not in known:
             raise ReplearnError(
@@ -139,7 +148,7 @@ def run(
     model_object = fields.get("model") if isinstance(fields.get("model"), Robot) else None
     traj = fields.get("trajectory")
     trajectory_object = traj if isinstance(traj, Trajectory) else None
-    outputs = {k: fields.pop(k) for k in ("save_memory", "export_feedforward") if k in fields}
+    outputs = {k: fields.pop(k) for k in _OUTPUTS if k in fields}
     config = config_of(robot, **fields)
     return execute(
         config,
@@ -270,14 +279,16 @@ def execute(
     trajectory: Trajectory | None = None,
     save_memory: str | Path | None = None,
     export_feedforward: str | Path | None = None,
+    save_last: bool = False,
 ) -> History:
     """Run a RunConfig (``robot``/``model``/``trajectory``: objects that stand for its names).
 
     ``on_check``: called with :func:`replearn.runs.check.check`'s one line before the first trial
     when the law is checkable (``replearn run`` prints it); a predicted divergence is also
-    a ReplearnWarning then. ``save_memory``: write the law's memory after the last trial (and
-    its update from that trial) to this NPZ; ``export_feedforward``: the next trial's
-    feedforward as CSV.
+    a ReplearnWarning then. ``save_memory``: write to this NPZ the memory the best trial
+    (lowest RMS error) ran on, or with ``save_last`` the law's memory after the last trial
+    (and its update from that trial); ``export_feedforward``: that memory's feedforward as
+    CSV (the best trial's, or the next trial's). Nothing non-finite is written.
     """
     refuse_clashes(
         {"save_memory": save_memory, "export_feedforward": export_feedforward},
@@ -292,7 +303,7 @@ def execute(
             "save; drop --save-memory (save_memory) or choose a learning law."
         )
     if on_check is not None:
-        _check_before(built, on_check)
+        _check_before(built, on_check, config.supervise)
     prepare = None
     if config.memory is not None:
         memory_path = config.memory
@@ -309,6 +320,9 @@ def execute(
         command_delay=config.command_delay,
         resolution=config.encoder_resolution,
     )
+    # Off, it only watches: the best trial's memory is still there for --save-memory.
+    scattered = config.noise or config.payload_variation > 0  # trials that scatter by themselves
+    supervisor = Supervisor(act=config.supervise, noise=scattered)
 
     def embed(history: History) -> None:
         _describe(history, config, nominal, true_robot)
@@ -328,15 +342,15 @@ def execute(
         progress=progress,
         on_trial=embed,
         prepare=prepare,
+        supervise=supervisor,
     )
     _describe(history, config, nominal, true_robot)
     if built.notes is not None:
         history.info["motion_notes"] = built.notes
     if save_memory is not None or export_feedforward is not None:
-        if history.status == "complete":
-            law.learn(history.trials[-1])  # what the next trial would start from
-        failed = _write_outputs(history, law, true_robot, reference, config, save_memory,
-                                export_feedforward)  # fmt: skip
+        failed = _write_outputs(
+            history, built, config, supervisor, save_last, save_memory, export_feedforward
+        )
         if failed:
             error = OutputError(
                 f"the {len(history)} trial(s) ran, but could not write {' or '.join(failed)}; "
@@ -349,29 +363,42 @@ def execute(
 
 def _write_outputs(
     history: History,
-    law: Controller,
-    robot: Robot,
-    reference: Reference,
+    built: Built,
     config: RunConfig,
+    supervisor: Supervisor,
+    last: bool,
     save_memory: str | Path | None,
     export_feedforward: str | Path | None,
 ) -> list[str]:
-    """Write the memory and the next feedforward; returns those that failed, with why.
+    """The memory and feedforward of the best trial (or after the last), checked, written.
+
+    Returns the outputs that could not be written, each with why.
 
     Raises:
         ReplearnError: a refusal of the writer (a table with NaN), with ``history`` attached.
     """
-    failed = []
+    law, robot, reference = built.law, built.true_robot, built.reference
+    done = None if last else supervisor.restore_best()  # the memory the best trial ran on
+    if done is None:  # the last (asked for, or a law that keeps no memory to go back to)
+        done = history.trials[-1].index if len(history) else 0
+        learner = supervisor.controller  # the law as the loop ran it (in its adapter)
+        ready = supervisor.learning and supervisor.learns_last
+        if history.status == "complete" and ready and learner is not None:
+            learner.learn(history.trials[-1])  # what the next trial starts from
+    failed: list[str] = []
     try:
+        table = None
+        if export_feedforward is not None:
+            table = feedforward_table(law, reference, done + 1)
+            refuse_non_finite(table, f"--export-feedforward {export_feedforward}")
         if save_memory is not None:
             try:
                 save_memory_file(
-                    save_memory, law, robot, reference.trajectory, config.to_json(), len(history)
+                    save_memory, law, robot, reference.trajectory, config.to_json(), done
                 )
             except OSError as exc:
                 failed.append(f"the memory to {save_memory} ({reason(exc)})")
-        if export_feedforward is not None:
-            table = feedforward_table(law, reference, len(history) + 1)
+        if export_feedforward is not None and table is not None:
             try:
                 write_table(export_feedforward, reference.trajectory.t, table, robot.joint_names)
             except OSError as exc:
@@ -382,8 +409,12 @@ def _write_outputs(
     return failed
 
 
-def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
-    """The fast check's line, and a warning when it predicts divergence (none if it fails)."""
+def _check_before(built: Built, on_check: Callable[[str], None], supervised: bool) -> None:
+    """The fast check's line, and a warning when it predicts divergence (none if it fails).
+
+    A predicted divergence does not change the gains: the prediction is of the nominal model;
+    a supervised run (``supervised``) acts on the trials themselves, and the warning says so.
+    """
     import warnings
 
     from replearn.errors import ReplearnWarning
@@ -397,9 +428,15 @@ def _check_before(built: Built, on_check: Callable[[str], None]) -> None:
         return
     on_check(f"check: {result.report()}")
     if result.verdict == "diverges":
+        then = (
+            "the run is supervised: a trial that gets worse sends it back to the best trial's "
+            "memory with the learning gain lowered (--supervise off: the law as given)"
+            if supervised
+            else "the run is not supervised (--supervise off): the law runs as given"
+        )
         warnings.warn(
             f"the trial model predicts that {result.law} diverges with these gains "
-            f"(spectral radius {result.radius:.4g}); `replearn check` says more.",
+            f"(spectral radius {result.radius:.4g}); {then}; `replearn check` says more.",
             ReplearnWarning,
             stacklevel=3,
         )

@@ -135,13 +135,28 @@ def write_next(
 ) -> None:
     """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
 
+    Both are computed and checked before either is written: a NaN or inf in the memory or the
+    table writes nothing, and the files keep their last good version.
+
     Raises:
-        ReplearnError: an output that cannot be written (which, and why), in one line.
+        ReplearnError: the memory or the table is not finite, or an output cannot be written
+            (which, and why), in one line.
     """
-    from replearn.controllers.memory import feedforward_table, save_memory, write_table
+    from replearn.controllers.memory import (
+        feedforward_table,
+        refuse_non_finite,
+        save_memory,
+        write_table,
+    )
     from replearn.runs.outputs import reason
 
     tr = reference.trajectory
+    if type(law).memory_fields:
+        refuse_non_finite(law.memory_state(), f"the memory of {law.name} after this trial")
+    table = None
+    if out is not None:
+        table = feedforward_table(law, reference, index)
+        refuse_non_finite(table, f"--out {out}")
     flag, path = "--save-memory", save
     try:
         if save is not None:
@@ -149,8 +164,8 @@ def write_next(
             meta_config["memory"] = None
             save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
         flag, path = "--out", out
-        if out is not None:
-            write_table(out, tr.t, feedforward_table(law, reference, index), robot.joint_names)
+        if out is not None and table is not None:
+            write_table(out, tr.t, table, robot.joint_names)
     except OSError as exc:
         raise ReplearnError(
             f"{flag} {path}: could not write it ({reason(exc)}); give a writable path (the "
