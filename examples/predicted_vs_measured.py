@@ -17,6 +17,7 @@ import numpy as np
 
 from replearn import learn, load_robot
 from replearn.controllers import make_controller
+from replearn.controllers.norm_optimal import NormOptimalRecord
 from replearn.errors import ReplearnWarning
 from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
@@ -35,8 +36,10 @@ def rows(robot_name: str, trials: int) -> list[str]:
         result = check(RigidPlant(robot), make_controller(name), tr, model)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ReplearnWarning)
-            h = learn(RigidPlant(robot), make_controller(name), tr, model, trials=trials)
-        rms = np.array([t.metrics()["rms_error"] for t in h.trials])
+            h = learn(
+                RigidPlant(robot), make_controller(name), tr, model, trials=trials, keep="all"
+            )
+        rms = np.array(h.series("rms_error"))
         ratios = rms[1:] / rms[:-1]
         line = (
             f"{robot_name:13s} {name:15s} predicted norm {result.norm:.4f} radius "
@@ -44,9 +47,11 @@ def rows(robot_name: str, trials: int) -> list[str]:
             + " ".join(f"{r:.3g}" for r in ratios)
         )
         own = [
-            t.extras["predicted_rms_next"] / t.extras["rms_this"]
+            t.record.predicted_rms_next / t.record.rms_this
             for t in h.trials[1:]
-            if "predicted_rms_next" in t.extras
+            if isinstance(t.record, NormOptimalRecord)
+            and t.record.predicted_rms_next is not None
+            and t.record.rms_this
         ]
         if own:
             line += "; its own prediction per update: " + " ".join(f"{r:.3g}" for r in own)

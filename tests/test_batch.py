@@ -8,6 +8,8 @@ import replearn
 from replearn.errors import ReplearnError
 from replearn.runs.api import config_of
 from replearn.runs.batch import batch_key, can_batch, group_runs, run_batch, why_not
+from replearn.runs.history import RunStatus
+from replearn.runs.simulate import DivergenceError
 
 FIELDS = ("q", "v", "q_measured", "v_measured", "u", "u_feedback", "u_feedforward")
 
@@ -39,9 +41,10 @@ def runs(robot):
 
 
 def difference(a, b):
-    assert a.status == b.status == "complete"
+    assert a.status is b.status is RunStatus.COMPLETE
     assert len(a) == len(b) == 2
     assert a.to_dict().keys() == b.to_dict().keys()
+    assert a.kept == b.kept
     d = 0.0
     for ta, tb in zip(a.trials, b.trials, strict=True):
         assert ta.saturated_steps == tb.saturated_steps
@@ -62,7 +65,8 @@ def test_a_batch_equals_the_runs_one_at_a_time(robot):
         batched = run_batch(configs, dynamics=dynamics)
         for b, a, c in zip(batched, alone, configs, strict=True):
             assert difference(b, a) <= tolerance, dynamics
-            assert b.config == c and b.to_dict()["seed"] == c.seed
+            assert b.config == c and b.to_dict()["config"]["seed"] == c.seed
+            assert b.resolved == a.resolved
     # the seeds and the gains matter: the runs differ from each other
     assert batched[0].series("rms_error") != batched[1].series("rms_error")
 
@@ -75,8 +79,9 @@ def test_a_diverging_run_ends_alone_and_the_others_go_on():
     with pytest.raises(ReplearnError) as raised:
         replearn.run(bad)
     g, b = run_batch([good, bad])
-    assert g.status == "complete" and len(g) == 3
-    assert b.status == f"diverged: {raised.value}"
+    assert g.status is RunStatus.COMPLETE and len(g) == 3
+    assert b.status is RunStatus.DIVERGED and b.reason == str(raised.value)
+    assert isinstance(raised.value, DivergenceError)
     assert len(b) == len(raised.value.history)
 
 

@@ -74,7 +74,7 @@ def browser():
 
 @pytest.fixture(scope="module")
 def arm_history():
-    return run("two_link_ch4", trials=3, duration=0.5)
+    return run("two_link_ch4", trials=3, duration=0.5, keep="all")  # three trials to animate
 
 
 @pytest.fixture(scope="module")
@@ -371,7 +371,8 @@ def test_force_with_one_component_needs_its_direction(arm_history):
     with pytest.warns(ReplearnWarning, match="force_axes"):
         vis = build_scene(history)
     assert "/meshcat/forces/measured" not in _animation(vis)
-    trials[0].extras["force_axes"] = [[0.0, 0.0, -1.0]]
+    resolved = dataclasses.replace(history.resolved, force_axes=np.array([[0.0, 0.0, -1.0]]))
+    history = dataclasses.replace(history, resolved=resolved)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReplearnWarning)
         vis = build_scene(history)

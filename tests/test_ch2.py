@@ -47,5 +47,5 @@ def test_cli_writes_the_case_json(tmp_path):
     )
     d = json.loads(path.read_text())
     assert d["case"] == "ch2" and set(d["runs"]) == set(SURVEY_LAWS)
-    assert all(r["robot"] == "one_link_ch6" for r in d["runs"].values())
+    assert all(r["resolved"]["robot"] == "one_link_ch6" for r in d["runs"].values())
     assert len(d["claims"]) == len(SURVEY_LAWS)

@@ -31,7 +31,7 @@ def result(request):
 def test_ten_trials_of_the_three_controllers(result):
     assert set(result.runs) == {TWO_MODE, SINGLE_MODE, PURE_LEARNING}
     assert all(len(h) == 10 for h in result.runs.values())
-    assert all(h.info["model_error"] == 0.2 for h in result.runs.values())
+    assert all(h.config.model_error == 0.2 for h in result.runs.values())
 
 
 def test_two_mode_trial_10_is_at_most_5_percent_of_trial_1(result):
@@ -92,6 +92,6 @@ def test_cli_reproduce_writes_the_json(tmp_path, capsys):
     assert data["case"] == "ch4"
     assert set(data["runs"]) == {TWO_MODE, SINGLE_MODE, PURE_LEARNING}
     run = data["runs"][TWO_MODE]
-    assert run["controller"] == TWO_MODE and run["robot"] == "two_link_ch4"
+    assert run["resolved"]["controller"] == TWO_MODE and run["resolved"]["robot"] == "two_link_ch4"
     assert len(run["trials"]) == 2 and "rms_error" in run["trials"][0]
     assert {"claim", "measured", "holds"} <= set(data["claims"][0])

@@ -96,7 +96,7 @@ def test_estimates_stay_bounded_and_are_kept_over_time(result):
         assert (
             TRUE[name] / BOUND_FACTOR <= series.min() and series.max() <= BOUND_FACTOR * TRUE[name]
         )
-        assert t.extras["summary"][f"estimate_{name}"] == series[-1]
+        assert result.runs[ADAPTIVE].summaries[0].figures[f"estimate_{name}"] == series[-1]
     # the run starts from the thesis's table
     assert [est[k][0] for k in ("I", "MgL", "J", "K")] == pytest.approx([0.025, 0.6, 0.005, 60])
     assert _claim(result, "stay bounded over the run").holds
@@ -133,7 +133,7 @@ def test_carried_estimates_on_the_ch6_link_are_reported_as_measured(result):
     claim = _claim(result, "falls across trials on the ch. 6 link (RMS")
     assert claim.measured["RMS e per trial, rad"] == e
     assert claim.holds == (e[-1] < e[0])
-    summaries = [t.extras["summary"] for t in result.runs[ADAPTIVE]]
+    summaries = [s.figures for s in result.runs[ADAPTIVE].summaries]
     assert [s["estimates_carried"] for s in summaries] == [False] + [True] * 4
 
 
@@ -144,7 +144,7 @@ def test_the_deflected_motor_target_makes_carried_estimates_lower_the_error(resu
     assert ours[-1] < 0.5 * ours[0] and thesis[-1] > thesis[0]
     claim = _claim(result, "falls across trials on the ch. 6 link with the motor loop")
     assert claim.holds and claim.measured["RMS e per trial, rad"] == ours
-    end = result.runs[DEFLECTED][-1].extras["summary"]
+    end = result.runs[DEFLECTED].summaries[-1].figures
     assert 45 < end["estimate_K"] < 55  # the true K is 50; the thesis's law drifts to 17
     assert 0.7 < end["estimate_MgL"] < 0.95  # the true MgL is 0.8
 
@@ -157,8 +157,10 @@ def test_motor_reference_is_checked():
 def test_claims_can_fail(result):
     """The singular law's run in the adaptive law's place fails the thesis's statements."""
     singular = result.runs[SINGULAR]
-    extras = dict(singular[0].extras, estimates=result.runs[ADAPTIVE][0].extras["estimates"])
-    trial = dataclasses.replace(singular[0], extras=extras)
+    record = dataclasses.replace(
+        result.runs[ADAPTIVE][0].record, figures=singular[0].record.figures
+    )  # the singular law's trial with the adaptive law's estimates
+    trial = dataclasses.replace(singular[0], record=record)
     fake = dict(result.runs, **{ADAPTIVE: dataclasses.replace(singular, trials=[trial])})
     held = {c.claim: c.holds for c in link_claims(fake)}
     assert not next(v for k, v in held.items() if "high precision" in k)

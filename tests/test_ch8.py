@@ -34,9 +34,9 @@ def test_runs_of_the_case(result):
     ]
     assert all(len(h) == 9 for h in result.runs.values())
     thesis = result.runs["thesis"]
-    assert thesis.robot == "two_link_ch8" and thesis.info["model"] == "two_link_ch8_nominal"
-    assert thesis.info["trajectory"] == "ch8"
-    assert result.runs["panda"].info["trajectory"] == "default"
+    assert thesis.robot == "two_link_ch8" and thesis.resolved.model == "two_link_ch8_nominal"
+    assert thesis.resolved.trajectory == "ch8"
+    assert result.runs["panda"].resolved.trajectory == "default"
 
 
 def test_thesis_abs_sum_error_falls_at_least_tenfold_by_trial_9(result):
@@ -60,7 +60,7 @@ def test_feedback_share_falls_across_trials(result, label):
 
 def test_still_improves_with_the_payload_change(result, label):
     h = result.runs[label + "+payload"]
-    changes = [t.extras["summary"]["payload_change_kg"] for t in h]
+    changes = h.series("payload_change_kg")
     assert changes[0] == 0 and all(c != 0 for c in changes[1:])
     e = h.series("abs_sum_error")
     assert e[-1] < 0.5 * e[0], e
@@ -69,7 +69,7 @@ def test_still_improves_with_the_payload_change(result, label):
 
 def test_still_improves_with_measurement_noise(result, label):
     h = result.runs[label + "+noise"]
-    assert h.info["noise"]
+    assert h.annotations["noise"]
     assert (h[0].q_measured != h[0].q).any()
     e = h.series("abs_sum_error")
     assert e[-1] < e[0], e
@@ -86,7 +86,7 @@ def test_every_claim_holds_and_is_computed(result):
     assert all(c.holds for c in result.claims), result.report()
     # The claims are computed: the same runs played backwards (errors growing) fail them.
     backwards = {
-        name: replace(h, trials=list(reversed(h.trials))) for name, h in result.runs.items()
+        name: replace(h, summaries=list(reversed(h.summaries))) for name, h in result.runs.items()
     }
     floor = {"abs_sum_error": 1e-9}
     failed = [c for c in claims("thesis", backwards, floor) if not c.holds]

@@ -59,13 +59,15 @@ def test_run_json_writes_the_issue_json(tmp_path, capsys):
     assert main(["run", *QUICK, "--json", str(path)]) == 0
     out, _ = capsys.readouterr()
     d = json.loads(path.read_text())
-    assert {"robot", "dof", "controller", "dt", "duration", "trials"} <= set(d)
-    assert (d["robot"], d["dof"], d["controller"]) == (
+    assert list(d) == ["config", "resolved", "status", "trials"]
+    r = d["resolved"]
+    assert (r["robot"], r["dof"], r["controller"]) == (
         "two_link_ch8",
         2,
         replearn.runs.api.DEFAULT_CONTROLLER,
     )
-    assert d["dt"] == pytest.approx(1e-3) and d["duration"] == pytest.approx(0.5)
+    assert r["dt"] == pytest.approx(1e-3) and r["duration"] == pytest.approx(0.5)
+    assert d["status"] == {"state": "complete", "reason": None}
     assert [t["trial"] for t in d["trials"]] == [1, 2, 3]
     for entry, row in zip(d["trials"], table_rows(out), strict=True):
         assert TRIAL_KEYS <= set(entry)

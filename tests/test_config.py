@@ -1,6 +1,7 @@
 """RunConfig: one checked description of a run, through JSON, TOML, the CLI and Python."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -8,6 +9,11 @@ import replearn
 from replearn.cli import main
 from replearn.errors import ReplearnError
 from replearn.runs.config import PlantConfig, RunConfig, load_config
+from replearn.runs.history import History, RunStatus
+
+#: a result JSON of replearn before ``resolved`` (the run's facts at the top level, status as
+#: text), made by `replearn run two_link_ch4 --trials 3 --duration 0.5 --json ...`.
+OLD_RESULT = Path(__file__).parent / "data" / "result_before_resolved.json"
 
 QUICK = ["--trials", "2", "--duration", "0.3", "--quiet"]
 
@@ -104,7 +110,27 @@ def test_a_result_json_runs_its_config_again(tmp_path, capsys):
     assert main(["run", "--config", str(a), "--json", str(b), "--quiet"]) == 0
     first, again = json.loads(a.read_text()), json.loads(b.read_text())
     assert first["trials"] == again["trials"] and first["config"] == again["config"]
-    assert first["status"] == "complete" and first["config"]["robot"] == "two_link_ch8"
+    assert first["status"] == {"state": "complete", "reason": None}
+    assert first["config"]["robot"] == "two_link_ch8"
+    assert list(first) == ["config", "resolved", "status", "trials"]
+
+
+def test_an_older_result_json_runs_its_config_again_to_the_same_trials(tmp_path, capsys):
+    old = json.loads(OLD_RESULT.read_text())
+    assert "resolved" not in old and old["status"] == "complete"  # the older layout
+    out = tmp_path / "again.json"
+    assert main(["run", "--config", str(OLD_RESULT), "--quiet", "--json", str(out)]) == 0
+    again = json.loads(out.read_text())
+    assert len(again["trials"]) == len(old["trials"]) == 3
+    for before, now in zip(old["trials"], again["trials"], strict=True):
+        assert set(before) <= set(now)
+        for key, value in before.items():
+            assert now[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+    assert again["resolved"]["duration"] == old["duration"] == 0.5
+    assert {k: v for k, v in again["config"].items() if k in old["config"]} == old["config"]
+    read = History.from_dict(old)  # the older layout read as a History of figures
+    assert read.status is RunStatus.COMPLETE and read.resolved.trajectory == "ch4"
+    assert read.series("rms_error") == [t["rms_error"] for t in old["trials"]]
 
 
 def test_a_toml_written_by_hand_is_the_run_of_the_same_flags(tmp_path, capsys):

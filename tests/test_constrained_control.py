@@ -90,7 +90,7 @@ def test_with_an_exact_model_what_is_left_is_the_sample_and_hold_error(arm):
     for dt in (1e-3, 5e-4):
         setup = thesis_setup(arm, duration=1.0, dt=dt)
         h = run_case(setup, dict(THESIS_GAINS), trials=1, model_error=0.0)
-        errors.append((h[0].metrics()["mean_abs_force_error"], h[0].extras["summary"]))
+        errors.append((h[0].metrics()["mean_abs_force_error"], h.summaries[0].figures))
     (f1, s1), (f2, s2) = errors
     assert 0.4 < f2 / f1 < 0.6, (f1, f2)
     assert 0.4 < s2["rms_surface_error"] / s1["rms_surface_error"] < 0.6
@@ -202,8 +202,8 @@ def test_after_10_trials_force_velocity_and_position_errors_are_about_10_percent
     h = result.runs[name]
     assert len(h) == 10 and h.duration == 2.0 and h.dt == 1e-3
     force = h.series("mean_abs_force_error")
-    velocity = [t.extras["summary"]["rms_surface_velocity_error"] for t in h]
-    position = [t.extras["summary"]["rms_surface_error"] for t in h]
+    velocity = h.series("rms_surface_velocity_error")
+    position = h.series("rms_surface_error")
     for what, s in (("force", force), ("velocity", velocity), ("position", position)):
         assert s[9] <= ABOUT_10_PERCENT * s[0], (name, what, s[0], s[9], s[9] / s[0])
 
@@ -214,21 +214,21 @@ def test_average_force_error_falls_and_the_constraint_holds(result, name):
     h = result.runs[name]
     force = h.series("mean_abs_force_error")
     assert all(b <= a for a, b in zip(force, force[1:], strict=False)), force  # fig. 5.7
-    assert max(t.extras["summary"]["max_abs_phi"] for t in h) < PHI_BOUND
+    assert max(h.series("max_abs_phi")) < PHI_BOUND
 
 
 @pytest.mark.slow
 def test_the_cases_are_what_they_say(result, arm):
     thesis_run, offset_run, panda_run = (result.runs[n] for n in (THESIS, OFFSET, PANDA))
-    assert thesis_run.info["gains"]["kd"] == [10.0, 5.0]
-    assert thesis_run.info["gains"]["lambda1"] == [10.0, 5.0]
-    assert thesis_run.info["gains"]["lambda2"] == [0.5, 0.5]
+    assert thesis_run.annotations["gains"]["kd"] == [10.0, 5.0]
+    assert thesis_run.annotations["gains"]["lambda1"] == [10.0, 5.0]
+    assert thesis_run.annotations["gains"]["lambda2"] == [0.5, 0.5]
     # The thesis case: q2 stays at q2* = pi/2 (T = I); the offset case moves both joints.
     q_thesis = np.concatenate([t.q for t in thesis_run])
     assert np.ptp(q_thesis[:, 1]) < 1e-8 and np.ptp(q_thesis[:, 0]) > 1.0
     q_offset = np.concatenate([t.q for t in offset_run])
     assert np.ptp(q_offset, axis=0).min() > 0.5
-    assert panda_run.robot == "panda" and panda_run.info["plant"] == "constrained"
+    assert panda_run.robot == "panda" and panda_run.resolved.plant == "constrained"
     assert np.allclose(panda_run[0].force_desired, 10.0)
 
 
@@ -262,4 +262,4 @@ def test_reproduce_ch5_refuses_an_arm_that_is_not_two_link():
 
 def test_run_case_passes_gains_through(thesis):
     h = run_case(thesis, dict(THESIS_GAINS), trials=1)
-    assert h.info["gains"] == THESIS_GAINS and len(h) == 1
+    assert h.annotations["gains"] == THESIS_GAINS and len(h) == 1

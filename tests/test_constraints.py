@@ -395,7 +395,7 @@ def test_cli_run_constrained_on_the_two_link_arm(tmp_path, capsys):
     )
     assert code == 0
     data = json.loads(out.read_text())
-    assert data["plant"] == "constrained" and len(data["trials"]) == 2
+    assert data["resolved"]["plant"] == "constrained" and len(data["trials"]) == 2
     for trial in data["trials"]:
         assert trial["mean_abs_force_error"] >= 0 and trial["max_abs_phi"] < 1e-5
         assert "rms_surface_error" in trial and "rms_surface_velocity_error" in trial

@@ -201,5 +201,5 @@ def test_a_run_on_a_wall_reports_the_force_error():
     )
     entry = history.to_dict()["trials"][0]
     assert entry["mean_abs_force_error"] > 0
-    assert history.info["plant"] == "contact"
-    assert history.to_dict()["force_axes"] == [[1.0, 0.0, 0.0]]
+    assert history.resolved.plant == "contact"
+    assert history.to_dict()["resolved"]["force_axes"] == [[1.0, 0.0, 0.0]]

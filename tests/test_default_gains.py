@@ -10,6 +10,7 @@ from replearn import run
 from replearn.errors import ReplearnWarning
 from replearn.model.loading import load_robot
 from replearn.plants.flexible import FlexiblePlant
+from replearn.runs.history import RunStatus
 from replearn.scenarios.flexible import flexible_plant
 
 
@@ -37,7 +38,7 @@ def test_a_spring_mode_too_fast_for_dt_is_integrated_in_parts():
 def test_the_xarm7_on_stiff_springs_runs_with_pd():
     # diverged at t = 7 ms under PD alone before the step was split (the plant, not the law)
     h = _quiet("xarm7", flexible="3000,0.05", controller="pd", trials=1, duration=0.2)
-    assert h.status == "complete"
+    assert h.status is RunStatus.COMPLETE
     assert h.series("rms_error")[0] < 0.1  # PD alone: about 0.05 rad
 
 
@@ -51,7 +52,7 @@ def test_flexible_adaptive_with_default_options_is_helped_by_carried_estimates(r
     kw = dict(flexible=flexible, controller="flexible-adaptive", model_error=0.2, trials=5)
     h = _quiet(robot, gains={"carry_estimates": True}, **kw)
     rms = h.series("rms_error")
-    assert h.status == "complete"
+    assert h.status is RunStatus.COMPLETE
     assert np.all(np.isfinite(rms))
     assert rms[4] < rms[0]
     # without carrying, every trial is trial 1, which the default target also tracks better

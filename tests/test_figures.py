@@ -19,7 +19,7 @@ from replearn.viz.figures import plot_history, plot_runs
 
 @pytest.fixture(scope="module")
 def history():
-    return run("two_link_ch4", trials=3, duration=0.5)
+    return run("two_link_ch4", trials=3, duration=0.5, keep="all")
 
 
 def _lines(fig: Figure) -> dict[str, object]:
@@ -33,11 +33,9 @@ def _with_force(history):
     for k, trial in enumerate(history.trials):
         n = trial.t.size
         force = np.column_stack([10.0 * (1 - np.exp(-trial.t / (0.05 * (k + 1))))])
-        trial = dataclasses.replace(
-            trial, force=force, force_desired=np.full((n, 1), 10.0), extras={}
-        )
+        trial = dataclasses.replace(trial, force=force, force_desired=np.full((n, 1), 10.0))
         trials.append(trial)
-    return dataclasses.replace(history, trials=trials)
+    return dataclasses.replace(history, trials=trials, summaries=[t.summary() for t in trials])
 
 
 def test_error_per_trial_is_the_history_s_on_a_log_scale(history):
@@ -106,8 +104,19 @@ def test_written_as_png_or_svg_by_suffix(history, tmp_path, suffix, magic):
 def test_bad_suffix_and_bad_trial_are_clear_errors(history, tmp_path):
     with pytest.raises(ReplearnError, match="PNG or SVG"):
         history.plot(tmp_path / "figure.jpg")
-    with pytest.raises(ReplearnError, match="numbered 1..3"):
+    with pytest.raises(ReplearnError, match="no trial \\[7\\] kept in this run"):
         plot_history(history, trials=[7])
+
+
+def test_a_run_that_kept_first_best_last_plots_every_trial_s_figures():
+    few = run("two_link_ch4", trials=4, duration=0.5)  # keeps trials 1 and 4 (the best)
+    assert few.kept == (1, 4)
+    lines = _lines(plot_history(few))
+    np.testing.assert_array_equal(lines["rms_error"].get_xdata(), [1, 2, 3, 4])
+    np.testing.assert_array_equal(lines["rms_feedback"].get_xdata(), [1, 2, 3, 4])
+    assert {"q_trial1_joint1", "q_trial4_joint1"} <= set(lines)
+    with pytest.raises(ReplearnError, match="keep='all'"):
+        plot_history(few, trials=[2])
 
 
 def test_long_trials_are_thinned(history):

@@ -2,6 +2,7 @@
 options, carried estimates, and `replearn run --flexible`."""
 
 import copy
+import dataclasses
 import json
 
 import numpy as np
@@ -12,6 +13,7 @@ from replearn.controllers.base import Task
 from replearn.controllers.flexible_adaptive import (
     FlexibleAdaptive,
     default_gammas,
+    estimates_of,
     parameter_names,
     select_parameters,
 )
@@ -19,6 +21,7 @@ from replearn.controllers.flexible_common import link_regressor, link_torque
 from replearn.controllers.flexible_nonsingular import FlexibleNonsingular, SlidingWindow
 from replearn.controllers.flexible_singular import FlexibleSingular
 from replearn.controllers.registry import controller_classes
+from replearn.core.trial import LawRecord
 from replearn.errors import ReplearnError
 from replearn.model.loading import load_robot
 from replearn.motion.trajectory import default_motion, thesis_trajectory
@@ -180,27 +183,28 @@ def _flexible_arm_run(arm, carry, trials=3):
     law = FlexibleAdaptive(carry_estimates=carry)
     info = FlexibleJoints(np.full(2, 1200.0), np.full(2, 0.125))
     motion = thesis_trajectory("ch10", duration=0.5)
-    return learn(
-        plant, law, motion, load_robot("two_link_ch10_nominal"), trials=trials, knowledge=info
-    )
+    nominal = load_robot("two_link_ch10_nominal")
+    return learn(plant, law, motion, nominal, trials=trials, knowledge=info, keep="all")
 
 
 def test_carried_estimates_start_the_next_trial(arm):
     carried = _flexible_arm_run(arm, True)
     for before, after in zip(carried.trials, carried.trials[1:], strict=False):
-        end = before.extras["estimates"]
-        start = after.extras["estimates"]
+        end = estimates_of(before)
+        start = estimates_of(after)
         for key in ("theta1", "J", "K"):
-            assert np.array_equal(end[key][-1], start[key][0])
-        assert after.extras["summary"]["estimates_carried"] is True
-        assert before.extras["summary"]["estimate_K"] == end["K"][-1].tolist()
+            assert np.array_equal(getattr(end, key)[-1], getattr(start, key)[0])
+        assert after.record.figures["estimates_carried"] is True
+        assert before.record.figures["estimate_K"] == end.K[-1].tolist()
     fresh = _flexible_arm_run(arm, False, trials=2)
-    a, b = (t.extras["estimates"] for t in fresh.trials)
-    assert np.array_equal(a["K"][0], b["K"][0]) and not np.array_equal(a["K"][-1], b["K"][0])
+    a, b = (estimates_of(t) for t in fresh.trials)
+    assert np.array_equal(a.K[0], b.K[0]) and not np.array_equal(a.K[-1], b.K[0])
     assert fresh.series("rms_error")[0] == fresh.series("rms_error")[1]
-    # over time, one row per sample, in the trial's extras
-    est = carried[0].extras["estimates"]
-    assert est["K"].shape == (carried[0].t.size, 2) and est["theta1"].shape[1] == 20
+    # over time, one row per sample, in what the law recorded of the trial
+    est = estimates_of(carried[0])
+    assert est.K.shape == (carried[0].t.size, 2) and est.theta1.shape[1] == 20
+    with pytest.raises(ReplearnError, match="not run by flexible-adaptive"):
+        estimates_of(dataclasses.replace(carried[0], record=LawRecord()))
 
 
 def test_run_flexible_from_the_command_line(tmp_path, capsys):
@@ -215,7 +219,8 @@ def test_run_flexible_from_the_command_line(tmp_path, capsys):
     )  # fmt: skip
     assert code == 0
     data = json.loads(out.read_text())
-    assert data["plant"] == "flexible" and data["controller"] == "flexible-adaptive"
+    resolved = data["resolved"]
+    assert resolved["plant"] == "flexible" and resolved["controller"] == "flexible-adaptive"
     assert len(data["trials"][1]["estimate_K"]) == 2 and data["trials"][1]["estimates_carried"]
     for law in ("flexible-nonsingular", "flexible-singular"):
         code = main(

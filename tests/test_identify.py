@@ -131,7 +131,7 @@ def test_joint_friction_is_fitted_where_the_rigid_body_misses(panda):
     rms = {}
     for identify in (True, False):
         h = learn(plant, NormOptimal(identify=identify), tr, nominal, trials=3)
-        rms[identify] = [t.metrics()["rms_error"] for t in h.trials]
+        rms[identify] = h.series("rms_error")
     print("norm-optimal over friction, with the fit", rms[True], "without", rms[False])
     assert rms[True][2] < 0.05 * rms[False][2]
 
@@ -143,13 +143,12 @@ def test_norm_optimal_learns_faster_on_the_fitted_model(name):
     tr = default_motion(robot, duration=1.0)
     out = {}
     for identify in (True, False):
-        h = learn(
-            RigidPlant(robot), NormOptimal(identify=identify), tr, robot.nominal(0.2), trials=3
-        )
-        rms = np.array([t.metrics()["rms_error"] for t in h.trials])
+        law = NormOptimal(identify=identify)
+        h = learn(RigidPlant(robot), law, tr, robot.nominal(0.2), trials=3, keep="all")
+        rms = np.array(h.series("rms_error"))
         out[identify] = rms
-        fits = [t.extras.get("model_fit") for t in h.trials[1:]]
-        assert all((f is not None and f["used"]) if identify else f is None for f in fits)
+        fits = [t.record.model_fit for t in h.trials[1:]]
+        assert all((f is not None and f.used) if identify else f is None for f in fits)
     print(f"{name}: RMS with the fit {out[True]}, without {out[False]}")
     assert out[True][2] < 0.5 * out[False][2]
     assert np.all(np.diff(out[True]) < 0)
@@ -172,6 +171,6 @@ def test_a_fit_that_is_not_used_is_said_once():
     robot = load_robot("two_link_ch4")
     tr = default_motion(robot, duration=0.5)
     with pytest.warns(ReplearnWarning, match="fitted to trial 1 is not used") as said:
-        h = learn(SprungPlant(robot), NormOptimal(), tr, robot.nominal(0.2), trials=3)
+        h = learn(SprungPlant(robot), NormOptimal(), tr, robot.nominal(0.2), trials=3, keep="all")
     assert sum("fitted to trial" in str(w.message) for w in said) == 1
-    assert [t.extras["model_fit"]["used"] for t in h.trials[1:]] == [False, False]
+    assert [t.record.model_fit.used for t in h.trials[1:]] == [False, False]

@@ -11,8 +11,10 @@ from replearn.controllers.pd_feedforward import PDFeedforward
 from replearn.motion.trajectory import default_motion, thesis_trajectory
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+from replearn.runs.history import RunStatus
 
-JSON_KEYS = {"robot", "dof", "controller", "dt", "duration", "trials"}
+JSON_KEYS = {"config", "resolved", "status", "trials"}
+RESOLVED_KEYS = {"robot", "dof", "controller", "dt", "duration", "trajectory", "model"}
 TRIAL_KEYS = {
     "trial",
     "max_abs_error",
@@ -65,7 +67,9 @@ class SpyPlant(RigidPlant):
 
 
 def run(arm, traj, **kw):
+    """learn() on the arm; every trial's time series kept (tests/test_history.py: the default)."""
     kw.setdefault("trials", 3)
+    kw.setdefault("keep", "all")
     return learn(
         RigidPlant(arm), kw.pop("law", None) or PDFeedforward(), traj, arm.nominal(0.2), **kw
     )
@@ -140,7 +144,8 @@ def test_bad_loop_input(arm, traj):
     # A rigid law on flexible joints runs inside the motor loop adapter
     # (replearn.controllers.adapters); a law made for flexible joints is refused on a rigid
     # arm, with the law's reason.
-    assert learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm, trials=1).status == "complete"
+    flexible = learn(FlexiblePlant(arm, 1e3, 0.1), PD(), traj, arm, trials=1)
+    assert flexible.status is RunStatus.COMPLETE and flexible.reason is None
     from replearn.controllers import make_controller
 
     with pytest.raises(ReplearnError, match="does not run on a rigid plant: it commands"):
@@ -168,7 +173,7 @@ def test_payload_variation_changes_the_true_plant_from_trial_two(arm, traj):
     assert len(log) == 3
     for robot, change in zip(log, changes[1:], strict=True):
         assert robot.model.inertias[last_body].mass == pytest.approx(base_mass + change)
-    assert history.trials[0].extras["summary"]["payload_change_kg"] == 0.0
+    assert history.trials[0].figures["payload_change_kg"] == 0.0
 
 
 def test_payload_variation_leaves_trial_one_alone(arm, traj):
@@ -200,9 +205,13 @@ def independent_figures(trial):
 def test_history_json_has_the_issue_keys_and_the_figures_of_the_arrays(arm, traj):
     history = run(arm, traj, trials=3, settings=TrialSettings(noise=MeasurementNoise()))
     d = json.loads(json.dumps(history.to_dict()))  # JSON-able as it is
-    assert JSON_KEYS <= set(d)
-    assert (d["robot"], d["dof"], d["controller"]) == ("two_link_ch4", 2, "pd-feedforward")
-    assert d["dt"] == pytest.approx(1e-3) and d["duration"] == pytest.approx(1.0)
+    assert set(d) == JSON_KEYS and d["config"] is None  # learn() from Python: no RunConfig
+    r = d["resolved"]
+    assert RESOLVED_KEYS <= set(r)
+    assert (r["robot"], r["dof"], r["controller"]) == ("two_link_ch4", 2, "pd-feedforward")
+    assert r["dt"] == pytest.approx(1e-3) and r["duration"] == pytest.approx(1.0)
+    assert r["model"] == arm.nominal(0.2).name and r["trajectory"] == traj.name
+    assert d["status"] == {"state": "complete", "reason": None}
     assert len(d["trials"]) == 3
     for entry, trial in zip(d["trials"], history.trials, strict=True):
         assert TRIAL_KEYS <= set(entry)

@@ -19,8 +19,8 @@ def test_saved_memory_continues_the_run(tmp_path, law):
     mem = tmp_path / "m.npz"
     replearn.run("two_link_ch4", trials=3, save_memory=mem, **kw)
     two = replearn.run("two_link_ch4", trials=1, memory=str(mem), **kw)
-    assert np.max(np.abs(one.trials[3].q - two.trials[0].q)) <= 1e-12
-    assert np.max(np.abs(one.trials[3].u - two.trials[0].u)) <= 1e-12
+    assert np.max(np.abs(one[3].q - two[0].q)) <= 1e-12
+    assert np.max(np.abs(one[3].u - two[0].u)) <= 1e-12
 
 
 def test_memory_refused_for_another_law_dt_or_motion(tmp_path):
@@ -76,4 +76,4 @@ def test_panda_eleven_trials_equal_ten_plus_one(tmp_path):
     one = replearn.run("panda", trials=11, **kw)
     replearn.run("panda", trials=10, save_memory=tmp_path / "m.npz", **kw)
     two = replearn.run("panda", trials=1, memory=str(tmp_path / "m.npz"), **kw)
-    assert np.max(np.abs(one.trials[10].q - two.trials[0].q)) <= 1e-12
+    assert np.max(np.abs(one[10].q - two[0].q)) <= 1e-12

@@ -33,8 +33,8 @@ def test_csv_pick_and_place_on_the_ur5_runs(tmp_path, ur5):
     path = tmp_path / "pick.csv"
     write_csv(path, t, pick_and_place(ur5, t), ur5.joint_names)
     h = replearn.run("ur5", motion=str(path), controller="pd-feedforward", trials=2)
-    assert h.info["trajectory"] == "pick" and h.duration == pytest.approx(3.0)
-    assert "quintic spline" in h.info["motion_notes"]
+    assert h.resolved.trajectory == "pick" and h.duration == pytest.approx(3.0)
+    assert "quintic spline" in h.resolved.motion_notes
     assert h.metrics()[1]["rms_error"] < h.metrics()[0]["rms_error"]
 
 
@@ -95,7 +95,7 @@ def test_a_python_trajectory_runs_and_is_recorded_by_name():
     tr = sinusoid([0, 0], [0.3, 0.2], [0.5, 0.5], duration=1.0, dt=1e-3, name="mine")
     h = replearn.run("two_link_ch4", controller="pd-feedforward", trials=2, trajectory=tr)
     assert h.config.trajectory == "python:mine"
-    assert "not rerunnable" in h.info["motion_notes"]
+    assert "not rerunnable" in h.resolved.motion_notes
     with pytest.raises(ReplearnError, match="cannot be rerun from the JSON alone"):
         replearn.run(h.config)
     # another dt: resampled to it

@@ -57,7 +57,7 @@ def test_teacher_trial_is_computed_torque_on_the_model(case):
     b = run_trial(plant, teacher, traj, 1, TrialSettings(), np.random.default_rng(3))
     for key in ("u", "u_feedback", "u_feedforward", "q", "v"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
-    assert a.extras["summary"] == {"feedforward": "teacher"}
+    assert a.record.figures == {"feedforward": "teacher"}
 
 
 def test_feedforward_is_computed_before_the_trial_and_fixed_within_it(case):
@@ -128,7 +128,7 @@ def test_each_training_warm_starts_from_the_last_weights(case, monkeypatch):
         np.testing.assert_array_equal(a, b)
     assert kw1["epochs"] == 7 and "alpha" not in kw1
     assert kw2["epochs"] == 3 and kw2["alpha"] == 0.2
-    summary = [t.extras["summary"] for t in history]
+    summary = [s.figures for s in history.summaries]
     assert summary[0]["feedforward"] == "teacher"
     assert [s["train_epochs"] for s in summary[1:]] == [7, 3]
     assert all(0 < s["train_nmse"] < 1 for s in summary[1:])

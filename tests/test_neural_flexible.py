@@ -138,7 +138,7 @@ def test_run_neural_flexible_from_the_command_line_api():
     )
     e = history.series("rms_error")
     assert e[-1] < 0.5 * e[0]
-    assert history.info["plant"] == "flexible"
+    assert history.resolved.plant == "flexible"
 
 
 # -- replearn reproduce ch10, as the issue states it --------------------------------------------
@@ -177,7 +177,7 @@ def test_ch10_claims_and_json(case):
     assert start.holds, start  # starting on q_d''(0), motors included, removes part of it
     out = case.to_dict()
     assert set(out) >= {"case", "runs", "claims"}
-    assert out["runs"]["thesis"]["plant"] == "flexible"
+    assert out["runs"]["thesis"]["resolved"]["plant"] == "flexible"
 
 
 def test_the_plant_starts_on_the_desired_motion_motors_included(arm, traj):

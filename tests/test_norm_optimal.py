@@ -6,7 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from replearn import learn, load_robot
+from replearn import learn as _learn
+from replearn import load_robot
 from replearn.analysis.solvers import CommandLQ, cg_step, limited_step, qp_step, riccati_step
 from replearn.analysis.trial_model import closed_loop, trial_model
 from replearn.controllers import make_controller
@@ -21,8 +22,13 @@ from replearn.runs.check import check
 from replearn.runs.simulate import run_trial
 
 
+def learn(*args, **kw):
+    """learn() keeping every trial's time series (these tests read every trial's)."""
+    return _learn(*args, keep="all", **kw)
+
+
 def _rms(h):
-    return np.array([t.metrics()["rms_error"] for t in h.trials])
+    return np.array(h.series("rms_error"))
 
 
 @pytest.fixture(scope="module")
@@ -264,7 +270,7 @@ def test_limits_never_command_outside_the_effort_limits_and_reach_the_best(two_l
     # the plant's clip at the limits changes the command by rounding at most (it counts the
     # samples where fb + ff lands one ulp beyond the bound the law clipped it to)
     print("steps the plant clipped:", [t.saturated_steps for t in h.trials])
-    print("QP per step:", [t.extras.get("summary") for t in h.trials[1:]])
+    print("QP per step:", [s.figures for s in h.summaries[1:]])
     assert max(ratio) <= 1.0 + 1e-12
     for t in h.trials:
         assert np.max(np.abs(t.u - (t.u_feedback + t.u_feedforward))) <= 1e-9 * effort.max()
@@ -341,7 +347,7 @@ def test_gauss_newton_steps_on_the_model_take_the_first_step_s_nonlinearity_out(
     assert rms[2][1] < 0.1 * rms[1][1]
     for t in out[2].trials[2:]:
         measured = np.sqrt(np.mean(t.measured_error[1:] ** 2))
-        assert abs(t.extras["predicted_rms_next"] - measured) <= 0.01 * measured
+        assert abs(t.record.predicted_rms_next - measured) <= 0.01 * measured
 
 
 def test_predicted_beside_measured_over_ten_trials(two_link):
@@ -367,7 +373,5 @@ def test_predicted_beside_measured_over_ten_trials(two_link):
             assert result.radius == pytest.approx(1.0, abs=1e-9)
             assert ratios[-1] > max(0.8, ratios[0])  # towards the radius
         if name == "norm-optimal":
-            own = np.array(
-                [t.extras["predicted_rms_next"] / t.extras["rms_this"] for t in h.trials[1:]]
-            )
+            own = np.array([t.record.predicted_rms_next / t.record.rms_this for t in h.trials[1:]])
             assert np.allclose(own, ratios, rtol=0.01)

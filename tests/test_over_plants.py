@@ -20,6 +20,7 @@ from replearn.plants.constrained import ConstrainedPlant
 from replearn.plants.contact import ContactPlant
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+from replearn.runs.history import RunStatus
 from replearn.runs.loop import learn
 from replearn.scenarios import make_setup
 
@@ -167,7 +168,7 @@ def test_every_cell_runs_or_gives_its_reason(name, column, plant, panda):
         h = replearn.run(
             panda, controller=name, trials=2, duration=0.3, model_error=0.2, **FLAGS[column]
         )
-    assert h.status == "complete" and len(h.trials) == 2
+    assert h.status is RunStatus.COMPLETE and len(h.trials) == 2
     assert all(np.isfinite(t.metrics()["rms_error"]) for t in h.trials)
     if column in ("constraint", "wall"):
         assert np.isfinite(h.trials[-1].metrics()["mean_abs_force_error"])

@@ -35,7 +35,7 @@ def test_neural_on_a_flexible_robot_from_run():
     history = replearn.run(
         "two_link_ch10", controller="neural", flexible="1000,0.1", trials=2, duration=0.3
     )
-    assert history.controller == "neural-flexible" and history.info["plant"] == "flexible"
+    assert history.controller == "neural-flexible" and history.resolved.plant == "flexible"
 
 
 def test_a_baseline_on_a_wall_measures_the_force():

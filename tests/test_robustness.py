@@ -83,7 +83,7 @@ def test_python_arguments_are_checked_up_front(kwargs):
 def test_output_paths_are_checked_and_their_folders_made_before_the_first_trial(tmp_path, capsys):
     deep = tmp_path / "a" / "b" / "out.json"
     assert main(["run", *QUICK, "--json", str(deep), "--plot", str(tmp_path / "c" / "f.png")]) == 0
-    assert json.loads(deep.read_text())["status"] == "complete"
+    assert json.loads(deep.read_text())["status"]["state"] == "complete"
     assert (tmp_path / "c" / "f.png").stat().st_size > 0
     capsys.readouterr()
     assert main(["run", *QUICK, "--json", str(tmp_path)]) == 2
@@ -139,7 +139,8 @@ def test_a_divergence_keeps_the_finished_trials(tmp_path, capsys, monkeypatch):
     assert main([*argv, "--quiet", "--json", str(out)]) == 2
     stdout, err = capsys.readouterr()
     data = json.loads(out.read_text())
-    assert len(data["trials"]) == 2 and data["status"].startswith("diverged")
+    assert len(data["trials"]) == 2 and data["status"]["state"] == "diverged"
+    assert data["status"]["reason"].startswith("trial 3 diverged at t = ")
     assert len(stdout.splitlines()) == 1 + 1 + 2  # header, table head, two trials
     assert err.strip().splitlines()[-1].startswith("replearn: error: ")
 
@@ -176,7 +177,8 @@ def test_an_interrupt_ends_with_the_table_the_file_and_one_line(tmp_path, sig, c
     assert done.stderr.strip().splitlines()[-1].startswith(f"replearn: {word}")
     rows = [line for line in done.stdout.splitlines()[2:] if line.strip()]
     assert len(rows) == len(data["trials"]) >= 2
-    assert data["status"] == "interrupted" and data["config"]["trials"] == 200
+    assert data["status"] == {"state": "interrupted", "reason": None}
+    assert data["config"]["trials"] == 200
 
 
 def test_a_closed_pipe_ends_quietly(tmp_path):

@@ -222,7 +222,7 @@ def test_sadegh_estimate_stays_within_its_bounds(setups):
     robot, motion, model = setups("two_link_ch8")
     law = make_controller("sadegh", start="zero")
     history = learn(RigidPlant(robot), law, motion, model, trials=2)
-    assert history[0].extras["summary"]["projected_samples"] > 0  # 0 lies outside the band
+    assert history[0].record.figures["projected_samples"] > 0  # 0 lies outside the band
     assert np.all(law.w_hat >= law.lower - law.delta)
     assert np.all(law.w_hat <= law.upper + law.delta)
     # the band holds the true w_r = M q_d'' + C q_d' + g of the plant (20 % model error)

@@ -72,15 +72,15 @@ def test_command_is_the_law_of_4_24_to_4_27(arm, short):
 def test_memory_is_updated_within_the_trial_and_carried_to_the_next(arm, short):
     model = arm.nominal(0.2)
     law = TwoMode()
-    history = learn(RigidPlant(arm), law, short, model, trials=3)
+    history = learn(RigidPlant(arm), law, short, model, trials=3, keep="all")
     lam, kl = law.lam, law.kl
     for k in (1, 2):
         trial, nxt = history[k - 1], history[k]
         r = (trial.v_measured - short.v)[:-1] + lam * (trial.q_measured - short.q)[:-1]
         # S_hat_k(t) = S_hat_{k-1}(t) - K_L r_k(t), with S_hat_{k-1} the feedforward applied
-        assert trial.extras["S_hat"] == pytest.approx(trial.u_feedforward - kl * r, abs=1e-12)
+        assert trial.record.S_hat == pytest.approx(trial.u_feedforward - kl * r, abs=1e-12)
         # the next trial's feedforward is exactly this trial's S_hat, sample by sample
-        assert nxt.u_feedforward == pytest.approx(trial.extras["S_hat"], abs=1e-12)
+        assert nxt.u_feedforward == pytest.approx(trial.record.S_hat, abs=1e-12)
     assert history.series("rms_error")[2] < history.series("rms_error")[0]
 
 

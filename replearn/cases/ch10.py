@@ -106,6 +106,7 @@ def run_case(
         model,
         trials=trials,
         progress=progress,
+        keep="all",  # the case's figures show trials of the run's middle
     )
 
 
@@ -138,7 +139,7 @@ def reproduce(
             f"true robot {true.name}, model {model.name}; K = "
             f"{np.round(plant.stiffness, 1).tolist()} N m/rad, J = "
             f"{np.round(plant.motor_inertia, 3).tolist()} kg m^2 (J our choice); motion "
-            f"'{runs['thesis'].info['trajectory']}' over {runs['thesis'].duration:g} s at "
+            f"'{runs['thesis'].resolved.trajectory}' over {runs['thesis'].duration:g} s at "
             f"dt = {runs['thesis'].dt:g} s.",
             "trial 1 is the teacher's ((10.2)-(10.3)); after 2 and 8 learning steps "
             "(figs. 10.6-10.7) are our trials 3 and 9.",

@@ -66,7 +66,7 @@ def reproduce(
     ]
     result = CaseResult("ch2", runs, claims)
     result.notes.append(
-        f"true robot {name}, motion '{runs[SURVEY_LAWS[0]].info['trajectory']}', the laws' "
+        f"true robot {name}, motion '{runs[SURVEY_LAWS[0]].resolved.trajectory}', the laws' "
         f"model robot.nominal({MODEL_ERROR}), default gains. The first-generation laws "
         "(arimoto-*, discrete-time, newton) learn on the velocity output with a current-trial "
         "PD on by default; --gain feedback=off gives the open-loop law as printed."

@@ -107,7 +107,7 @@ def reproduce(
         [
             f"true robot {name}; the controllers' model is robot.nominal({MODEL_ERROR}) "
             "(the thesis's 'estimates' are not given); "
-            f"motion '{runs[TWO_MODE].info['trajectory']}' over {runs[TWO_MODE].duration:g} s.",
+            f"motion '{runs[TWO_MODE].resolved.trajectory}' over {runs[TWO_MODE].duration:g} s.",
             "pure learning law: pd-feedforward (2.16)-(2.20) from zero, with the two-mode "
             "feedback as its PD and beta = K_L / (kp + K_L), so it learns at the same rate.",
             "two-mode-single restarts from the nominal model every trial: without noise its "

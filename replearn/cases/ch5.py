@@ -148,13 +148,14 @@ def run_case(
         robot.nominal(model_error),
         trials=trials,
         progress=progress,
+        keep="all",
     )
-    for trial in history:
+    for trial, summary in zip(history.trials, history.summaries, strict=True):
         # The constraint violation of the true postures (the controller's is of the measured).
         constraint = setup.plant.constraint
         worst = max(float(np.max(np.abs(constraint.phi(q)))) for q in trial.q)
-        trial.extras["summary"]["max_abs_phi"] = worst
-    history.info.update(
+        summary.figures["max_abs_phi"] = worst
+    history.annotations.update(
         {
             "model_error": model_error,
             "surface": setup.plant.constraint.describe(),
@@ -200,9 +201,9 @@ def reproduce(
         [
             f"model: robot.nominal({MODEL_ERROR}) (the thesis's 'estimated parameters' are not "
             "given); 10 N pressed on the surface; 2 s trials at dt = 1 ms.",
-            f"{THESIS}: {runs[THESIS].info['surface']}; the thesis's gains; K_L ours: "
+            f"{THESIS}: {runs[THESIS].annotations['surface']}; the thesis's gains; K_L ours: "
             f"learning = {THESIS_LEARNING:g} (the controller's default is 2).",
-            f"{OFFSET}: {runs[OFFSET].info['surface']}; default gains.",
+            f"{OFFSET}: {runs[OFFSET].annotations['surface']}; default gains.",
             f"{PANDA}: replearn run panda --controller constrained --constraint {PANDA_TABLE} "
             f"--force {FORCE:g}; default gains.",
             "the force error of the first samples cannot be learned: r(0) = 0 at every trial's "
@@ -264,4 +265,4 @@ def claims(runs: dict[str, History]) -> list[Claim]:
 
 
 def _summary(history: History, key: str) -> list[float]:
-    return [float(t.extras["summary"][key]) for t in history]
+    return [float(v) for v in history.series(key)]

@@ -45,7 +45,7 @@ import numpy as np
 
 from replearn.cases.base import CaseResult, Claim
 from replearn.controllers.base import Controller
-from replearn.controllers.flexible_adaptive import FlexibleAdaptive
+from replearn.controllers.flexible_adaptive import EstimatesRecord, FlexibleAdaptive, estimates_of
 from replearn.controllers.flexible_nonsingular import FlexibleNonsingular
 from replearn.controllers.flexible_singular import FlexibleSingular
 from replearn.model.loading import load_robot
@@ -246,11 +246,17 @@ def _run(
 ) -> History:
     """``controller`` on the flexible plant, told ``known`` of its joints."""
     history = learn(
-        plant, controller, motion, model, knowledge=known, trials=trials, progress=progress
+        plant,
+        controller,
+        motion,
+        model,
+        knowledge=known,
+        trials=trials,
+        progress=progress,
+        keep="all",
     )
-    history.info.update(
+    history.annotations.update(
         {
-            "model": model.name,
             "stiffness": plant.stiffness.tolist(),
             "motor_inertia": plant.motor_inertia.tolist(),
             "initial_estimates": {
@@ -283,27 +289,27 @@ def _arm_run(
 
 def _summarise(history: History, link: bool) -> None:
     """Motor errors per trial, and the thesis's four estimates on the link, into the summary."""
-    for trial in history:
-        s = trial.extras.setdefault("summary", {})
+    for trial, summary in zip(history.trials, history.summaries, strict=True):
+        s = summary.figures
         e2 = trial.motor_q - trial.desired.q
         e2v = trial.motor_v - trial.desired.v
         s["max_motor_error"] = float(np.abs(e2).max())
         s["max_motor_velocity_error"] = float(np.abs(e2v).max())
         s["max_velocity_error"] = float(np.abs(trial.velocity_error).max())
-        if link and "estimates" in trial.extras:
+        if link and isinstance(trial.record, EstimatesRecord):
             for name, series in link_estimates(trial).items():
                 s[f"estimate_{name}"] = float(series[-1])
 
 
 def link_estimates(trial: Any) -> dict[str, np.ndarray]:
-    """I, MgL, J, K of the one-link run over the trial (figs. 6.5-6.8), from its extras."""
-    est = trial.extras["estimates"]
-    names = est["names"]
+    """I, MgL, J, K of the one-link run over the trial (figs. 6.5-6.8), from its estimates."""
+    est = estimates_of(trial)
+    names = est.names
     return {
-        "I": est["theta1"][:, names.index("joint1.Izz")],
-        "MgL": G * est["theta1"][:, names.index("joint1.mcx")],
-        "J": est["J"][:, 0],
-        "K": est["K"][:, 0],
+        "I": est.theta1[:, names.index("joint1.Izz")],
+        "MgL": G * est.theta1[:, names.index("joint1.mcx")],
+        "J": est.J[:, 0],
+        "K": est.K[:, 0],
     }
 
 
@@ -407,12 +413,12 @@ def _arm_claims(runs: dict[str, History]) -> list[Claim]:
         if name.startswith("one_link"):
             continue
         out.append(_carry_claim(name.replace(" adaptive", ""), h))
-        K0 = np.array(h.info["initial_estimates"]["stiffness"]) / K_RATIO
-        J0 = np.array(h.info["initial_estimates"]["motor_inertia"]) / J_RATIO
+        K0 = np.array(h.annotations["initial_estimates"]["stiffness"]) / K_RATIO
+        J0 = np.array(h.annotations["initial_estimates"]["motor_inertia"]) / J_RATIO
         lo = hi = 1.0
         for trial in h:
-            est = trial.extras["estimates"]
-            for series, true in ((est["K"], K0), (est["J"], J0)):
+            est = estimates_of(trial)
+            for series, true in ((est.K, K0), (est.J, J0)):
                 lo = min(lo, float((series / true).min()))
                 hi = max(hi, float((series / true).max()))
         out.append(

@@ -110,10 +110,10 @@ def run_variant(a: Arm, variant: str, trials: int, progress: Progress | None = N
         seed=SEED,
         payload_variation=PAYLOAD_VARIATION if variant == "+payload" else 0.0,
         progress=progress,
+        keep="all",  # the case's figures show trials of the run's middle
     )
-    history.info.update(
+    history.annotations.update(
         {
-            "model": a.model.name,
             "payload_variation": PAYLOAD_VARIATION if variant == "+payload" else 0.0,
             "noise": variant == "+noise",
         }

@@ -139,6 +139,7 @@ def run_case(
         model,
         trials=trials,
         progress=progress,
+        keep="all",  # the case's figures show trials of the run's middle
     )
 
 

@@ -7,26 +7,26 @@ import json
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
 
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
-from replearn.errors import ReplearnError, ReplearnWarning, Terminated
+from replearn.errors import ReplearnWarning
+from replearn.runs.history import History, RunInterrupted
 from replearn.runs.outputs import check_output, write_atomically
+from replearn.runs.simulate import DivergenceError
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
 SATURATED_SHARE = 0.1
 
 
-def _header(history: Any) -> str:
-    robot = history.true_robot
+def _header(history: History) -> str:
+    r = history.resolved
     line = (
-        f"{history.robot} ({history.dof} dof), controller {history.controller}, "
-        f"{history.info.get('trajectory')} motion over {history.duration:g} s at dt "
-        f"{history.dt:g} s, model {history.info.get('model')}"
+        f"{r.robot} ({r.dof} dof), controller {r.controller}, {r.trajectory} motion over "
+        f"{r.duration:g} s at dt {r.dt:g} s, model {r.model}"
     )
-    locked = tuple(getattr(robot, "auto_locked", ()) or ())
+    locked = r.locked
     if locked:
         line += (
             f"; locked automatically: {', '.join(locked)} (a gripper's joints; "
@@ -35,7 +35,7 @@ def _header(history: Any) -> str:
     return line
 
 
-def _saturation_note(history: Any) -> str | None:
+def _saturation_note(history: History) -> str | None:
     steps = round(history.duration / history.dt)
     hot = [
         (m["trial"], m["saturated_steps"])
@@ -53,7 +53,7 @@ def _saturation_note(history: Any) -> str | None:
     )
 
 
-def _finish(history: Any, args: argparse.Namespace, json_path: Path | None) -> None:
+def _finish(history: History, args: argparse.Namespace, json_path: Path | None) -> None:
     print(_header(history))
     print(history.table())
     note = _saturation_note(history)
@@ -72,7 +72,7 @@ def run_command(args: argparse.Namespace) -> int:
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
 
-    def save(history: Any) -> None:
+    def save(history: History) -> None:
         if json_path is not None:
             write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
 
@@ -88,23 +88,16 @@ def run_command(args: argparse.Namespace) -> int:
                 export_feedforward=export,
                 on_check=print,
             )
-    except KeyboardInterrupt as exc:
-        history = getattr(exc, "history", None)
-        code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
-        if history is not None:
-            history.config = history.config or config
-            _finish(history, args, json_path)
-            kept = f"; {len(history)} finished trial(s) kept"
-            kept += f" in {json_path}" if json_path else ""
-        else:
-            kept = ""
+    except RunInterrupted as exc:
+        code, what = (143, "terminated") if exc.terminated else (130, "interrupted")
+        _finish(exc.history, args, json_path)
+        kept = f"; {len(exc.history)} finished trial(s) kept"
+        kept += f" in {json_path}" if json_path else ""
         print(f"replearn: {what}{kept}.", file=sys.stderr)
         return code
-    except ReplearnError as exc:
-        history = getattr(exc, "history", None)
-        if history is not None and len(history):
-            history.config = history.config or config
-            _finish(history, args, json_path)
+    except DivergenceError as exc:
+        if exc.history is not None and len(exc.history):
+            _finish(exc.history, args, json_path)
         raise
     _finish(history, args, json_path)
     show_outputs(history, args)

@@ -12,7 +12,7 @@ import numpy as np
 
 from replearn.analysis.frozen import Frozen, NotCheckable, Operator
 from replearn.core.task import Task
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.options import Options
 from replearn.plants.base import Measurement, Plant
@@ -120,9 +120,13 @@ class Controller(ABC):
         """
         raise NotCheckable(self.not_checkable)
 
-    def record(self) -> dict[str, Any]:
-        """Anything to store in the trial's ``extras`` at its end (e.g. estimates)."""
-        return {}
+    def record(self) -> LawRecord:
+        """What the law records of the trial at its end (:class:`~replearn.core.trial.LawRecord`).
+
+        Its figures, the samples its force figures are over, and in a subclass of its own the
+        series it keeps (two-mode's S_hat, the flexible law's estimates).
+        """
+        return LawRecord()
 
     def memory_state(self) -> dict[str, np.ndarray]:
         """What the law has learnt, as arrays by name (the attributes of :attr:`memory`).

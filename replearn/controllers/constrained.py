@@ -6,13 +6,12 @@ Readings of the thesis, our choices and what was measured: ``docs/readings.md``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.model.constraints import ON_SURFACE, Constraint
 from replearn.model.gains import per_joint
@@ -68,6 +67,17 @@ class ConstrainedOptions(Options):
         None, unit="rad/s", help="rate of the force loop", low=0.0, low_open=True,
         auto="2 bandwidth",
     )  # fmt: skip
+
+
+@dataclass
+class ConstrainedRecord(LawRecord):
+    """What the constrained law records of a trial.
+
+    Attributes:
+        theta_hat: the parameter estimates over the trial, thinned to about 100 rows.
+    """
+
+    theta_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 class ConstrainedLearning(Controller):
@@ -275,7 +285,7 @@ class ConstrainedLearning(Controller):
             error = self.force_desired[1:] - trial.force[1:, : self.force_desired.shape[1]]
             self.force_memory = self.force_memory + self.options.force_learning * error
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> ConstrainedRecord:
         """Errors along the surface (free coordinates) and the constraint violation.
 
         summary: rms_surface_error (rad), rms_surface_velocity_error (rad/s), RMS over the
@@ -287,13 +297,13 @@ class ConstrainedLearning(Controller):
         change = np.sqrt(np.mean(np.sum((self.theta - self.theta0) ** 2, axis=1)))
         mask = np.ones(self.task.trajectory.steps + 1, bool)
         mask[0] = False
-        return {
-            "force_mask": mask,
-            "theta_hat": self.theta[:: max(1, len(self.theta) // 100)].copy(),
-            "summary": {
+        return ConstrainedRecord(
+            figures={
                 "rms_surface_error": float(np.sqrt(np.mean(self._em[:, f] ** 2))),
                 "rms_surface_velocity_error": float(np.sqrt(np.mean(self._em_dot[:, f] ** 2))),
                 "max_abs_phi": float(np.max(self._phi)),
                 "parameter_change": float(change),
             },
-        }
+            force_mask=mask,
+            theta_hat=self.theta[:: max(1, len(self.theta) // 100)].copy(),
+        )

@@ -7,7 +7,7 @@ Readings of the thesis, our choices and what was measured: ``docs/readings.md``
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,7 @@ from replearn.controllers.flexible_nonsingular import (
     FlexibleNonsingularOptions,
     Signals,
 )
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.model.gains import per_joint
 from replearn.model.robot import Robot
@@ -122,6 +123,46 @@ def default_gammas(
 
 #: what the adaptive law's motor loop tracks (see :class:`FlexibleAdaptive`).
 MOTOR_REFERENCES = ("link", "deflected")
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """The flexible law's estimates over one trial, one row per sample.
+
+    Attributes:
+        names: the link parameters of ``theta1`` ("joint1.Izz", ...).
+        theta1: the link parameters, (samples, p).
+        J: the motor inertias, (samples, dof), kg m^2.
+        K: the joint stiffnesses, (samples, dof), N m/rad.
+    """
+
+    names: tuple[str, ...]
+    theta1: np.ndarray
+    J: np.ndarray
+    K: np.ndarray
+
+
+@dataclass
+class EstimatesRecord(LawRecord):
+    """What the adaptive flexible-joint law records of a trial: its :class:`Estimates`."""
+
+    estimates: Estimates = field(
+        default_factory=lambda: Estimates((), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)))
+    )
+
+
+def estimates_of(trial: Trial) -> Estimates:
+    """The estimates the adaptive flexible-joint law recorded of ``trial``.
+
+    Raises:
+        ReplearnError: the trial was not run by that law.
+    """
+    record = trial.record
+    if not isinstance(record, EstimatesRecord):
+        raise ReplearnError(
+            f"trial {trial.index} holds no estimates: it was not run by flexible-adaptive."
+        )
+    return record.estimates
 
 
 @dataclass(frozen=True)
@@ -294,11 +335,10 @@ class FlexibleAdaptive(FlexibleNonsingular):
         )
         return u_fb, u_ff
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> EstimatesRecord:
         """Estimates over the trial and at its end.
 
-        ``estimates``: ``names`` of the link parameters, ``theta1`` (samples, p), ``J`` and
-        ``K`` (samples, dof), one row per sample. ``summary`` (the trial's JSON entry):
+        ``estimates``: :class:`Estimates` over the trial. ``figures`` (the trial's JSON entry):
         ``estimate_J``, ``estimate_K`` per joint at the end, ``estimate_theta1_change``
         (|theta1^ - theta1^(0)| / |theta1^(0)|), ``estimates_carried`` (the trial began from
         the last one's), and ``estimate_<joint>.<parameter>`` when there are few parameters.
@@ -324,10 +364,9 @@ class FlexibleAdaptive(FlexibleNonsingular):
             summary.update(
                 {f"estimate_{n}": float(v) for n, v in zip(self.names, end[0], strict=True)}
             )
-        return {
-            "estimates": {"names": list(self.names), "theta1": theta1, "J": J, "K": K},
-            "summary": summary,
-        }
+        return EstimatesRecord(
+            figures=summary, estimates=Estimates(tuple(self.names), theta1, J, K)
+        )
 
 
 def _same(a: tuple[np.ndarray, ...], b: tuple[np.ndarray, ...]) -> bool:

@@ -15,7 +15,7 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.computed_torque import ComputedTorque
 from replearn.controllers.qfilter import low_pass
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.model.gains import inertia_along, per_joint
 from replearn.nn import TRAINERS, Network, TrainReport, train
@@ -180,7 +180,7 @@ class NeuralLearning(Controller):
         """Every how many samples of a trial of ``steps`` the training data keep one."""
         return max(1, math.ceil(steps / self.options.samples))
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> LawRecord:
         """Per trial: where the feedforward came from and how well its network fits.
 
         The wall-clock training time is not recorded (two runs of the same seed must give the
@@ -188,16 +188,16 @@ class NeuralLearning(Controller):
         is never serialised.
         """
         if self.teaching:
-            return {"summary": {"feedforward": "teacher"}}
+            return LawRecord(figures={"feedforward": "teacher"})
         rep = self.last_report
         assert rep is not None
-        return {
-            "summary": {
+        return LawRecord(
+            figures={
                 "feedforward": "network",
                 "train_nmse": rep.final_mse,
                 "train_epochs": rep.epochs,
             }
-        }
+        )
 
 
 def network_inputs(q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ import numpy as np
 from replearn.controllers.base import Task
 from replearn.controllers.neural import NeuralLearning, NeuralOptions
 from replearn.controllers.task_space_teacher import TaskSpaceTeacher, force_gain
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.nn import Network
 from replearn.options import expand, number
@@ -131,8 +131,8 @@ class NeuralForce(NeuralLearning):
             )
         return np.hstack([X, self.measured_signal(trial.force[:, :1], trial)]), Y
 
-    def record(self) -> dict[str, Any]:
-        """The ch. 8 summary and the force gain used."""
+    def record(self) -> LawRecord:
+        """The ch. 8 figures and the force gain used."""
         out = super().record()
-        out.setdefault("summary", {})["force_gain"] = self.teacher.kf if self.teaching else self.kf
+        out.figures["force_gain"] = self.teacher.kf if self.teaching else self.kf
         return out

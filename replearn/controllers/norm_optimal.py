@@ -36,12 +36,44 @@ from replearn.analysis.trial_model import (
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions
 from replearn.controllers.qfilter import QFilter, default_cutoff, forget, make_qfilter
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.options import Gain, integer, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+
+
+@dataclass(frozen=True)
+class FitFigures:
+    """How the model fitted to a trial (``identify``) did (:class:`replearn.analysis.identify.Fit`).
+
+    Attributes:
+        used: whether the update linearised the fitted model (else the nominal one).
+        residual: the fit's torque residual (relative).
+        nominal_residual: the nominal model's residual on the same trial.
+        friction: whether the fit includes joint friction.
+    """
+
+    used: bool
+    residual: float
+    nominal_residual: float
+    friction: bool
+
+
+@dataclass
+class NormOptimalRecord(LawRecord):
+    """What a norm-optimal law records of a trial (trial 2 on: made by the last update).
+
+    Attributes:
+        predicted_rms_next: the RMS error the trial model predicted for this trial (rad).
+        rms_this: the RMS error of the trial the prediction was made from (rad).
+        model_fit: the fit of ``identify`` behind the update, or None.
+    """
+
+    predicted_rms_next: float | None = None
+    rms_this: float | None = None
+    model_fit: FitFigures | None = None
 
 
 @dataclass(frozen=True)
@@ -156,7 +188,7 @@ class ModelILC(Controller):
         self.effort = limits.effort if (o.limits and limits.has_effort) else None
         if o.limits and self.effort is None:
             raise ReplearnError(f"{self.name}: limits=true but the URDF gives no effort limits.")
-        self._extras: dict[str, Any] = {}
+        self._record = NormOptimalRecord()
         self.fit: Fit | None = None
         self._fit_refused = False  # said once per run
         self._prediction: np.ndarray | None = None
@@ -209,27 +241,31 @@ class ModelILC(Controller):
         self.u = u_k + du
         # the model's own prediction where a step refined it (and nothing changed it since)
         predicted = self._prediction if exact and self._prediction is not None else e + G.apply(du)
-        self._extras = {
-            "predicted_rms_next": float(np.sqrt(np.mean(predicted**2))),
-            "rms_this": float(np.sqrt(np.mean(e**2))),
-        }
+        fit = None
         if self.fit is not None:
-            self._extras["model_fit"] = {
-                "used": self.fit.used,
-                "residual": self.fit.residual,
-                "nominal_residual": self.fit.start_residual,
-                "friction": self.fit.friction is not None,
-            }
+            fit = FitFigures(
+                used=self.fit.used,
+                residual=self.fit.residual,
+                nominal_residual=self.fit.start_residual,
+                friction=self.fit.friction is not None,
+            )
         qp = getattr(self, "_qp", None)
-        if qp is not None:
-            # the step that made the next trial: iterations, duality gap, commands at a bound
-            self._extras["summary"] = {
-                f"qp_{k}": qp[k] for k in ("iterations", "gap", "active") if k in qp
-            }
+        # the step that made the next trial: iterations, duality gap, commands at a bound
+        figures = (
+            {}
+            if qp is None
+            else {f"qp_{k}": qp[k] for k in ("iterations", "gap", "active") if k in qp}
+        )
+        self._record = NormOptimalRecord(
+            figures=figures,
+            predicted_rms_next=float(np.sqrt(np.mean(predicted**2))),
+            rms_this=float(np.sqrt(np.mean(e**2))),
+            model_fit=fit,
+        )
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> NormOptimalRecord:
         """The prediction made for this trial by the last update (trial 2 on)."""
-        return dict(self._extras)
+        return dataclasses.replace(self._record, figures=dict(self._record.figures))
 
     def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
         """The change of the feedforward, (N, dof)."""

@@ -14,7 +14,7 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import model_torque_along, nominal_inertia_along
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.model.gains import (
     SAMPLED_GAIN_MARGIN,
     gravity_stiffness_along,
@@ -236,6 +236,6 @@ class Sadegh(Controller):
         """The w_hat of this trial becomes w_hat(t - T) of the next."""
         self.w_last = self.w_hat.copy()
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> LawRecord:
         """How many samples of the trial the projection (2.39) changed."""
-        return {"summary": {"projected_samples": self._projected}}
+        return LawRecord(figures={"projected_samples": self._projected})

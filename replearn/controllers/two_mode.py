@@ -24,14 +24,13 @@ lower S_hat, hence the minus sign.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnWarning
 from replearn.model.gains import inertia_along, per_joint, sampled_loop_radius
 from replearn.model.robot import Robot
@@ -138,6 +137,18 @@ class TwoModeSingleOptions(TwoModeOptions):
     """The same options as the two-mode law's."""
 
     owner = "controller 'two-mode-single'"
+
+
+@dataclass
+class TwoModeRecord(LawRecord):
+    """What the two-mode law records of a trial.
+
+    Attributes:
+        S_hat: S_hat_k over the trial, (N, dof), N m: the feedforward the next trial starts
+            from (4.26) before any Q-filter or forgetting.
+    """
+
+    S_hat: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 class TwoMode(Controller):
@@ -256,13 +267,13 @@ class TwoMode(Controller):
         step = apply_filter(self.qfilter, self._current - self._used)
         self.memory = self._used + step + forget(self._used, self._first, self.options.forgetting)
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> TwoModeRecord:
         """S_hat_k over the trial (N m), and the RMS of the learning step K_L r_k."""
         step = self._current - self._used
-        return {
-            "S_hat": self._current.copy(),
-            "summary": {"rms_learning_step": float(np.sqrt(np.mean(step**2)))},
-        }
+        return TwoModeRecord(
+            figures={"rms_learning_step": float(np.sqrt(np.mean(step**2)))},
+            S_hat=self._current.copy(),
+        )
 
 
 class TwoModeSingle(TwoMode):

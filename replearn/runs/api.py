@@ -19,9 +19,9 @@ from replearn.motion.limits import check_motion
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
-from replearn.runs.history import History
+from replearn.runs.history import History, RunInterrupted, RunStatus
 from replearn.runs.loop import OnTrial, Progress, learn
-from replearn.runs.simulate import MeasurementNoise, TrialSettings
+from replearn.runs.simulate import DivergenceError, MeasurementNoise, TrialSettings
 from replearn.scenarios import make_setup
 
 if TYPE_CHECKING:
@@ -272,29 +272,33 @@ def execute(
     )
 
     def embed(history: History) -> None:
-        _describe(history, config, nominal, true_robot)
+        describe(history, config, built)
         if on_trial is not None:
             on_trial(history)
 
-    history = learn(
-        plant,
-        law,
-        reference,
-        nominal,
-        trials=config.trials,
-        stop_rms=config.stop_rms,
-        settings=settings,
-        seed=config.seed,
-        payload_variation=config.payload_variation,
-        progress=progress,
-        on_trial=embed,
-        prepare=prepare,
-    )
-    _describe(history, config, nominal, true_robot)
-    if built.notes is not None:
-        history.info["motion_notes"] = built.notes
+    try:
+        history = learn(
+            plant,
+            law,
+            reference,
+            nominal,
+            trials=config.trials,
+            stop_rms=config.stop_rms,
+            settings=settings,
+            seed=config.seed,
+            payload_variation=config.payload_variation,
+            progress=progress,
+            on_trial=embed,
+            prepare=prepare,
+            keep=config.keep,
+        )
+    except (DivergenceError, RunInterrupted) as exc:
+        if exc.history is not None:
+            describe(exc.history, config, built)
+        raise
+    describe(history, config, built)
     if save_memory is not None or export_feedforward is not None:
-        if history.status == "complete":
+        if history.status is RunStatus.COMPLETE:
             law.learn(history.trials[-1])  # what the next trial would start from
         if save_memory is not None:
             save_memory_file(
@@ -366,18 +370,13 @@ def user_motion(
     return trajectory, note
 
 
-def _describe(history: History, config: RunConfig, nominal: Robot, true_robot: Robot) -> None:
-    """What the JSON says of the run beside the trials (and the config that made it)."""
+def describe(history: History, config: RunConfig, built: Built) -> None:
+    """The config that made the run, and what its defaults became, into its History."""
     history.config = config
-    history.info.update(
-        {
-            "model_error": config.model_error if config.model is None else None,
-            "model": nominal.name,
-            "payload": config.payload,
-            "noise": config.noise,
-            "integrator": config.integrator,
-            "source": true_robot.source,
-            "simulator": config.simulator,
-            "friction": config.friction,
-        }
+    history.resolved = dataclasses.replace(
+        history.resolved,
+        model=built.nominal.name,
+        source=built.true_robot.source,
+        locked=built.true_robot.auto_locked,
+        motion_notes=built.notes,
     )

@@ -18,7 +18,7 @@ from replearn.errors import ReplearnError
 from replearn.model.loading import load_robot
 from replearn.model.robot import Robot
 from replearn.runs.config import RunConfig
-from replearn.runs.history import History
+from replearn.runs.history import History, Resolved, RunStatus, keep_of
 from replearn.runs.simulate import DivergenceError, TrialSettings, _diverged, clipped_steps
 
 #: the laws whose command is vectorised here: PD feedback plus a per-sample feedforward.
@@ -114,8 +114,8 @@ class Outcome:
 def run_batch(configs: Sequence[RunConfig], *, dynamics: str = "parallel") -> list[History]:
     """Run configs that batch (:func:`can_batch`) in lockstep; one History per config.
 
-    A run that diverges does not stop the others: its History ends with status
-    ``diverged: ...`` (as the History that ``replearn.run`` attaches to its DivergenceError).
+    A run that diverges does not stop the others: its History ends with status DIVERGED (as
+    the History that ``replearn.run`` attaches to its DivergenceError).
 
     Args:
         configs: the runs, same group (:func:`batch_key`).
@@ -157,14 +157,9 @@ class _Run:
         self.rng = np.random.default_rng(config.seed)
         law.reset(Task(built.reference, built.nominal, plant.spec))
         self.history = History(
-            robot=plant.robot.name,
-            dof=plant.dof,
-            controller=law.name,
-            dt=trajectory.dt,
-            duration=trajectory.duration,
-            info={"plant": plant.kind, "trajectory": trajectory.name, "seed": config.seed},
+            Resolved.of(plant, law.name, built.reference, built.nominal),
+            keep=keep_of(config.keep),
             true_robot=plant.robot,
-            force_axes=built.reference.force_axes,
         )
         self.error: BaseException | None = None
         self.done = False
@@ -181,12 +176,9 @@ class _Run:
         raise ReplearnError(f"batch: the law {self.law.name} is not batched")
 
     def finish(self) -> Outcome:
-        from replearn.runs.api import _describe
+        from replearn.runs.api import describe
 
-        config, built = self.config, self.built
-        _describe(self.history, config, built.nominal, built.true_robot)
-        if built.notes is not None:
-            self.history.info["motion_notes"] = built.notes
+        describe(self.history, self.config, self.built)
         return Outcome(self.history, self.error)
 
 
@@ -239,20 +231,20 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
         results = _batched_trial(active, k, settings, dynamics)
         for run, trial in zip(active, results, strict=True):
             if trial is None:  # diverged: the error is the run's
-                run.history.status = f"diverged: {run.error}"
-                run.error.history = run.history  # type: ignore[union-attr]
+                assert isinstance(run.error, DivergenceError)
+                run.history.end(RunStatus.DIVERGED, str(run.error))
+                run.error.history = run.history
                 run.done = True
                 continue
             history = run.history
-            history.trials.append(trial)
-            metrics = trial.metrics()
+            summary = history.add(trial)
             stop = run.config.stop_rms
-            if stop is not None and metrics["rms_error"] < stop:
-                history.status = "stopped: RMS error below stop_rms"
+            if stop is not None and summary.rms_error < stop:
+                history.end(RunStatus.STOPPED, "RMS error below stop_rms")
                 run.done = True
                 continue
             if k == trials:
-                history.status = "complete"
+                history.end(RunStatus.COMPLETE)
                 run.done = True
             else:
                 run.law.learn(trial)
@@ -355,8 +347,8 @@ def _batched_trial(
             u_feedback=fb_all,
             u_feedforward=ff_all,
             saturated_steps=saturated,
+            record=r.law.record(),
         )
-        trial.extras.update(r.law.record())
         out.append(trial)
     return out
 

@@ -34,6 +34,12 @@ PLANT_KINDS = {
 #: most samples one trial may have (duration / dt); ``max_samples`` lifts it.
 MAX_SAMPLES = 200_000
 
+#: what ``keep`` takes (:class:`replearn.runs.history.Keep`).
+KEEP_CHOICES = ("first-best-last", "all")
+#: fields that say what a History keeps, not what its trials are: left out of
+#: :meth:`RunConfig.result_dict` (a sweep's run keys and columns).
+NOT_RESULT_FIELDS = ("keep",)
+
 DEFAULT_ROBOT = "two_link_ch4"
 DEFAULT_CONTROLLER = "two-mode"
 
@@ -200,6 +206,13 @@ class RunConfig(Options):
         help="what simulates the robot (mujoco: the same URDF in MuJoCo, replearn[mujoco])",
     )
     max_samples: int = integer(MAX_SAMPLES, help="most samples per trial (duration / dt)", low=1)
+    keep: str = word(
+        KEEP_CHOICES[0],
+        KEEP_CHOICES,
+        help="whose time series the History keeps: the first, the best (lowest RMS error) and "
+        "the last trial (memory that does not grow with the trials), or all; every trial's "
+        "figures are kept either way",
+    )
     lock_gripper: bool = switch(
         True, help="lock the joints whose names contain 'finger' or 'gripper'"
     )
@@ -318,6 +331,13 @@ class RunConfig(Options):
             data["lock"] = tuple(data["lock"])
         return cls(**data)
 
+    def result_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the fields that do not change the trials (``keep``)."""
+        out = self.to_dict()
+        for name in NOT_RESULT_FIELDS:
+            out.pop(name)
+        return out
+
     def to_json(self) -> str:
         """The config as JSON text."""
         return json.dumps(self.to_dict(), indent=2)
@@ -406,6 +426,11 @@ def load_config(path: str | Path) -> RunConfig:
         ) from None
     if not isinstance(data, dict):
         raise ReplearnError(f"--config: '{p}' must hold a table of fields.")
-    if "config" in data and "trials" in data and isinstance(data["config"], dict):
-        data = data["config"]  # a result of `replearn run --json`
+    if "config" in data and "trials" in data:  # a result of `replearn run --json`
+        if not isinstance(data["config"], dict):
+            raise ReplearnError(
+                f"--config: '{p}' is a result of a run made without a RunConfig "
+                "(replearn.learn from Python); it holds no description to run again."
+            )
+        data = data["config"]
     return RunConfig.from_dict(data)

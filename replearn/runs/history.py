@@ -1,14 +1,27 @@
-"""Every trial of a run, its per-trial figures, and the JSON of ``replearn run``."""
+"""A run's trials: every trial's figures, the time series of the trials kept, how it ended.
+
+:meth:`History.to_dict` is the JSON of ``replearn run``: ``config`` (the RunConfig), ``resolved``
+(what its defaults became), ``status`` and ``trials`` (one entry of figures per trial).
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import dataclasses
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from enum import Enum
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from replearn.core.trial import Trial
+from replearn.core.trial import Trial, TrialSummary
+from replearn.errors import ReplearnError, Terminated
+from replearn.runs.config import RunConfig
+
+if TYPE_CHECKING:
+    from replearn.model.robot import Robot
+    from replearn.motion.reference import Reference
+    from replearn.plants.base import Plant
 
 TABLE_COLUMNS = (
     ("trial", "trial", "{:>5d}"),
@@ -19,77 +32,283 @@ TABLE_COLUMNS = (
 )
 
 
-@dataclass
-class History:
-    """The trials of one run, in order, with what was run.
+class RunStatus(Enum):
+    """How a run ended (RUNNING while trials are still to come); a History's ``status``."""
+
+    RUNNING = "running"
+    #: every trial asked for was run.
+    COMPLETE = "complete"
+    #: it stopped early by a rule (``stop_rms``); the History's ``reason`` says which.
+    STOPPED = "stopped"
+    #: Ctrl-C or SIGTERM.
+    INTERRUPTED = "interrupted"
+    #: a trial blew up; the reason is the DivergenceError's message.
+    DIVERGED = "diverged"
+
+
+class Keep(Enum):
+    """Which trials' time series a History keeps (the figures of every trial are kept)."""
+
+    #: the first trial, the best one (lowest RMS error; the earliest of equals) and the last:
+    #: memory that does not grow with the number of trials.
+    FIRST_BEST_LAST = "first-best-last"
+    #: every trial.
+    ALL = "all"
+
+
+def keep_of(value: Keep | str) -> Keep:
+    """A :class:`Keep` from itself or its word ('first-best-last', 'all').
+
+    Raises:
+        ReplearnError: another word.
+    """
+    if isinstance(value, Keep):
+        return value
+    try:
+        return Keep(value)
+    except ValueError:
+        words = ", ".join(f"'{k.value}'" for k in Keep)
+        raise ReplearnError(f"keep is one of {words}; got {value!r}.") from None
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """What a run's defaults became: the JSON's ``resolved``, the header line's, the viewer's.
 
     Attributes:
         robot: the true robot's name.
-        dof: its degrees of freedom.
-        controller: the controller's name.
+        dof: its degrees of freedom (the joints that move).
+        controller: the law's name as it ran (with its adapter's, over another plant).
+        plant: the plant's kind ('rigid', 'flexible', 'constrained', 'contact', 'mujoco', ...).
+        trajectory: the motion's name.
         dt: sample time, s.
         duration: trial length, s.
-        trials: the trials, first to last.
-        info: anything else worth keeping in the JSON (trajectory, model error, seed, ...).
+        model: the controller's model's name (the nominal one says its error).
+        source: where the true robot was loaded from (a URDF path), or None.
+        locked: joints the loader locked by itself (a gripper's).
+        force_axes: world direction of each measured force component, (m, 3) or
+            (steps + 1, m, 3) (:attr:`replearn.motion.reference.Reference.force_axes`);
+            None without a force.
+        motion_notes: how a motion file (or a Trajectory from Python) was read, or None.
     """
 
     robot: str
     dof: int
     controller: str
+    plant: str
+    trajectory: str
     dt: float
     duration: float
-    trials: list[Trial] = field(default_factory=list)
-    info: dict[str, Any] = field(default_factory=dict)
-    #: the true robot object (for drawing); not part of the JSON.
-    true_robot: Any = field(default=None, repr=False, compare=False)
-    #: world direction of each measured force component, (m, 3) or (steps + 1, m, 3), for
-    #: drawing the force (:attr:`replearn.motion.reference.Reference.force_axes`); None without one.
-    force_axes: np.ndarray | None = field(default=None, repr=False, compare=False)
-    #: how the run ended: 'complete', 'stopped: ...', 'interrupted', 'diverged: ...'
-    #: ('running' while trials are still to come).
-    status: str = "running"
-    #: the run's description (:class:`replearn.runs.config.RunConfig`) where it came from one.
-    config: Any = field(default=None, repr=False, compare=False)
+    model: str | None = None
+    source: str | None = None
+    locked: tuple[str, ...] = ()
+    force_axes: np.ndarray | None = field(default=None, compare=False)
+    motion_notes: str | None = None
 
+    @classmethod
+    def of(cls, plant: Plant, controller: str, reference: Reference, model: Robot) -> Resolved:
+        """What a run of ``controller`` (its name) on ``plant`` along ``reference`` resolves to."""
+        trajectory = reference.trajectory
+        robot = plant.robot
+        return cls(
+            robot=robot.name,
+            dof=plant.dof,
+            controller=controller,
+            plant=plant.kind,
+            trajectory=trajectory.name,
+            dt=trajectory.dt,
+            duration=trajectory.duration,
+            model=model.name,
+            source=robot.source,
+            locked=tuple(getattr(robot, "auto_locked", ()) or ()),
+            force_axes=reference.force_axes,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``force_axes`` as nested lists)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        out["locked"] = list(self.locked)
+        if self.force_axes is not None:
+            out["force_axes"] = np.asarray(self.force_axes, float).tolist()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Resolved:
+        """From :meth:`to_dict`'s form (unknown keys are ignored)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        d = {k: v for k, v in data.items() if k in names}
+        d["locked"] = tuple(d.get("locked") or ())
+        if d.get("force_axes") is not None:
+            d["force_axes"] = np.asarray(d["force_axes"], float)
+        return cls(**d)
+
+
+@dataclass
+class History:
+    """The trials of one run, in order, with what was run and how it ended.
+
+    Every trial's figures are kept (:attr:`summaries`); the time series (:class:`Trial`)
+    of the trials that :attr:`keep` says: by default the first, the best (lowest RMS error)
+    and the last, so a History of 5000 trials holds three. ``len(history)`` is the number of
+    trials run; ``history[k]`` the trial at position k (0 for the first, -1 for the last),
+    which must be kept; iterating gives the kept trials in order.
+
+    Attributes:
+        resolved: what the run's defaults became (:class:`Resolved`).
+        keep: which trials' time series are kept (:class:`Keep`).
+        summaries: the figures of every trial, first to last.
+        trials: the kept trials, in order (every trial with ``Keep.ALL``).
+        status: how the run ended (:class:`RunStatus`).
+        reason: why it stopped or diverged (one line), else None.
+        config: the RunConfig it was made from, or None (a run of :func:`replearn.learn`).
+        annotations: what a caller adds about a run not made from a RunConfig (a case
+            study's gains, surface, initial estimates); free-form, into the JSON.
+        true_robot: the true robot (for drawing); not part of the JSON.
+    """
+
+    resolved: Resolved
+    keep: Keep = Keep.FIRST_BEST_LAST
+    summaries: list[TrialSummary] = field(default_factory=list)
+    trials: list[Trial] = field(default_factory=list)
+    status: RunStatus = RunStatus.RUNNING
+    reason: str | None = None
+    config: RunConfig | None = field(default=None, repr=False, compare=False)
+    annotations: dict[str, Any] = field(default_factory=dict)
+    true_robot: Robot | None = field(default=None, repr=False, compare=False)
+
+    # -- what was run -------------------------------------------------------------------------
+    @property
+    def robot(self) -> str:
+        """The true robot's name."""
+        return self.resolved.robot
+
+    @property
+    def dof(self) -> int:
+        """Its degrees of freedom."""
+        return self.resolved.dof
+
+    @property
+    def controller(self) -> str:
+        """The law's name as it ran."""
+        return self.resolved.controller
+
+    @property
+    def dt(self) -> float:
+        """Sample time, s."""
+        return self.resolved.dt
+
+    @property
+    def duration(self) -> float:
+        """Trial length, s."""
+        return self.resolved.duration
+
+    @property
+    def force_axes(self) -> np.ndarray | None:
+        """World direction of each measured force component (:attr:`Resolved.force_axes`)."""
+        return self.resolved.force_axes
+
+    # -- the trials ---------------------------------------------------------------------------
     def __len__(self) -> int:
-        return len(self.trials)
+        return len(self.summaries)
 
     def __iter__(self) -> Iterator[Trial]:
+        """The kept trials, in order (every trial with ``Keep.ALL``)."""
         return iter(self.trials)
 
     def __getitem__(self, k: int) -> Trial:
-        return self.trials[k]
+        """The trial at position ``k`` (0 for the first, -1 for the last).
 
-    def metrics(self) -> list[dict[str, float]]:
-        """One dict of figures per trial (:func:`replearn.core.trial.trial_metrics`)."""
-        return [t.metrics() for t in self.trials]
+        Raises:
+            IndexError: no such position.
+            ReplearnError: that trial's time series were not kept (:attr:`keep`).
+        """
+        n = len(self.summaries)
+        if not isinstance(k, int | np.integer) or not -n <= k < n:
+            raise IndexError(f"no trial at position {k!r}: this History has {n} trials.")
+        number = self.summaries[k].trial
+        for trial in self.trials:
+            if trial.index == number:
+                return trial
+        kept = ", ".join(str(t.index) for t in self.trials)
+        raise ReplearnError(
+            f"trial {number}'s time series were not kept (keep '{self.keep.value}' keeps "
+            f"trials {kept} of {n}); its figures are in history.summaries. Run with "
+            "keep='all' (--keep all) to keep every trial."
+        )
 
-    def series(self, key: str) -> list[float]:
-        """One figure over the trials, e.g. ``series("rms_error")``."""
-        return [m[key] for m in self.metrics()]
+    @property
+    def kept(self) -> tuple[int, ...]:
+        """The numbers of the kept trials (1 for the first)."""
+        return tuple(t.index for t in self.trials)
+
+    def add(self, trial: Trial) -> TrialSummary:
+        """Take a finished trial: its figures always, its time series as :attr:`keep` says."""
+        summary = trial.summary()
+        self.summaries.append(summary)
+        self.trials.append(trial)
+        if self.keep is Keep.FIRST_BEST_LAST and len(self.trials) > 2:
+            # The best so far is always kept, so the best of the kept ones is the best of all.
+            offset = self.summaries[0].trial
+            best = min(self.trials, key=lambda t: self.summaries[t.index - offset].rms_error)
+            wanted = {self.trials[0].index, best.index, trial.index}
+            self.trials = [t for t in self.trials if t.index in wanted]
+        return summary
+
+    def end(self, status: RunStatus, reason: str | None = None) -> None:
+        """Say how the run ended."""
+        self.status, self.reason = status, reason
+
+    # -- figures --------------------------------------------------------------------------------
+    def metrics(self) -> list[dict[str, Any]]:
+        """One dict of figures per trial (:meth:`replearn.core.trial.TrialSummary.metrics`)."""
+        return [s.metrics() for s in self.summaries]
+
+    def series(self, key: str) -> list[Any]:
+        """One figure over the trials, e.g. ``series("rms_error")`` (a law's figures too)."""
+        return [s.to_dict()[key] for s in self.summaries]
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON of ``replearn run``: what was run, then one entry of figures per trial."""
+        """The JSON of ``replearn run``: config, resolved, status, then one entry per trial."""
         out: dict[str, Any] = {
-            "robot": self.robot,
-            "dof": self.dof,
-            "controller": self.controller,
-            "dt": self.dt,
-            "duration": self.duration,
+            "config": self.config.to_dict() if self.config is not None else None,
+            "resolved": self.resolved.to_dict(),
+            "status": {"state": self.status.value, "reason": self.reason},
         }
-        out.update(self.info)
-        if self.force_axes is not None:
-            out["force_axes"] = np.asarray(self.force_axes, float).tolist()
-        out["status"] = self.status
-        if self.config is not None:
-            out["config"] = self.config.to_dict()
-        out["trials"] = [_jsonable(m) for m in self.metrics()]
-        extras = [t.extras.get("summary") for t in self.trials]
-        if any(e is not None for e in extras):
-            for entry, extra in zip(out["trials"], extras, strict=True):
-                if extra is not None:
-                    entry.update(_jsonable(extra))
+        if self.annotations:
+            out["annotations"] = _jsonable(self.annotations)
+        out["trials"] = [s.to_dict() for s in self.summaries]
         return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> History:
+        """The figures, status and config of a result JSON (no time series: none are kept).
+
+        Reads :meth:`to_dict`'s form and that of replearn before ``resolved`` (the run's
+        facts at the top level, ``status`` as text such as 'diverged: ...').
+
+        Raises:
+            ReplearnError: not a result of ``replearn run``, or a bad config in it.
+        """
+        if "trials" not in data or not isinstance(data["trials"], list):
+            raise ReplearnError("not a result of `replearn run --json`: it has no 'trials'.")
+        config = RunConfig.from_dict(data["config"]) if data.get("config") else None
+        if "resolved" in data:
+            resolved = Resolved.from_dict(data["resolved"])
+            status = data.get("status") or {}
+            state, reason = status.get("state", "running"), status.get("reason")
+        else:  # the layout of replearn before 'resolved': the run's facts at the top level
+            resolved = Resolved.from_dict(
+                {**data, "plant": data.get("plant", "rigid"), "locked": ()}
+            )
+            state, _, reason = str(data.get("status", "running")).partition(": ")
+        return cls(
+            resolved=resolved,
+            summaries=[TrialSummary.from_dict(e) for e in data["trials"]],
+            status=RunStatus(state),
+            reason=reason or None,
+            config=config,
+            annotations=dict(data.get("annotations") or {}),
+        )
 
     def table(self) -> str:
         """A text table, one row per trial (trial, max |e|, RMS e, RMS e', feedback share).
@@ -114,19 +333,42 @@ class History:
         return "\n".join(rows)
 
     def plot(self, path: str | None = None, **kwargs: Any) -> Any:
-        """Figures of this run (:func:`replearn.viz.figures.plot_history`)."""
+        """Figures of this run (:func:`replearn.viz.figures.plot_history`).
+
+        The figures of every trial; the time series of the kept ones.
+        """
         from replearn.viz.figures import plot_history
 
         return plot_history(self, path, **kwargs)
 
 
-def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, np.ndarray):
-            out[k] = v.tolist()
-        elif isinstance(v, np.generic):
-            out[k] = v.item()
-        else:
-            out[k] = v
-    return out
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM during a run, with the History of the trials finished before it.
+
+    Attributes:
+        history: those trials (status INTERRUPTED).
+        interrupt: the KeyboardInterrupt that stopped the run (a
+            :class:`replearn.errors.Terminated` for SIGTERM).
+    """
+
+    def __init__(self, history: History, interrupt: KeyboardInterrupt) -> None:
+        super().__init__(*interrupt.args)
+        self.history = history
+        self.interrupt = interrupt
+
+    @property
+    def terminated(self) -> bool:
+        """Whether SIGTERM stopped it (else Ctrl-C)."""
+        return isinstance(self.interrupt, Terminated)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -14,7 +14,7 @@ from replearn.model.robot import Robot
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 from replearn.plants.base import Plant
-from replearn.runs.history import History
+from replearn.runs.history import History, Keep, Resolved, RunInterrupted, RunStatus, keep_of
 from replearn.runs.simulate import DivergenceError, TrialSettings, run_trial
 
 Progress = Callable[[int, int, dict[str, float]], None]
@@ -37,6 +37,7 @@ def learn(
     progress: Progress | None = None,
     on_trial: OnTrial | None = None,
     prepare: Callable[[Controller], None] | None = None,
+    keep: Keep | str = Keep.FIRST_BEST_LAST,
 ) -> History:
     """Repeat the task: reset the controller, then run trials and let it learn after each.
 
@@ -60,13 +61,17 @@ def learn(
         on_trial: called with the History after each finished trial.
         prepare: called with the controller once it is reset, before the first trial (to
             load a saved memory in place of what reset made: ``--memory``).
+        keep: which trials' time series the History keeps (:class:`~replearn.runs.history.Keep`:
+            'first-best-last', the default, or 'all'); the figures of every trial are kept.
 
     Returns:
         The History of every trial; its ``status`` says how the run ended.
 
     Raises:
-        DivergenceError, KeyboardInterrupt: with the History of the finished trials as the
-            exception's ``history`` attribute (its ``status`` 'diverged' or 'interrupted').
+        DivergenceError: with the History of the finished trials as its ``history`` (status
+            DIVERGED).
+        RunInterrupted: on Ctrl-C or SIGTERM, with the History of the finished trials as its
+            ``history`` (status INTERRUPTED).
     """
     if isinstance(reference, Trajectory):
         reference = Reference(reference)
@@ -81,6 +86,7 @@ def learn(
     # carries there is refused with the reason (replearn.controllers.adapters).
     controller = adapt(controller, plant)
     trajectory.check_fits(plant.robot)
+    keep = keep_of(keep)
     rng = np.random.default_rng(seed)
     settings = settings or TrialSettings()
     spec = plant.spec if knowledge is None else knowledge
@@ -88,14 +94,7 @@ def learn(
     if prepare is not None:
         prepare(controller)
     history = History(
-        robot=plant.robot.name,
-        dof=plant.dof,
-        controller=controller.name,
-        dt=trajectory.dt,
-        duration=trajectory.duration,
-        info={"plant": plant.kind, "trajectory": trajectory.name, "seed": seed},
-        true_robot=plant.robot,
-        force_axes=reference.force_axes,
+        Resolved.of(plant, controller.name, reference, model), keep=keep, true_robot=plant.robot
     )
     base = plant.robot
     last_joint = base.model.frames[base.ee_frame_id].parentJoint
@@ -113,30 +112,26 @@ def learn(
                 extra = change * last_mass
             trial = run_trial(plant, controller, trajectory, k, settings, rng, force)
             if payload_variation:
-                trial.extras.setdefault("summary", {})["payload_change_kg"] = (
-                    0.0 if k == 1 else float(extra)
-                )
-            history.trials.append(trial)
-            metrics = trial.metrics()
+                trial.figures["payload_change_kg"] = 0.0 if k == 1 else float(extra)
+            summary = history.add(trial)
             if progress is not None:
-                progress(k, trials, metrics)
-            if stop_rms is not None and metrics["rms_error"] < stop_rms:
-                history.status = "stopped: RMS error below stop_rms"
+                progress(k, trials, summary.metrics())
+            if stop_rms is not None and summary.rms_error < stop_rms:
+                history.end(RunStatus.STOPPED, "RMS error below stop_rms")
                 break  # before learning: nothing would use what the controller learns now
             if k == trials:
-                history.status = "complete"
+                history.end(RunStatus.COMPLETE)
             if on_trial is not None:
                 on_trial(history)
             if k < trials:
                 controller.learn(trial)
     except DivergenceError as exc:
-        history.status = f"diverged: {exc}"
-        exc.history = history  # type: ignore[attr-defined]
+        history.end(RunStatus.DIVERGED, str(exc))
+        exc.history = history
         raise
     except KeyboardInterrupt as exc:
-        history.status = "interrupted"
-        exc.history = history  # type: ignore[attr-defined]
-        raise
-    if on_trial is not None and history.status.startswith("stopped"):
+        history.end(RunStatus.INTERRUPTED)
+        raise RunInterrupted(history, exc) from exc
+    if on_trial is not None and history.status is RunStatus.STOPPED:
         on_trial(history)
     return history

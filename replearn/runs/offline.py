@@ -117,11 +117,11 @@ def read_trial(path: str | Path, law: Any, robot: Any, reference: Any, index: in
         saturated_steps=saturated,
         force=force,
         force_desired=reference.force,
+        record=law.record(),
     )
     replayed = np.clip(fb + ff, -effort, effort)
     gap = float(np.max(np.abs(replayed - u_log)))
-    trial.extras.update(law.record())
-    trial.extras.setdefault("summary", {})["replay_gap"] = gap
+    trial.figures["replay_gap"] = gap
     if gap > 1e-6 * max(1.0, float(np.max(np.abs(u_log)))):
         print(
             f"replearn: warning: the logged command differs from what {law.name} would have "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,9 +14,20 @@ from replearn.motion.trajectory import Trajectory
 from replearn.plants.base import Plant
 from replearn.plants.integrators import integrator, split
 
+if TYPE_CHECKING:
+    from replearn.runs.history import History
+
 
 class DivergenceError(ReplearnError):
-    """A trial blew up (NaN or an absurd state); the message names trial, time and joint."""
+    """A trial blew up (NaN or an absurd state); the message names trial, time and joint.
+
+    Attributes:
+        history: the History of the trials finished before it (status DIVERGED), where the
+            trial ran in a run (:func:`replearn.runs.loop.learn`); None from
+            :func:`run_trial` alone.
+    """
+
+    history: History | None = None
 
 
 @dataclass(frozen=True)
@@ -158,8 +170,8 @@ def run_trial(
         motor_v=motor_v,
         force=force,
         force_desired=force_desired,
+        record=controller.record(),
     )
-    trial.extras.update(controller.record())
     return trial
 
 

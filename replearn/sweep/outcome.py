@@ -8,6 +8,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from replearn.errors import ReplearnError
+from replearn.runs.history import History
+from replearn.runs.simulate import DivergenceError
 from replearn.sweep.store import METRICS
 
 
@@ -25,14 +27,20 @@ def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
     try:
         return outcome_of(execute(RunConfig.from_dict(config_data)))
     except Exception as exc:
-        return outcome_of(getattr(exc, "history", None), exc)
+        return outcome_of(exc.history if isinstance(exc, DivergenceError) else None, exc)
 
 
-def outcome_of(history: Any, exc: BaseException | None = None) -> dict[str, Any]:
-    """The outcome (:func:`run_one`'s) of a run's History and the error that ended it."""
+def outcome_of(history: History | None, exc: BaseException | None = None) -> dict[str, Any]:
+    """The outcome (:func:`run_one`'s) of a run's History and the error that ended it.
+
+    ``status`` is the History's (:class:`~replearn.runs.history.RunStatus`: 'complete',
+    'stopped', ...) for a run that ended without an error, else 'error' (a ReplearnError)
+    or 'exception' (anything else).
+    """
     outcome: dict[str, Any] = {"error_type": None, "error": None, "traceback": None}
     if exc is None:
-        outcome["status"] = history.status
+        assert history is not None
+        outcome["status"] = history.status.value
     elif isinstance(exc, ReplearnError):
         outcome.update(
             status="error", error_type=type(exc).__name__, error=" ".join(str(exc).split())
@@ -44,18 +52,14 @@ def outcome_of(history: Any, exc: BaseException | None = None) -> dict[str, Any]
             error=f"{type(exc).__name__}: {exc}",
             traceback="".join(traceback.format_exception(exc)),
         )
-    metrics = history.metrics() if history is not None else []
-    outcome["trials_done"] = len(metrics)
+    entries = [s.to_dict() for s in history.summaries] if history is not None else []
+    outcome["trials_done"] = len(entries)
     outcome["metrics"] = {
-        k: [m.get(k) for m in metrics] if any(k in m for m in metrics) else None for k in METRICS
+        k: [m.get(k) for m in entries] if any(k in m for m in entries) else None for k in METRICS
     }
-    rms = [m["rms_error"] for m in metrics]
+    rms = [m["rms_error"] for m in entries]
     outcome["ratio_last_first"] = rms[-1] / rms[0] if rms and rms[0] > 0 else None
-    extras = [
-        {k: v for k, v in m.items() if k not in METRICS}
-        | ((t.extras.get("summary") or {}) if history is not None else {})
-        for m, t in zip(metrics, history.trials if history is not None else [], strict=True)
-    ]
+    extras = [{k: v for k, v in m.items() if k not in METRICS} for m in entries]
     outcome["trial_extras"] = json.dumps(extras, default=_plain) if any(extras) else None
     return outcome
 

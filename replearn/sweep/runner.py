@@ -71,7 +71,7 @@ class SweepResult:
         return self.table().to_pandas()
 
     def counts(self) -> Counter:
-        """Rows by status (``complete``, ``error``, ``exception``, ``stopped: ...``)."""
+        """Rows by status (``complete``, ``stopped``, ``error``, ``exception``)."""
         return Counter(self.table().column("status").to_pylist())
 
     def summary(self) -> str:

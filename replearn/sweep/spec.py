@@ -47,12 +47,12 @@ from typing import Any
 import numpy as np
 
 from replearn.errors import ReplearnError
-from replearn.runs.config import RunConfig
+from replearn.runs.config import NOT_RESULT_FIELDS, RunConfig
 
 #: axes that change the plant (``RunConfig.with_changes`` keys).
 PLANT_AXES = ("flexible", "constraint", "wall", "force")
-#: RunConfig fields that cannot be an axis.
-_NOT_AXES = {"gains", "plant"}
+#: RunConfig fields that cannot be an axis (``keep`` changes no figure of a row).
+_NOT_AXES = {"gains", "plant", *NOT_RESULT_FIELDS}
 #: the version of the spec's layout, kept in a sweep's manifest.
 SPEC_VERSION = 1
 #: the settings of the ``[sweep]`` table (how the runs are made).
@@ -66,7 +66,7 @@ def canonical_json(data: Any) -> str:
 
 def run_key(config: RunConfig) -> str:
     """The stable key of a run: the hash of its config's canonical JSON (16 hex digits)."""
-    return hashlib.sha256(canonical_json(config.to_dict()).encode()).hexdigest()[:16]
+    return hashlib.sha256(canonical_json(config.result_dict()).encode()).hexdigest()[:16]
 
 
 def _field_kinds() -> dict[str, str]:
@@ -151,7 +151,7 @@ class SweepSpec:
         """The spec as JSON-able data (what a sweep's folder keeps to refuse another spec)."""
         return {
             "version": SPEC_VERSION,
-            "base": self.base.to_dict(),
+            "base": self.base.result_dict(),
             "grid": {k: list(v) for k, v in self.grid.items()},
             "random": (
                 {"draws": self.draws, "seed": self.seed}

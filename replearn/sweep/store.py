@@ -31,7 +31,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from replearn.errors import ReplearnError
-from replearn.runs.config import RunConfig
+from replearn.runs.config import NOT_RESULT_FIELDS, RunConfig
 from replearn.sweep.spec import Run, SweepSpec, canonical_json, load_spec
 
 try:  # POSIX: one writer per folder
@@ -105,7 +105,7 @@ class Layout:
         """The layout for these runs (the gains' columns are the union over the runs)."""
         fields = [pa.field(k, t) for k, t in OUTCOME.items()]
         for f in dataclasses.fields(RunConfig):
-            if f.name in ("gains", "plant"):
+            if f.name in ("gains", "plant", *NOT_RESULT_FIELDS):
                 continue
             if f.name == "lock":
                 fields.append(pa.field("lock", pa.list_(pa.string())))
@@ -129,10 +129,10 @@ class Layout:
 
     def row(self, run: Run, outcome: Mapping[str, Any]) -> dict[str, Any]:
         """One row: the run's number, key and fields (flattened), then its outcome."""
-        data = run.config.to_dict()
+        data = run.config.result_dict()
         row: dict[str, Any] = {"run": run.index, "key": run.key}
         for f in dataclasses.fields(RunConfig):
-            if f.name not in ("gains", "plant"):
+            if f.name not in ("gains", "plant", *NOT_RESULT_FIELDS):
                 row[f.name] = data[f.name]
         for name in self.schema.names:
             if name.startswith("gains."):

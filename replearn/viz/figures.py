@@ -47,8 +47,12 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
 
 
 def chosen_trials(history: Any, trials: Iterable[int] | None = None) -> list[Any]:
-    """The Trials numbered ``trials`` (1 for the first); by default the first and the last."""
-    if len(history) == 0:
+    """The kept Trials numbered ``trials`` (1 for the first); by default the first and the last.
+
+    A History keeps the time series of its first, best and last trials unless it was run with
+    ``keep='all'`` (:class:`replearn.runs.history.Keep`).
+    """
+    if len(history) == 0 or not history.trials:
         raise ReplearnError("the History has no trials to plot.")
     by_index = {t.index: t for t in history.trials}
     if trials is None:
@@ -58,8 +62,9 @@ def chosen_trials(history: Any, trials: Iterable[int] | None = None) -> list[Any
     missing = [k for k in numbers if k not in by_index]
     if missing or not numbers:
         raise ReplearnError(
-            f"no trial {missing or '(none given)'} in this run; trials are numbered "
-            f"{min(by_index)}..{max(by_index)}."
+            f"no trial {missing or '(none given)'} kept in this run; its time series are those "
+            f"of trials {', '.join(str(k) for k in by_index)} of {len(history)} (keep='all' "
+            "keeps every trial)."
         )
     return [by_index[k] for k in numbers]
 
@@ -101,9 +106,10 @@ def plot_force_errors(history: Any, ax: Axes) -> Axes:
 
 def plot_command_share(history: Any, ax: Axes) -> Axes:
     """RMS of the feedback and of the feedforward command per trial, N m (figs. 8.21-8.22)."""
-    trials = [t.index for t in history.trials]
-    fb = [_rms(t.u_feedback) for t in history.trials]
-    ff = [_rms(t.u_feedforward) for t in history.trials]
+    summaries = [s for s in history.summaries if s.rms_feedback is not None]
+    trials = [s.trial for s in summaries]
+    fb = [s.rms_feedback for s in summaries]
+    ff = [s.rms_feedforward for s in summaries]
     (line,) = ax.plot(trials, fb, "o-", label="feedback", ms=4)
     line.set_gid("rms_feedback")
     (line,) = ax.plot(trials, ff, "s-", label="feedforward", ms=4)
@@ -213,8 +219,9 @@ def plot_history(
     Args:
         history: the run.
         path: write the figure here (``.png`` or ``.svg``); None to only return it.
-        trials: trial numbers (1 for the first) whose time series are drawn; by default the
-            first and the last.
+        trials: trial numbers (1 for the first) whose time series are drawn, among the kept
+            ones (:attr:`replearn.runs.history.History.trials`); by default the first and the
+            last. The figures per trial are those of every trial.
         title: the figure's title; by default robot, controller and motion.
         max_points: at most this many samples per time-series line.
         dpi: resolution of a PNG.
@@ -252,7 +259,7 @@ def plot_history(
     fig.suptitle(
         title
         or f"{history.robot}, {history.controller}: {len(history)} trials of "
-        f"{history.duration:g} s ({history.info.get('trajectory', 'motion')})"
+        f"{history.duration:g} s ({history.resolved.trajectory})"
     )
     if path is not None:
         save_figure(fig, path, dpi)
@@ -285,7 +292,7 @@ def plot_runs(
             values = history.series(key)
         except KeyError as exc:
             raise ReplearnError(f"run '{name}' has no per-trial figure '{key}'.") from exc
-        (line,) = ax.plot([t.index for t in history.trials], values, "o-", ms=4, label=name)
+        (line,) = ax.plot([s.trial for s in history.summaries], values, "o-", ms=4, label=name)
         line.set_gid(f"{key}:{name}")
     _per_trial_log_axes(ax, key.replace("_", " "), title)
     if path is not None:

@@ -72,7 +72,9 @@ def build_scene(
 
     Args:
         history: the run (its ``true_robot`` is drawn).
-        trials: trial numbers to play (1 for the first); None for all.
+        trials: trial numbers to play (1 for the first), among the kept ones; None for every
+            kept trial (the first, the best and the last unless the run kept all:
+            :class:`replearn.runs.history.Keep`).
         fps: frames per second of the animation (the trial's samples are thinned to it).
         ghost: draw the desired motion as a translucent robot.
         paths: draw the desired and the actual end-effector paths.
@@ -187,7 +189,7 @@ def build_scene(
 
 
 def _chosen_trials(history: Any, trials: Iterable[int] | None) -> list[Any]:
-    if len(history) == 0:
+    if len(history) == 0 or not history.trials:
         raise ReplearnError("the History has no trials to animate.")
     if trials is None:
         return list(history.trials)
@@ -195,7 +197,11 @@ def _chosen_trials(history: Any, trials: Iterable[int] | None) -> list[Any]:
     out = []
     for k in trials:
         if k not in by_index:
-            raise ReplearnError(f"no trial {k} in this run; trials are numbered 1..{len(history)}.")
+            raise ReplearnError(
+                f"no trial {k} kept in this run; its time series are those of trials "
+                f"{', '.join(str(i) for i in by_index)} of {len(history)} (keep='all' keeps "
+                "every trial)."
+            )
         out.append(by_index[k])
     if not out:
         raise ReplearnError("trials is empty; give at least one trial number (1 for the first).")
@@ -208,7 +214,7 @@ def _true_robot(history: Any) -> Any:
         return robot
     from replearn.model.loading import load_robot
 
-    source = history.info.get("source") or history.robot
+    source = history.resolved.source or history.robot
     try:
         return load_robot(source)
     except ReplearnError as exc:
@@ -436,13 +442,13 @@ def force_axes(history: Any, trial: Any) -> np.ndarray | None:
     """World directions of the components of ``trial.force``: (m, 3) or (N + 1, m, 3), or None.
 
     A 3-component force is a world-frame vector. Any other force needs its directions from
-    the plant: ``trial.extras["force_axes"]`` or ``history.force_axes`` (for a
-    1-component normal force, the surface normal as a (1, 3) array).
+    the plant: ``history.force_axes`` (:attr:`replearn.runs.history.Resolved.force_axes`; for
+    a 1-component normal force, the surface normal as a (1, 3) array).
     """
     if trial.force is None:
         return None
     m = np.asarray(trial.force).shape[1]
-    given = trial.extras.get("force_axes", getattr(history, "force_axes", None))
+    given = getattr(history, "force_axes", None)
     if given is not None:
         axes = np.asarray(given, dtype=float)
         if axes.ndim == 1:
@@ -473,7 +479,7 @@ def _force_arrows(
         if a is None:
             warnings.warn(
                 f"trial {t.index}: its force has {np.asarray(t.force).shape[1]} components and "
-                "no directions (trial.extras['force_axes']); the force arrows are not drawn.",
+                "no directions (history.resolved.force_axes); the force arrows are not drawn.",
                 ReplearnWarning,
                 stacklevel=3,
             )

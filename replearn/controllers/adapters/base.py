@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.motion.reference import Reference
 from replearn.options import Options
 from replearn.plants.base import Measurement
@@ -100,7 +100,8 @@ class OverPlant(Controller):
             motor_v=None,
             force=None,
             force_desired=None,
-            extras=dict(trial.extras),
+            record=trial.record,
+            figures=dict(trial.figures),
         )
 
     def learn(self, trial: Trial) -> None:
@@ -111,14 +112,11 @@ class OverPlant(Controller):
     def learn_outer(self, trial: Trial) -> None:
         """What the adapter itself keeps from a trial (a force memory, say)."""
 
-    def record(self) -> dict[str, Any]:
-        """The inner law's record, with the adapter's figures added to its summary."""
-        out = dict(self.inner.record())
-        summary = dict(out.get("summary", {}))
-        summary.update(self.summary_outer())
-        out["summary"] = summary
-        out["adapter"] = self.part
-        return out
+    def record(self) -> LawRecord:
+        """The inner law's record, with the adapter's figures added to its own."""
+        inner = self.inner.record()
+        figures = {**inner.figures, **self.summary_outer()}
+        return dataclasses.replace(inner, figures=figures, adapter=self.part)
 
     def summary_outer(self) -> dict[str, float]:
         """The adapter's figures for the trial's summary."""

@@ -6,6 +6,7 @@ Readings of the thesis, our choices and what was measured: ``docs/readings.md``
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -13,7 +14,7 @@ import numpy as np
 
 from replearn.controllers.adapters.base import OverPlant
 from replearn.controllers.base import Task
-from replearn.core.trial import Trial
+from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
 from replearn.model.constraints import Constraint
 from replearn.options import Options, number
@@ -101,13 +102,11 @@ class _ForceAdapter(OverPlant):
             "rms_force_memory": float(np.sqrt(np.mean(self.memory_force**2))),
         }
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> LawRecord:
         """As OverPlant's; the force at t_0 (before any command) is left out of the metrics."""
-        out = super().record()
         mask = np.ones(self.task.trajectory.steps + 1, bool)
         mask[0] = False
-        out["force_mask"] = mask
-        return out
+        return dataclasses.replace(super().record(), force_mask=mask)
 
 
 class OverConstraint(_ForceAdapter):
