@@ -101,3 +101,19 @@ def test_a_summary_reads_back_its_json_entry():
     back = TrialSummary.from_dict(entry)
     assert back.to_dict() == entry and back.rms_error == pytest.approx(0.25)
     assert trial.metrics() == summary.metrics() == {k: entry[k] for k in summary.metrics()}
+
+
+def test_keep_is_a_flag_with_its_help_and_a_checked_word(tmp_path, capsys):
+    from replearn.cli import main
+    from replearn.cli.parser import build_parser
+
+    help_text = build_parser()._subparsers._group_actions[0].choices["run"].format_help()
+    assert "--keep KEEP" in help_text and "first-best-last" in help_text
+    out = tmp_path / "all.json"
+    argv = ["run", "--trials", "3", "--duration", "0.2", "--quiet", "--json", str(out)]
+    assert main([*argv, "--keep", "all"]) == 0
+    assert json.loads(out.read_text())["config"]["keep"] == "all"
+    capsys.readouterr()
+    assert main([*argv, "--keep", "some"]) == 2
+    err = capsys.readouterr().err
+    assert "keep" in err and "first-best-last" in err and err.count("\n") == 1
