@@ -10,6 +10,7 @@ from typing import Any
 from replearn.model.loading import load_robot
 from replearn.model.robot import Robot
 from replearn.runs.history import History
+from replearn.runs.outputs import write_atomically
 
 
 @dataclass(frozen=True)
@@ -50,8 +51,8 @@ class CaseResult:
         }
 
     def write_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2))
+        """Write :meth:`to_dict` as JSON (atomically: a whole file or none)."""
+        write_atomically(Path(path), json.dumps(self.to_dict(), indent=2))
 
     def report(self, key: str = "rms_error") -> str:
         """The runs' ``key`` per trial side by side, then every claim and its measurement."""
