@@ -24,9 +24,12 @@ _LAZY = {
     "PlantConfig": "replearn.runs.config",
     "Robot": "replearn.model.robot",
     "RunConfig": "replearn.runs.config",
+    "RunInterrupted": "replearn.runs.history",
+    "RunStatus": "replearn.runs.history",
     "Trajectory": "replearn.motion.trajectory",
     "Trial": "replearn.core.trial",
     "TrialSettings": "replearn.runs.simulate",
+    "TrialSummary": "replearn.core.trial",
     "learn": "replearn.runs.loop",
     "load_config": "replearn.runs.config",
     "load_robot": "replearn.model.loading",
@@ -35,13 +38,13 @@ _LAZY = {
 }
 
 if TYPE_CHECKING:
-    from replearn.core.trial import Trial
+    from replearn.core.trial import Trial, TrialSummary
     from replearn.model.loading import load_robot
     from replearn.model.robot import Robot
     from replearn.motion.trajectory import Trajectory
     from replearn.runs.api import run
     from replearn.runs.config import PlantConfig, RunConfig, load_config
-    from replearn.runs.history import History
+    from replearn.runs.history import History, RunInterrupted, RunStatus
     from replearn.runs.loop import learn
     from replearn.runs.simulate import DivergenceError, MeasurementNoise, TrialSettings, run_trial
 
@@ -68,9 +71,12 @@ __all__ = [
     "ReplearnWarning",
     "Robot",
     "RunConfig",
+    "RunInterrupted",
+    "RunStatus",
     "Trajectory",
     "Trial",
     "TrialSettings",
+    "TrialSummary",
     "__version__",
     "learn",
     "load_config",

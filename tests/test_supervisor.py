@@ -229,7 +229,8 @@ def _refused(offline, capsys, args):
     capsys.readouterr()
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("replearn: error: ") and ("NaN or" in err or "not a finite number" in err)
+    assert err.count("\n") == 1 and err.startswith("replearn: error: ")
+    assert "NaN or" in err or "not a finite number" in err
     for p, data in before.items():
         assert offline[p].read_bytes() == data  # the last good version, untouched
     return err

@@ -140,6 +140,7 @@ def run_case(
         trials=trials,
         progress=progress,
         supervise=False,  # the law as printed
+        keep="all",  # the case's figures show trials of the run's middle
     )
 
 

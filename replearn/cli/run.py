@@ -7,11 +7,11 @@ import json
 import sys
 import warnings
 from pathlib import Path
-from typing import Any
 
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
-from replearn.errors import ReplearnError, ReplearnWarning, Terminated
+from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.runs.history import History, RunInterrupted
 from replearn.runs.outputs import (
     OutputError,
     check_output,
@@ -25,14 +25,13 @@ from replearn.runs.outputs import (
 SATURATED_SHARE = 0.1
 
 
-def _header(history: Any) -> str:
-    robot = history.true_robot
+def _header(history: History) -> str:
+    r = history.resolved
     line = (
-        f"{history.robot} ({history.dof} dof), controller {history.controller}, "
-        f"{history.info.get('trajectory')} motion over {history.duration:g} s at dt "
-        f"{history.dt:g} s, model {history.info.get('model')}"
+        f"{r.robot} ({r.dof} dof), controller {r.controller}, {r.trajectory} motion over "
+        f"{r.duration:g} s at dt {r.dt:g} s, model {r.model}"
     )
-    locked = tuple(getattr(robot, "auto_locked", ()) or ())
+    locked = r.locked
     if locked:
         line += (
             f"; locked automatically: {', '.join(locked)} (a gripper's joints; "
@@ -41,7 +40,7 @@ def _header(history: Any) -> str:
     return line
 
 
-def _saturation_note(history: Any) -> str | None:
+def _saturation_note(history: History) -> str | None:
     steps = round(history.duration / history.dt)
     hot = [
         (m["trial"], m["saturated_steps"])
@@ -59,7 +58,7 @@ def _saturation_note(history: Any) -> str | None:
     )
 
 
-def _finish(history: Any, args: argparse.Namespace, json_path: Path | None) -> list[str]:
+def _finish(history: History, args: argparse.Namespace, json_path: Path | None) -> list[str]:
     """Print the header and the table, write --json; returns what could not be written."""
     print(_header(history))
     print(history.table())
@@ -100,7 +99,7 @@ def run_command(args: argparse.Namespace) -> int:
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
 
-    def save(history: Any) -> None:
+    def save(history: History) -> None:
         if json_path is not None:
             try:
                 write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
@@ -121,26 +120,20 @@ def run_command(args: argparse.Namespace) -> int:
                 save_last=args.save_last,
                 on_check=print,
             )
-    except KeyboardInterrupt as exc:
-        history = getattr(exc, "history", None)
-        code, what = (143, "terminated") if isinstance(exc, Terminated) else (130, "interrupted")
-        if history is not None:
-            history.config = history.config or config
-            lost = _finish(history, args, json_path)
-            kept = f"; {len(history)} finished trial(s) kept"
-            kept += f" in {json_path}" if json_path and not lost else ""
-            kept += f" (could not write {lost[0]})" if lost else ""
-        else:
-            kept = ""
+    except RunInterrupted as exc:
+        code, what = (143, "terminated") if exc.terminated else (130, "interrupted")
+        lost = _finish(exc.history, args, json_path)
+        kept = f"; {len(exc.history)} finished trial(s) kept"
+        kept += f" in {json_path}" if json_path and not lost else ""
+        kept += f" (could not write {lost[0]})" if lost else ""
         print(f"replearn: {what}{kept}.", file=sys.stderr)
         return code
     except OutputError as exc:  # the trials ran; an output at the end could not be written
         history, failed = exc.history, list(exc.failed)
-    except ReplearnError as exc:
-        history = getattr(exc, "history", None)
-        if history is not None and len(history):
-            history.config = history.config or config
-            lost = _finish(history, args, json_path)
+    except ReplearnError as exc:  # a divergence, or a writer's refusal: the finished trials
+        partial = getattr(exc, "history", None)
+        if partial is not None and len(partial):
+            lost = _finish(partial, args, json_path)
             if lost:
                 raise ReplearnError(f"{exc} (and could not write {lost[0]})") from None
         raise

@@ -129,14 +129,14 @@ def run_sweep_command(args: argparse.Namespace) -> int:
             batch_dynamics=None if args.fast_dynamics is None else _DYNAMICS[args.fast_dynamics],
         )
     except KeyboardInterrupt as exc:
-        result = getattr(exc, "result", None)
+        partial = getattr(exc, "result", None)  # what run_sweep kept (a SweepResult)
         # By name: under `python -m replearn.cli` the handler's class is __main__.Terminated.
         term = isinstance(exc, Terminated) or type(exc).__name__ == Terminated.__name__
         code, what = (143, "terminated") if term else (130, "interrupted")
         kept = ""
-        if result is not None:
+        if partial is not None:
             kept = (
-                f"; {result.skipped + result.ran} of {result.total} runs kept in {out} "
+                f"; {partial.skipped + partial.ran} of {partial.total} runs kept in {out} "
                 "(the same command finishes the sweep)"
             )
         print(f"replearn: {what}{kept}.", file=sys.stderr)

@@ -34,7 +34,7 @@ A memory that is not finite after an update (a NaN or an inf in a learnt table) 
 back to the best memory, gain reduced.
 
 Each intervention is one :class:`~replearn.errors.ReplearnWarning` line (trial, what rose,
-what was done) and one :class:`Event` in ``history.info["supervisor"]``. With ``act=False``
+what was done) and one :class:`Event` in ``history.annotations["supervisor"]``. With ``act=False``
 the supervisor only watches: it keeps the best trial's memory (what ``--save-memory``
 writes) and never intervenes (``--supervise off``). Readings and measurements:
 ``docs/readings.md`` (replearn.runs.supervisor).
@@ -99,7 +99,7 @@ class Event:
         return f"supervisor: trial {self.trial}: {self.what}; {self.action}."
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form (``history.info["supervisor"]``)."""
+        """The JSON form (``history.annotations["supervisor"]``)."""
         return asdict(self)
 
 
@@ -202,7 +202,7 @@ class Supervisor:
     def start(self, controller: Controller, steps: int, info: dict[str, Any] | None = None) -> None:
         """Bind to the (reset, possibly loaded) law before the first trial of ``steps`` steps.
 
-        ``info``: a History's ``info``, where the events are listed (under 'supervisor').
+        ``info``: a History's ``annotations``, where the events are listed (under 'supervisor').
         """
         self.controller = controller
         self._steps = steps

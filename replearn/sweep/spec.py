@@ -52,14 +52,14 @@ import numpy as np
 
 from replearn.errors import ReplearnError
 from replearn.fileio import as_path, did_you_mean, parse_toml, read_text
-from replearn.runs.config import RunConfig
+from replearn.runs.config import NOT_RESULT_FIELDS, RunConfig
 from replearn.scenarios import PLANT_KEYS
 
 #: the plant as axes (``RunConfig.with_changes`` keys): one wrapper's spec (``false``: the
 #: rigid robot) and the force.
 PLANT_AXES = PLANT_KEYS
-#: RunConfig fields that cannot be an axis.
-_NOT_AXES = {"gains", "plant"}
+#: RunConfig fields that cannot be an axis (``keep`` changes no figure of a row).
+_NOT_AXES = {"gains", "plant", *NOT_RESULT_FIELDS}
 #: the version of the spec's layout, kept in a sweep's manifest.
 SPEC_VERSION = 1
 #: the settings of the ``[sweep]`` table (how the runs are made).
@@ -75,7 +75,7 @@ def canonical_json(data: Any) -> str:
 
 def run_key(config: RunConfig) -> str:
     """The stable key of a run: the hash of its config's canonical JSON (16 hex digits)."""
-    return hashlib.sha256(canonical_json(config.to_dict()).encode()).hexdigest()[:16]
+    return hashlib.sha256(canonical_json(config.result_dict()).encode()).hexdigest()[:16]
 
 
 def _field_kinds() -> dict[str, str]:
@@ -162,7 +162,7 @@ class SweepSpec:
         """The spec as JSON-able data (what a sweep's folder keeps to refuse another spec)."""
         return {
             "version": SPEC_VERSION,
-            "base": self.base.to_dict(),
+            "base": self.base.result_dict(),
             "grid": {k: list(v) for k, v in self.grid.items()},
             "random": (
                 {"draws": self.draws, "seed": self.seed}
