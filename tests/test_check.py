@@ -20,7 +20,7 @@ def two_link():
 
 @pytest.mark.parametrize(
     "law, gains",
-    [("pd-feedforward", {}), ("arimoto-pd", {}), ("arimoto-d", {"gamma": 2.5})],
+    [("pd-feedforward", {"qfilter": 0}), ("arimoto-pd", {}), ("arimoto-d", {"gamma": 2.5})],
 )
 def test_fast_and_exact_agree(two_link, law, gains):
     """The frozen-time norm is between 2 % below and 10 % above the lifted one.
@@ -30,6 +30,8 @@ def test_fast_and_exact_agree(two_link, law, gains):
     power iteration is itself a lower bound. Below by 2 % at most: 5 postures and 160
     frequencies may miss the worst point by that much. The radius from the diagonal blocks
     at 41 samples is within 1e-3 of the one at every sample (the blocks vary smoothly).
+    Without a Q-filter (pd-feedforward's default one makes the fast radius a frozen-time
+    estimate).
     """
     plant, tr, model = two_link
     fast = check(plant, make_controller(law, **gains), tr, model)

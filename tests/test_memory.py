@@ -38,6 +38,7 @@ def test_memory_refused_for_another_law_dt_or_motion(tmp_path):
 
 def test_memory_file_holds_config_and_export_is_the_table(tmp_path):
     from replearn.controllers.memory import read_memory
+    from replearn.controllers.qfilter import QFilter, default_cutoff
 
     mem, ff = tmp_path / "m.npz", tmp_path / "ff.csv"
     h = replearn.run("two_link_ch4", controller="pd-feedforward", trials=2, duration=0.5,
@@ -49,8 +50,9 @@ def test_memory_file_holds_config_and_export_is_the_table(tmp_path):
     header = ff.read_text().splitlines()[0].split(",")
     assert header == ["t", *h.true_robot.joint_names]
     np.testing.assert_array_equal(table[:, 1:], state["H"])
-    # H_3 = H_2 + beta T_2 (beta 0.9): the table the next trial plays
-    expected = h.trials[1].u_feedforward + 0.9 * h.trials[1].u_feedback
+    # H_3 = H_2 + Q(beta T_2) (beta 0.9, the default Q-filter): the table the next trial plays
+    q = QFilter(default_cutoff(h.dt, 10.0), h.dt)
+    expected = h.trials[1].u_feedforward + q(0.9 * h.trials[1].u_feedback)
     np.testing.assert_allclose(state["H"], expected, rtol=0, atol=1e-12)
 
 

@@ -154,7 +154,8 @@ def test_shared_options_are_inherited_not_repeated():
     assert {"stiffness", "motor_inertia", "kv"} < set(NeuralFlexibleOptions.names())
     for name in ("flexible-singular", "flexible-nonsingular", "flexible-adaptive"):
         assert {"kd", "lambda1", "stiffness", "motor_inertia"} <= set(LAWS[name].Options.names())
-    # each option is declared in one class only (subclasses only change defaults)
+    # each option is declared in one class only (subclasses only change defaults; qfilter is
+    # declared again, by qfilter_option, where a law has it on or off by default)
     for name in ("neural-flexible", "flexible-adaptive", "arimoto-pd", "newton"):
         for f in fields(LAWS[name].Options):
             owners = [
@@ -162,7 +163,11 @@ def test_shared_options_are_inherited_not_repeated():
                 for c in LAWS[name].Options.__mro__
                 if f.name in c.__dict__.get("__annotations__", {})
             ]
-            assert len(owners) == 1 or f.name in ("hidden", "smooth"), (name, f.name, owners)
+            assert len(owners) == 1 or f.name in ("hidden", "smooth", "qfilter"), (
+                name,
+                f.name,
+                owners,
+            )
 
 
 #: the defaults the laws had as keyword arguments before the Options dataclasses.

@@ -70,8 +70,9 @@ def test_command_is_the_law_of_4_24_to_4_27(arm, short):
 
 
 def test_memory_is_updated_within_the_trial_and_carried_to_the_next(arm, short):
+    """(4.27) as printed (qfilter=0)."""
     model = arm.nominal(0.2)
-    law = TwoMode()
+    law = TwoMode(qfilter=0)
     history = learn(RigidPlant(arm), law, short, model, trials=3)
     lam, kl = law.lam, law.kl
     for k in (1, 2):
@@ -84,9 +85,20 @@ def test_memory_is_updated_within_the_trial_and_carried_to_the_next(arm, short):
     assert history.series("rms_error")[2] < history.series("rms_error")[0]
 
 
-def test_commands_obey_the_iterative_law_4_48(arm, short):
-    """u_k = u_{k-1} - kp (r_k - r_{k-1}) - K_L r_k - (f_k - f_{k-1})."""
+def test_by_default_the_step_carried_to_the_next_trial_is_q_filtered(arm, short):
+    """S_hat_k = S_hat_{k-1} + Q(-K_L r_k): the default Q-filter acts between the trials."""
     law = TwoMode()
+    history = learn(RigidPlant(arm), law, short, arm.nominal(0.2), trials=2)
+    trial, nxt = history[0], history[1]
+    assert law.qfilter is not None
+    step = trial.extras["S_hat"] - trial.u_feedforward  # -K_L r_1, within the trial
+    assert nxt.u_feedforward == pytest.approx(trial.u_feedforward + law.qfilter(step), abs=1e-12)
+    assert not np.allclose(nxt.u_feedforward, trial.extras["S_hat"], atol=1e-9)
+
+
+def test_commands_obey_the_iterative_law_4_48(arm, short):
+    """u_k = u_{k-1} - kp (r_k - r_{k-1}) - K_L r_k - (f_k - f_{k-1}), as printed (qfilter=0)."""
+    law = TwoMode(qfilter=0)
     history = learn(RigidPlant(arm), law, short, arm.nominal(0.2), trials=2)
 
     def r_and_f(trial):
@@ -119,14 +131,14 @@ def test_from_zero_without_the_robust_term_it_is_pd_feedforward(arm, short):
     K = kp + kl
     two = learn(
         RigidPlant(arm),
-        TwoMode(kp=kp, kl=kl, lam=lam, beta=0.0, start="zero"),
+        TwoMode(kp=kp, kl=kl, lam=lam, beta=0.0, start="zero", qfilter=0),
         short,
         arm.nominal(0.2),
         trials=3,
     )
     pdff = learn(
         RigidPlant(arm),
-        PDFeedforward(kp=K * lam, kd=K, beta=0.5, start="zero"),
+        PDFeedforward(kp=K * lam, kd=K, beta=0.5, start="zero", qfilter=0),
         short,
         arm.nominal(0.2),
         trials=3,

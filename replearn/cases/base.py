@@ -7,9 +7,32 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from replearn.controllers.registry import controller_class
 from replearn.model.loading import load_robot
 from replearn.model.robot import Robot
 from replearn.runs.history import History
+
+#: the options that run a law as the thesis prints it, where our default differs: the
+#: Q-filter and forgetting that some laws have on by default so that they hold over
+#: thousands of trials (docs/readings.md, "All day: defaults that hold").
+AS_PRINTED: dict[str, Any] = {"qfilter": 0.0, "forgetting": 0.0}
+
+
+def as_printed(law: str, gains: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``gains`` plus the :data:`AS_PRINTED` options whose default in ``law`` differs.
+
+    Args:
+        law: a ``--controller`` name.
+        gains: the case's own options for it (they win over :data:`AS_PRINTED`).
+    """
+    options = controller_class(law).Options
+    defaults = options()
+    printed = {
+        name: value
+        for name, value in AS_PRINTED.items()
+        if name in options.names() and getattr(defaults, name) != value
+    }
+    return {**printed, **(gains or {})}
 
 
 @dataclass(frozen=True)

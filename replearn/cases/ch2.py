@@ -5,12 +5,13 @@ the controller's model off by 20 % (``robot.nominal(0.2)``), each law's RMS posi
 of trial 10 is at most 10 % of trial 1's. On the thesis arm ``two_link_ch8`` (the default)
 the motion is the ch. 8 one; any other robot follows its default motion. Every law runs
 with its default gains (scaled by the inertia each joint sees), so this is also the check
-that the defaults need no tuning.
+that the defaults need no tuning; the Q-filter that some laws have on by default for long
+runs is off (:func:`replearn.cases.base.as_printed`): the laws as printed.
 """
 
 from __future__ import annotations
 
-from replearn.cases.base import CaseResult, Claim, ratio
+from replearn.cases.base import CaseResult, Claim, as_printed, ratio
 from replearn.runs.api import run
 from replearn.runs.loop import Progress
 
@@ -48,7 +49,14 @@ def reproduce(
     name = robot or ROBOT
     n = TRIALS if trials is None else trials
     runs = {
-        law: run(name, controller=law, trials=n, model_error=MODEL_ERROR, progress=progress)
+        law: run(
+            name,
+            controller=law,
+            trials=n,
+            model_error=MODEL_ERROR,
+            gains=as_printed(law),
+            progress=progress,
+        )
         for law in SURVEY_LAWS
     }
     claims = [

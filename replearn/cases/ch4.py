@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from replearn.cases.base import CaseResult, Claim, ratio
+from replearn.cases.base import CaseResult, Claim, as_printed, ratio
 from replearn.controllers.base import Task
 from replearn.controllers.two_mode import TwoMode
 from replearn.model.loading import load_robot
@@ -72,7 +72,12 @@ def comparison_gains(robot: str | Robot = ROBOT) -> dict[str, dict[str, Any]]:
         "beta": float(np.mean(law.kl / feedback)),
         "start": "zero",
     }
-    return {TWO_MODE: two_mode, SINGLE_MODE: dict(two_mode), PURE_LEARNING: pure}
+    # The laws as printed: without the Q-filter our defaults add for long runs.
+    return {
+        TWO_MODE: as_printed(TWO_MODE, two_mode),
+        SINGLE_MODE: as_printed(SINGLE_MODE, two_mode),
+        PURE_LEARNING: as_printed(PURE_LEARNING, pure),
+    }
 
 
 def reproduce(

@@ -20,6 +20,7 @@ from replearn.controllers.feedforward_ilc import (
     nominal_inertia_along,
     velocity_error,
 )
+from replearn.controllers.qfilter import qfilter_option
 from replearn.core.trial import Trial
 from replearn.model.gains import per_joint
 from replearn.options import Gain, expand, joints, word
@@ -60,6 +61,10 @@ class ArimotoPOptions(ArimotoOptions):
 
     owner = "controller 'arimoto-p'"
 
+    #: on by default: without it the error grows again after ~170 trials (docs/readings.md,
+    #: "All day: defaults that hold"); qfilter=0 is (2.3) as printed.
+    qfilter: float | None = qfilter_option(on=True)
+
     phi: Gain = joints(
         5.0,
         unit="1/s",
@@ -73,6 +78,10 @@ class ArimotoPDOptions(ArimotoDOptions, ArimotoPOptions):
     """The PD-type's options: both gains."""
 
     owner = "controller 'arimoto-pd'"
+
+    #: off by default, as the D-type's: the PD-type holds over 600 trials without it
+    #: (docs/readings.md, "All day: defaults that hold").
+    qfilter: float | None = qfilter_option(on=False)
 
 
 class Arimoto(FeedforwardILC):

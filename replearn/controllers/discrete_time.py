@@ -18,6 +18,7 @@ from replearn.controllers.feedforward_ilc import (
     nominal_inertia_along,
     velocity_error,
 )
+from replearn.controllers.qfilter import qfilter_option
 from replearn.core.trial import Trial
 from replearn.model.gains import per_joint
 from replearn.options import Gain, expand, joints
@@ -33,6 +34,10 @@ class DiscreteTimeOptions(FeedforwardILCOptions):
     """
 
     owner = "controller 'discrete-time'"
+
+    #: on by default: without it the error grows again after ~10 trials (docs/readings.md,
+    #: "All day: defaults that hold"); qfilter=0 is (2.24) as printed.
+    qfilter: float | None = qfilter_option(on=True)
 
     gamma: Gain = joints(
         0.5, unit="1", help="(1/2) L G phi on the nominal model; 0.5 makes the low-frequency "

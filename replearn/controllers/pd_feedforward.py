@@ -10,7 +10,13 @@ import numpy as np
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model, wrap
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions, pd_gains
-from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
+from replearn.controllers.qfilter import (
+    FilterOptions,
+    apply_filter,
+    forget,
+    make_qfilter,
+    qfilter_option,
+)
 from replearn.core.trial import Trial
 from replearn.options import expand, number, word
 from replearn.plants.base import Measurement
@@ -19,12 +25,18 @@ from replearn.plants.rigid import RigidPlant
 
 @dataclass(frozen=True)
 class PDFeedforwardOptions(PDOptions, FilterOptions):
-    """The PD's gains, the learning factor beta, H_1, the Q-filter and forgetting."""
+    """The PD's gains, the learning factor beta, H_1, the Q-filter and forgetting.
+
+    The Q-filter is on by default (without it the error grows again after ~200 trials:
+    docs/readings.md, "All day: defaults that hold"); ``qfilter=0`` is (2.20) as printed.
+    """
 
     owner = "controller 'pd-feedforward'"
     #: with sensor noise (api.build): the Q-filter at the loop's cutoff and beta = 0.5 (at
     #: 0.9 the memory's error rose over the trials: docs/readings.md, replearn.controllers.qfilter)
     noise_defaults: ClassVar[dict[str, Any]] = {"qfilter": None, "beta": 0.5}
+
+    qfilter: float | None = qfilter_option(on=True)
 
     beta: float = number(
         0.9,
@@ -50,8 +62,8 @@ class PDFeedforward(Controller):
     """u_i = T_i + H_i (2.16), T_i = -kp e - kd e' (PD), H_{i+1} = H_i + beta T_i (2.20).
 
     H is a torque per sample, learned between trials; the PD acts within each trial.
-    Options: :class:`PDFeedforwardOptions`. With a Q-filter Q and forgetting gamma (both off
-    by default) the update is H_{i+1} = H_i + Q(beta T_i) - gamma (H_i - H_1).
+    Options: :class:`PDFeedforwardOptions`. With a Q-filter Q (on by default) and forgetting
+    gamma (off by default) the update is H_{i+1} = H_i + Q(beta T_i) - gamma (H_i - H_1).
     ``beta=auto``: the trial model's choice (:func:`replearn.controllers.frozen.auto_gain`).
     """
 

@@ -1,4 +1,4 @@
-"""The Q-filter and the forgetting factor of the model-based learning laws (norm-optimal, gradient).
+"""The Q-filter and the forgetting factor of the learning laws (on by default where needed).
 
 Readings, our choices and what was measured: ``docs/readings.md``
 (replearn.controllers.qfilter).
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.signal import butter, filtfilt, lfilter
@@ -68,25 +69,39 @@ class QFilter:
         return 1.0 / (1.0 + (f / self.cutoff) ** (2 * self.order))
 
 
-AUTO_CUTOFF = "10 bandwidth / 2 pi, at most 0.2 Nyquist; on by default with --noise"
+#: what ``qfilter=auto`` is (:func:`default_cutoff`).
+AUTO_CUTOFF = "10 bandwidth / 2 pi, at most 0.2 Nyquist"
+
+
+def qfilter_option(on: bool) -> Any:
+    """The ``qfilter`` option of a law: on by default (auto, the loop's cutoff) or off (0).
+
+    On for the laws whose update amplifies some frequency, which then grows over hundreds
+    of trials without it (docs/readings.md, "All day: defaults that hold"); off for those
+    that hold without it, where it is set only with sensor noise (``noise_defaults``).
+    """
+    return number(
+        None if on else 0.0,
+        unit="Hz",
+        help="zero-phase Q-filter cutoff on the learning update; 0 off, auto: the loop's",
+        auto=f"auto: {AUTO_CUTOFF}" if on else f"{AUTO_CUTOFF}; on by default with --noise",
+        low=0.0,
+    )
 
 
 @dataclass(frozen=True)
 class FilterOptions(Options):
     """The Q-filter and forgetting of a law that learns a feedforward (docs/readings.md).
 
-    Both off by default, so that the thesis's laws run as printed; ``qfilter=auto`` is the
-    loop's cutoff (:func:`default_cutoff`), and :func:`replearn.runs.api.execute` sets it when
-    the run has sensor noise and the user gave no ``qfilter``.
+    Both off here; a law whose update amplifies some frequency declares ``qfilter`` again
+    with :func:`qfilter_option` on (two-mode, pd-feedforward, discrete-time, sadegh).
+    ``qfilter=auto`` is the loop's cutoff (:func:`default_cutoff`), and
+    :func:`replearn.runs.api.execute` sets it when the run has sensor noise and the user gave
+    no ``qfilter``. The thesis's case studies pass ``qfilter=0`` where it is on, so that its
+    laws run as printed (:data:`replearn.cases.base.AS_PRINTED`).
     """
 
-    qfilter: float = number(
-        0.0,
-        unit="Hz",
-        help="zero-phase Q-filter cutoff on the learning update; 0 off, auto: the loop's",
-        auto=AUTO_CUTOFF,
-        low=0.0,
-    )
+    qfilter: float | None = qfilter_option(on=False)
     forgetting: float = number(
         0.0, help="gamma: pull towards the first trial's feedforward each trial", low=0.0, high=1.0
     )

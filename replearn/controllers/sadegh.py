@@ -14,6 +14,13 @@ import numpy as np
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.convergence import warn_if_fails
 from replearn.controllers.feedforward_ilc import model_torque_along, nominal_inertia_along
+from replearn.controllers.qfilter import (
+    FilterOptions,
+    apply_filter,
+    forget,
+    make_qfilter,
+    qfilter_option,
+)
 from replearn.core.trial import Trial
 from replearn.model.gains import (
     SAMPLED_GAIN_MARGIN,
@@ -21,15 +28,22 @@ from replearn.model.gains import (
     per_joint,
     sampled_loop_radius,
 )
-from replearn.options import Gain, Options, expand, joints, number, word
+from replearn.options import Gain, expand, joints, number, word
 from replearn.plants.base import Measurement
 
 
 @dataclass(frozen=True)
-class SadeghOptions(Options):
-    """The gains of (2.36)-(2.37), the projection band (2.39) and the first w_hat."""
+class SadeghOptions(FilterOptions):
+    """The gains of (2.36)-(2.37), the projection band (2.39), the first w_hat, the Q-filter.
+
+    The Q-filter is on by default (the learned w_hat otherwise grows again after a few
+    hundred trials: docs/readings.md, "All day: defaults that hold"); ``qfilter=0`` is the
+    law as printed.
+    """
 
     owner = "controller 'sadegh'"
+
+    qfilter: float | None = qfilter_option(on=True)
 
     kd: Gain | None = joints(
         None, unit="N m s/rad", help="K_d", equation="(2.36)", auto="bandwidth I_j"
@@ -214,6 +228,8 @@ class Sadegh(Controller):
         self.delta = 0.1 * half
         self.w_last = w_model if o.start == "model" else np.zeros_like(w_model)
         self.w_hat = self.w_last.copy()
+        self.w_first = self.w_last.copy()
+        self.qfilter = make_qfilter(o.qfilter, task.dt, w)
         self._tr = task.trajectory
 
     def start_trial(self, index: int) -> None:
@@ -233,8 +249,17 @@ class Sadegh(Controller):
         return fb, w_hat
 
     def learn(self, trial: Trial) -> None:
-        """The w_hat of this trial becomes w_hat(t - T) of the next."""
-        self.w_last = self.w_hat.copy()
+        """The w_hat of this trial becomes w_hat(t - T) of the next (2.38).
+
+        With a Q-filter Q and forgetting gamma: w_hat(t - T) of the next trial is
+        w_last + Q(w_hat - w_last) - gamma (w_last - w_hat_0), projected again (2.39).
+        """
+        if self.qfilter is None and not self.options.forgetting:
+            self.w_last = self.w_hat.copy()
+            return
+        step = apply_filter(self.qfilter, self.w_hat - self.w_last)
+        w = self.w_last + step + forget(self.w_last, self.w_first, self.options.forgetting)
+        self.w_last = project(w, self.lower, self.upper, self.delta)  # (2.39)
 
     def record(self) -> dict[str, Any]:
         """How many samples of the trial the projection (2.39) changed."""

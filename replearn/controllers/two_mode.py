@@ -30,7 +30,13 @@ from typing import Any
 import numpy as np
 
 from replearn.controllers.base import Controller, Task
-from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
+from replearn.controllers.qfilter import (
+    FilterOptions,
+    apply_filter,
+    forget,
+    make_qfilter,
+    qfilter_option,
+)
 from replearn.core.trial import Trial
 from replearn.errors import ReplearnWarning
 from replearn.model.gains import inertia_along, per_joint, sampled_loop_radius
@@ -100,9 +106,15 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
 
 @dataclass(frozen=True)
 class TwoModeOptions(FilterOptions):
-    """The gains of (4.11)-(4.27), S_hat_0, the memory's Q-filter and forgetting."""
+    """The gains of (4.11)-(4.27), S_hat_0, the memory's Q-filter and forgetting.
+
+    The Q-filter is on by default (without it the error grows again after ~150 trials:
+    docs/readings.md, "All day: defaults that hold"); ``qfilter=0`` is (4.27) as printed.
+    """
 
     owner = "controller 'two-mode'"
+
+    qfilter: float | None = qfilter_option(on=True)
 
     kp: Gain | None = joints(
         None, unit="N m s/rad", help="feedback gain on r", equation="(4.24)",
@@ -243,8 +255,9 @@ class TwoMode(Controller):
     def learn(self, trial: Trial) -> None:
         """Keep S_hat_k for the next trial (the repetitive operational mode).
 
-        With a Q-filter Q and forgetting gamma (off by default): S_hat_k = S_hat_{k-1} +
-        Q(-K_L r_k) - gamma (S_hat_{k-1} - S_hat_0), the trial's learning step filtered.
+        With a Q-filter Q (on by default) and forgetting gamma (off by default): S_hat_k =
+        S_hat_{k-1} + Q(-K_L r_k) - gamma (S_hat_{k-1} - S_hat_0), the trial's learning step
+        filtered; with both off, (4.27) as printed.
         """
         if not self.learns_across_trials:
             return
