@@ -2,7 +2,8 @@
 
 Run: PYTHONPATH=. python benchmarks/bench_all_day.py [--trials 1000] [--duration 1]
      [--robots two_link_ch4 panda] [--laws two-mode pd-feedforward] [--after 50]
-     [--as-printed] [--plot docs/all_day.png] [--json PATH]
+     [--as-printed] [--plot docs/all_day.png] [--json PATH] [--compare PATH]
+     [--load PATH]
 
 Every case is ``replearn run ROBOT --controller LAW --trials T --duration D`` with the law's
 default options (model error 0.2, no noise). For each it prints the best trial and its RMS
@@ -13,7 +14,10 @@ trial before it (a law still converging has 1 here; one that diverges, its growt
 ``--as-printed`` runs the laws
 without the Q-filter their defaults add (:func:`replearn.cases.base.as_printed`), as before
 it was on. ``--plot`` writes the RMS error per trial of every case on a log scale;
-``--json`` keeps every run's RMS errors per trial.
+``--json`` keeps every run's RMS errors per trial, and ``--compare`` draws the runs of such
+a file (e.g. an ``--as-printed`` one) dashed beside them, without running them again;
+``--load`` takes the runs from such a file instead of running them (the table and figure
+again).
 """
 
 from __future__ import annotations
@@ -72,8 +76,11 @@ def figures(result: dict, after: int) -> dict:
     }
 
 
-def plot(results: dict, path: str, printed: bool) -> None:
-    """RMS error per trial, one panel per robot, one line per law, log scale."""
+def plot(results: dict, path: str, printed: bool, compare: dict | None = None) -> None:
+    """RMS error per trial, one panel per robot, one line per law, log scale.
+
+    ``compare``: "ROBOT LAW" -> {"rms": [...]} of other runs, drawn dashed in the same colour.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -83,8 +90,19 @@ def plot(results: dict, path: str, printed: bool) -> None:
     fig, axes = plt.subplots(1, len(robots), figsize=(4.2 * len(robots), 3.0), squeeze=False)
     for ax, robot in zip(axes[0], robots, strict=True):
         for (r, law), res in results.items():
-            if r == robot:
-                ax.semilogy(np.arange(1, len(res["rms"]) + 1), res["rms"], lw=1, label=law)
+            if r != robot:
+                continue
+            (line,) = ax.semilogy(np.arange(1, len(res["rms"]) + 1), res["rms"], lw=1, label=law)
+            other = (compare or {}).get(f"{robot} {law}")
+            if other is not None:
+                ax.semilogy(
+                    np.arange(1, len(other["rms"]) + 1),
+                    other["rms"],
+                    lw=0.8,
+                    ls="--",
+                    color=line.get_color(),
+                    label=f"{law}, qfilter=0",
+                )
         ax.set_title(f"{robot}{' (as printed)' if printed else ''}", fontsize=9)
         ax.set_xlabel("trial", fontsize=8)
         ax.set_ylabel("RMS position error (rad)", fontsize=8)
@@ -107,6 +125,8 @@ def main() -> None:
     p.add_argument("--as-printed", action="store_true", help="without the Q-filter defaults")
     p.add_argument("--plot", help="write the RMS per trial figure here (PNG)")
     p.add_argument("--json", help="write every run's RMS errors per trial here")
+    p.add_argument("--compare", help="a --json file whose runs --plot draws dashed beside")
+    p.add_argument("--load", help="a --json file: its runs instead of running them")
     args = p.parse_args()
     warnings.simplefilter("ignore", ReplearnWarning)
     print(
@@ -114,12 +134,25 @@ def main() -> None:
         f"{'max e/best':>10s} {'max ev/best':>11s} {'climb':>6s} {'time':>6s}  status"
     )
     results: dict = {}
+    loaded: dict = {}
+    if args.load:
+        with open(args.load) as f:
+            loaded = {tuple(k.split(" ", 1)): v for k, v in json.load(f).items()}
     for robot in args.robots:
         for law in args.laws:
-            res = one(robot, law, args.trials, args.duration, args.as_printed)
+            if args.load:
+                res = {k: np.asarray(v) if k.startswith("rms") else v
+                       for k, v in loaded[(robot, law)].items()}  # fmt: skip
+            else:
+                res = one(robot, law, args.trials, args.duration, args.as_printed)
             results[(robot, law)] = res
             f = figures(res, args.after)
-            flag = "" if max(f["error_ratio"], f["velocity_ratio"]) <= BAR else "  over 2x"
+            if max(f["error_ratio"], f["velocity_ratio"]) <= BAR:
+                flag = ""
+            elif f["climb"] <= BAR:
+                flag = f"  over {BAR:g}x of the best, still falling after trial {args.after}"
+            else:
+                flag = f"  climbs back over {BAR:g}x"
             print(
                 f"{robot:14s} {law:16s} {f['best_trial']:>10d} {f['best']:>9.2e} "
                 f"{f['last']:>9.2e} {f['error_ratio']:>10.2f} {f['velocity_ratio']:>11.2f} "
@@ -127,7 +160,7 @@ def main() -> None:
                 f"{res['seconds']:>5.0f}s  {res['status']}{flag}",
                 flush=True,
             )
-            if args.json:
+            if args.json and not args.load:
                 with open(args.json, "w") as out:
                     json.dump(
                         {
@@ -137,7 +170,11 @@ def main() -> None:
                         out,
                     )
     if args.plot:
-        plot(results, args.plot, args.as_printed)
+        compare = None
+        if args.compare:
+            with open(args.compare) as f:
+                compare = json.load(f)
+        plot(results, args.plot, args.as_printed, compare)
 
 
 if __name__ == "__main__":

@@ -92,10 +92,11 @@ def test_runs_n_trials_and_learns_between_them(arm, traj):
 
 
 def test_the_controller_keeps_what_it_needs_of_the_last_trial(arm, traj):
-    history = run(arm, traj, trials=3, law=PDFeedforward(beta=0.7))
+    history = run(arm, traj, trials=3, law=PDFeedforward(beta=0.7, qfilter=0))
     first, second, third = history.trials
     np.testing.assert_array_equal(first.u_feedforward, 0.0)
-    # (2.20): H_2 = H_1 + beta T_1 and H_3 = H_2 + beta T_2, T the applied feedback.
+    # (2.20) as printed (qfilter=0): H_2 = H_1 + beta T_1 and H_3 = H_2 + beta T_2, T the
+    # applied feedback.
     np.testing.assert_allclose(second.u_feedforward, 0.7 * first.u_feedback, rtol=1e-12)
     np.testing.assert_allclose(
         third.u_feedforward, 0.7 * (first.u_feedback + second.u_feedback), rtol=1e-12
