@@ -72,9 +72,9 @@ def test_q_filter_zero_is_the_update_as_printed(task):
     robot = load_robot("two_link_ch4")
     tr = task.trajectory
     h = run(robot, controller="two-mode", trials=2, duration=1.0, gains={"qfilter": 0})
-    printed = h[0].extras["S_hat"]
+    printed = h[0].record.S_hat
     h2 = run(robot, controller="two-mode", trials=2, duration=1.0)
-    filtered = h2[0].extras["S_hat"]
+    filtered = h2[0].record.S_hat
     # Trial 1 is the same (the filter acts between trials); its stored S_hat_1 too.
     assert np.allclose(printed, filtered)
     assert h[0].metrics()["rms_error"] == pytest.approx(h2[0].metrics()["rms_error"])

@@ -127,7 +127,10 @@ def test_an_older_result_json_runs_its_config_again_to_the_same_trials(tmp_path,
         for key, value in before.items():
             assert now[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
     assert again["resolved"]["duration"] == old["duration"] == 0.5
-    assert {k: v for k, v in again["config"].items() if k in old["config"]} == old["config"]
+    # read as version 2 with 0.1's defaults where they changed: no Q-filter, no supervisor
+    upgraded = {**old["config"], "version": 2, "gains": {"qfilter": 0.0}}
+    assert {k: v for k, v in again["config"].items() if k in old["config"]} == upgraded
+    assert again["config"]["supervise"] is False
     read = History.from_dict(old)  # the older layout read as a History of figures
     assert read.status is RunStatus.COMPLETE and read.resolved.trajectory == "ch4"
     assert read.series("rms_error") == [t["rms_error"] for t in old["trials"]]

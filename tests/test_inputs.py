@@ -143,8 +143,8 @@ CONFIG_CASES = [
     ("bad.toml", "x = " + _deep_json(3000) + "\n", "nested too deep"),
     ("bad.toml", "modle_error = 0.1\n", "unknown field 'modle_error'. Did you mean 'model_error'?"),
     ("bad.toml", "trails = 3\n", "Did you mean 'trials'?"),
-    ("bad.toml", 'version = "1"\n', "version is the whole number 1"),
-    ("bad.toml", "version = 9\n", "layout version 9; this replearn reads version 1"),
+    ("bad.toml", 'version = "1"\n', "version is the whole number 2"),
+    ("bad.toml", "version = 9\n", "layout version 9; this replearn reads versions 1 and 2"),
     ("bad.yaml", "trials: 2\n", "a config is TOML or JSON by its suffix"),
     ("bad.json", '{"trials": 2, "trials": 3}', "the key 'trials' is given twice"),
     ("bad.json", '{"trials": 2,\n "dt": }', "not valid JSON at line 2, column 8"),
@@ -178,7 +178,7 @@ def test_a_utf8_config_with_a_byte_order_mark_is_read(tmp_path):
         (lambda: RunConfig.from_dict(None), "a config is a table of fields"),
         (lambda: RunConfig.from_dict([1]), "got list [1]"),
         (lambda: RunConfig.from_dict({1: 2}), "unknown field '1'"),
-        (lambda: RunConfig.from_dict({"version": True}), "version is the whole number 1"),
+        (lambda: RunConfig.from_dict({"version": True}), "version is the whole number 2"),
         (lambda: RunConfig(plant={"kind": "rigid", "colour": 1}), "[plant] has no key"),
         (lambda: load_config(5), "--config takes a path (str or Path); got int 5"),
         (lambda: load_config(None), "got NoneType"),
@@ -537,7 +537,7 @@ def test_an_output_that_fails_at_the_end_keeps_the_table(files, capsys, monkeypa
     for name, path in written.items():
         assert path.exists() == (name != target), name  # the others are written
     if target != "json":
-        assert json.loads(Path("out.json").read_text())["status"] == "complete"
+        assert json.loads(Path("out.json").read_text())["status"]["state"] == "complete"
 
 
 def test_the_python_api_keeps_the_history_when_an_output_fails(tmp_path, monkeypatch):

@@ -361,8 +361,10 @@ def test_predicted_beside_measured_over_ten_trials(two_link):
     tr = default_motion(two_link, duration=1.0)
     model = two_link.nominal(0.2)
     for name in ("pd-feedforward", "arimoto-pd", "norm-optimal"):
-        result = check(RigidPlant(two_link), make_controller(name), tr, model)
-        h = learn(RigidPlant(two_link), make_controller(name), tr, model, trials=10)
+        printed = {"qfilter": 0.0} if name == "pd-feedforward" else {}  # as printed
+        result = check(RigidPlant(two_link), make_controller(name, **printed), tr, model)
+        law = make_controller(name, **printed)
+        h = learn(RigidPlant(two_link), law, tr, model, trials=10, supervise=False)
         rms = _rms(h)
         ratios = rms[1:] / rms[:-1]
         print(f"{name}: norm {result.norm:.4f} radius {result.radius:.4f}; measured", ratios)

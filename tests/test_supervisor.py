@@ -41,7 +41,7 @@ def _supervised(**kw):
 
 def test_diverging_gain_is_supervised():
     """arimoto-d, gamma 3.5: no trial above 1.5 x trial 1, trial 10 below trial 1."""
-    history, lines = _supervised(trials=10, **DIVERGING)
+    history, lines = _supervised(trials=10, keep="all", **DIVERGING)
     rms = _rms(history)
     assert len(rms) == 10 and history.status == "complete"
     assert rms.max() <= 1.5 * rms[0]
@@ -52,7 +52,7 @@ def test_diverging_gain_is_supervised():
     first = lines[0]
     assert "RMS error" in first and "the best" in first
     assert f"learning gain x {FACTOR:g}" in first
-    events = history.info["supervisor"]
+    events = history.annotations["supervisor"]
     assert len(events) == len(lines)
     risen = events[0]["trial"]
     # the trial that rose is above the best by more than the base margin
@@ -60,13 +60,13 @@ def test_diverging_gain_is_supervised():
     # the next trial replays the best memory: exactly the best trial again (no noise)
     best = int(np.argmin(rms[: risen - 1]))
     assert history.trials[risen].q.tobytes() == history.trials[best].q.tobytes()
-    assert json.loads(json.dumps(history.to_dict()))["supervisor"] == events
+    assert json.loads(json.dumps(history.to_dict()))["annotations"]["supervisor"] == events
 
 
 def test_supervise_off_diverges_as_before():
     history, lines = _supervised(trials=10, supervise=False, **DIVERGING)
     rms = _rms(history)
-    assert not lines and "supervisor" not in history.info
+    assert not lines and "supervisor" not in history.annotations
     assert rms[-1] > 10 * rms[0]
     assert all(b > a for a, b in zip(rms[1:], rms[2:], strict=False))  # rises from trial 2 on
     assert history.config.supervise is False
@@ -102,10 +102,10 @@ def test_a_law_that_cannot_back_off_stops_learning(built):
     law = NoBackOff(gamma=3.5)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        history = learn(built.plant, law, built.reference, built.nominal, trials=8)
+        history = learn(built.plant, law, built.reference, built.nominal, trials=8, keep="all")
     lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
     assert len(lines) == 1 and "learning stops" in lines[0]
-    risen = history.info["supervisor"][0]["trial"]
+    risen = history.annotations["supervisor"][0]["trial"]
     rms = _rms(history)
     best = int(np.argmin(rms[: risen - 1]))
     # every later trial plays the best trial's memory, unchanged: the same trial exactly
@@ -133,7 +133,7 @@ def test_a_divergence_stops_learning_not_the_robot(built):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         history = learn(built.plant, law, built.reference, built.nominal, trials=5,
-                        settings=settings)  # fmt: skip
+                        settings=settings, keep="all")  # fmt: skip
     lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
     assert len(lines) == 1 and "trial 3: diverged" in lines[0] and "learning stops" in lines[0]
     assert [t.index for t in history] == [1, 2, 4, 5] and history.status == "complete"
@@ -150,7 +150,7 @@ def test_a_non_finite_update_is_reverted(built):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         history = learn(built.plant, Explodes(2, np.nan), built.reference, built.nominal,
-                        trials=4, supervise=sup)  # fmt: skip
+                        trials=4, supervise=sup, keep="all")  # fmt: skip
     lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
     assert len(lines) == 1 and "NaN or inf" in lines[0] and "'H'" in lines[0]
     assert all(np.isfinite(t.u).all() for t in history)

@@ -91,9 +91,9 @@ def test_by_default_the_step_carried_to_the_next_trial_is_q_filtered(arm, short)
     history = learn(RigidPlant(arm), law, short, arm.nominal(0.2), trials=2)
     trial, nxt = history[0], history[1]
     assert law.qfilter is not None
-    step = trial.extras["S_hat"] - trial.u_feedforward  # -K_L r_1, within the trial
+    step = trial.record.S_hat - trial.u_feedforward  # -K_L r_1, within the trial
     assert nxt.u_feedforward == pytest.approx(trial.u_feedforward + law.qfilter(step), abs=1e-12)
-    assert not np.allclose(nxt.u_feedforward, trial.extras["S_hat"], atol=1e-9)
+    assert not np.allclose(nxt.u_feedforward, trial.record.S_hat, atol=1e-9)
 
 
 def test_commands_obey_the_iterative_law_4_48(arm, short):

@@ -32,8 +32,9 @@ from replearn.scenarios import (
     plant_kind,
 )
 
-#: the version of the config's layout, written into every config.
-CONFIG_VERSION = 1
+#: the version of the config's layout, written into every config. Version 1 is replearn
+#: 0.1's: read as version 2 with the defaults of 0.1 where they changed (:func:`_from_v1`).
+CONFIG_VERSION = 2
 
 #: most samples one trial may have (duration / dt); ``max_samples`` lifts it.
 MAX_SAMPLES = 200_000
@@ -450,12 +451,14 @@ class RunConfig(Options):
                 f"run config: version is the whole number {CONFIG_VERSION} (the layout's), "
                 f"not {version!r:.40}; write version = {CONFIG_VERSION}."
             )
-        if version != CONFIG_VERSION:
+        if version not in (1, CONFIG_VERSION):
             raise ReplearnError(
-                f"this config has layout version {version}; this replearn reads version "
-                f"{CONFIG_VERSION}. Write it again with this version."
+                f"this config has layout version {version}; this replearn reads versions 1 "
+                f"and {CONFIG_VERSION}. Write it again with this version."
             )
         cls._refuse_unknown(data, "unknown field")
+        if version == 1:
+            data = _from_v1(data)
         if "lock" in data and isinstance(data["lock"], list):
             data["lock"] = tuple(data["lock"])
         return cls(**data)
@@ -506,6 +509,28 @@ class RunConfig(Options):
             current.update(flags)
             changes["plant"] = PlantConfig.from_flags(**current)
         return dataclasses.replace(self, **changes)
+
+
+def _from_v1(data: dict[str, Any]) -> dict[str, Any]:
+    """A version-1 config (replearn 0.1) with 0.1's defaults where they have changed since.
+
+    So that a result written by 0.1 runs again to the same trials (``--config OLD.json``):
+    no supervisor (it did not exist), and a law whose Q-filter is now on by default runs
+    without it, unless the config sets it or has noise (which switched it on then too).
+    """
+    out = dict(data)
+    out.setdefault("supervise", False)
+    name = str(out.get("controller", DEFAULT_CONTROLLER))
+    gains = dict(out.get("gains") or {})
+    try:
+        law = controller_class(name)
+    except ReplearnError:
+        return out  # an unknown law is refused when the config is made, as any other
+    field = {f.name: f for f in dataclasses.fields(law.Options)}.get("qfilter")
+    if field is not None and field.default is None and not out.get("noise"):
+        gains.setdefault("qfilter", 0.0)
+        out["gains"] = gains
+    return out
 
 
 def plant_type(kind: str) -> type:

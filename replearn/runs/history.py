@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -32,7 +32,7 @@ TABLE_COLUMNS = (
 )
 
 
-class RunStatus(Enum):
+class RunStatus(StrEnum):
     """How a run ended (RUNNING while trials are still to come); a History's ``status``."""
 
     RUNNING = "running"
