@@ -18,6 +18,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
 
+import numpy as np
+
 from replearn.errors import ReplearnError
 
 #: a gain per joint: one value for every joint, or one value each.
@@ -176,8 +178,28 @@ def _words(values: Sequence[str]) -> str:
     return ", ".join(f"'{v}'" for v in values)
 
 
+class _OptionsType(type):
+    """Options made with a name that is not one of their fields: a one-line ReplearnError.
+
+    Not a TypeError, and with the closest name (``RunConfig(trails=3)``: did you mean 'trials').
+    """
+
+    def __call__(cls, *args: Any, **kwargs: Any) -> Any:
+        if kwargs:
+            names = [f.name for f in dataclasses.fields(cls) if f.init]  # type: ignore[arg-type]
+            for name in kwargs:
+                if name not in names:
+                    near = difflib.get_close_matches(str(name), names, n=1)
+                    hint = f" Did you mean '{near[0]}'?" if near else ""
+                    owner = getattr(cls, "owner", cls.__name__)
+                    raise ReplearnError(
+                        f"{owner}: no option '{name}'.{hint} It takes {', '.join(names)}."
+                    )
+        return super().__call__(*args, **kwargs)
+
+
 @dataclass(frozen=True)
-class Options:
+class Options(metaclass=_OptionsType):
     """Base of every options dataclass: checks on construction, text parsing, description.
 
     Subclasses declare fields with :func:`number`, :func:`joints`, ... and may override
@@ -304,11 +326,31 @@ def _in_range(x: float, m: Mapping[str, Any]) -> bool:
     return not (hi is not None and (x >= hi if m["high_open"] else x > hi))
 
 
+def python_value(value: Any) -> Any:
+    """NumPy's numbers as Python's (``np.int64(2)`` is 2), in lists, tuples and dicts too.
+
+    A float of fewer than 64 bits is read as its shortest decimal: ``np.float32(0.001)`` is
+    0.001, the number that was meant, not 0.0010000000474974513.
+    """
+    if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+        return float(str(value))
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return [python_value(x) for x in value] if value.ndim else python_value(value[()])
+    if isinstance(value, list | tuple):
+        return type(value)(python_value(x) for x in value)
+    if isinstance(value, dict):
+        return {k: python_value(v) for k, v in value.items()}
+    return value
+
+
 def _checked(owner: str, f: dataclasses.Field, value: Any) -> Any:
     """The value of field ``f`` normalised (per-joint lists to tuples), or ReplearnError."""
     m = f.metadata
     kind = m["kind"]
     unit = f" {m['unit']}" if m["unit"] else ""
+    value = python_value(value)  # np.int64(2) and np.float32(0.001) are numbers too
 
     def bad(what: str) -> ReplearnError:
         return ReplearnError(f"{owner}: option {f.name} {what}; got {value!r}.")

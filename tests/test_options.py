@@ -234,3 +234,17 @@ def test_shared_modules_hold_no_concrete_law(module):
         and not inspect.isabstract(obj)
     ]
     assert concrete == [], concrete
+
+
+def test_options_made_with_an_unknown_name_say_the_closest_one():
+    import numpy as np
+
+    from replearn.errors import ReplearnError
+    from replearn.runs.config import RunConfig
+
+    with pytest.raises(ReplearnError, match="no option 'trails'. Did you mean 'trials'"):
+        RunConfig(trails=3)
+    with pytest.raises(ReplearnError, match="no option 'colour'"):
+        RunConfig(colour=1)
+    made = RunConfig(trials=np.int64(2), dt=np.float32(0.001))  # numpy numbers are numbers
+    assert made.trials == 2 and type(made.trials) is int and made.dt == 0.001

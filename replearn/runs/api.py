@@ -24,6 +24,7 @@ from replearn.model.robot import Robot
 from replearn.motion.limits import check_motion
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
+from replearn.options import python_value
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History, RunInterrupted, RunStatus
 from replearn.runs.loop import OnTrial, Progress, learn
@@ -62,7 +63,7 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
                 f"replearn.run has no argument {name}.{did_you_mean(name, known)} It takes "
                 f"{', '.join(sorted(known))}, progress and on_trial."
             )
-    fields = {name: _python_value(value) for name, value in fields.items()}
+    fields = {name: python_value(value) for name, value in fields.items()}
     for name, value in fields.items():
         _refuse_text_for_numbers(name, value)
     if isinstance(robot, RunConfig):
@@ -85,25 +86,6 @@ def config_of(robot: str | Path | Robot | RunConfig | None = None, **fields: Any
     if isinstance(fields.get("lock"), list):
         fields["lock"] = tuple(fields["lock"])
     return RunConfig().with_changes(**fields)
-
-
-def _python_value(value: Any) -> Any:
-    """NumPy's numbers as Python's (``np.int64(2)`` is 2), in lists, tuples and dicts too.
-
-    A float of fewer than 64 bits is read as its shortest decimal: ``np.float32(0.001)`` is
-    0.001, the number that was meant, not 0.0010000000474974513.
-    """
-    if isinstance(value, np.floating) and value.dtype.itemsize < 8:
-        return float(str(value))
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return [_python_value(x) for x in value] if value.ndim else _python_value(value[()])
-    if isinstance(value, list | tuple):
-        return type(value)(_python_value(x) for x in value)
-    if isinstance(value, dict):
-        return {k: _python_value(v) for k, v in value.items()}
-    return value
 
 
 def _refuse_text_for_numbers(name: str, value: Any) -> None:
