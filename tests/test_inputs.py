@@ -393,6 +393,11 @@ def test_a_bad_scheduler_address_is_one_line(tmp_path, capsys):
     assert main(["sweep", str(spec), "--out", str(out), "--scheduler", "garbage"]) == 2
     assert "--scheduler garbage: not a scheduler's address" in one_line_error(capsys)
     assert not out.exists()
+    from replearn.errors import ReplearnError
+    from replearn.sweep.runner import run_sweep
+
+    with pytest.raises(ReplearnError, match="not a scheduler's address"):  # from Python too
+        run_sweep(str(spec), str(out), scheduler="garbage")
 
 
 @pytest.mark.parametrize(

@@ -192,6 +192,11 @@ def _run(
                         f"--scheduler {scheduler}: cannot reach it ({exc}); start one with "
                         "`dask scheduler` or leave --scheduler out to run here."
                     ) from None
+                except ValueError as exc:  # not an address at all ("missing port number")
+                    raise ReplearnError(
+                        f"--scheduler {scheduler}: not a scheduler's address ({exc}); write "
+                        "tcp://HOST:8786."
+                    ) from None
             else:
                 cluster = LocalCluster(
                     n_workers=workers or _cores(),
