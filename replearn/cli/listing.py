@@ -40,7 +40,11 @@ def controllers_command(args: argparse.Namespace) -> int:
     print(f"{cls.name}: {cls.summary}")
     if cls.equations:
         print(f"equations: {' '.join(cls.equations)}")
-    print(f"plants: {', '.join(p.__name__ for p in cls.plants)}")
+    from replearn.controllers.matrix import cell
+    from replearn.scenarios import KINDS
+
+    # where it runs, as `replearn controllers --plants` says: natively, in an adapter, or not
+    print("plants: " + "; ".join(f"{k} {cell(cls.name, kind.plant)}" for k, kind in KINDS.items()))
     rows = cls.Options.describe()
     if not rows:
         print("options: none")

@@ -83,7 +83,7 @@ def qfilter_option(on: bool) -> Any:
     return number(
         None if on else 0.0,
         unit="Hz",
-        help="zero-phase Q-filter cutoff on the learning update; 0 off, auto: the loop's",
+        help="zero-phase Q-filter cutoff on the learning update (0: off; auto: the loop's cutoff)",
         auto=f"auto: {AUTO_CUTOFF}" if on else f"{AUTO_CUTOFF}; on by default with --noise",
         low=0.0,
     )
