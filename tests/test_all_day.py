@@ -112,5 +112,6 @@ def test_three_hundred_trials_hold():
         assert climb(e) <= 2.0 and climb(v) <= 2.0, (law, climb(e), climb(v))
         assert e[-1] <= 2.0 * np.min(e) and v[-1] <= 2.0 * np.min(v), law
     gains = as_printed("two-mode")
-    printed = run("two_link_ch4", controller="two-mode", trials=300, duration=1.0, gains=gains)
+    printed = run("two_link_ch4", controller="two-mode", trials=300, duration=1.0, gains=gains,
+                  supervise=False)  # the law as printed, unsupervised  # fmt: skip
     assert climb(np.array(printed.series("rms_error"))) > 2.0

@@ -267,10 +267,11 @@ def test_learn_refuses_a_non_finite_memory(offline, capsys, bad):
 def test_left_running_no_trial_rises_far_above_the_best(law):
     """300 trials of 1 s (about 30 s each way).
 
-    As given, the law drifts off its best; supervised, the drift is caught within twice the
-    base margin, and from trial 100 on no trial is above twice the best of the run.
+    As printed (no Q-filter, which now holds these laws by itself: tests/test_all_day.py),
+    the law drifts off its best; supervised, the drift is caught within twice the base
+    margin, and from trial 100 on no trial is above twice the best of the run.
     """
-    kw = dict(controller=law, trials=300, duration=1.0)
+    kw = dict(controller=law, trials=300, duration=1.0, gains={"qfilter": 0.0})
     on, _ = _supervised(**kw)
     off, _ = _supervised(supervise=False, **kw)
 
