@@ -11,7 +11,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model, wrap
+from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
 from replearn.controllers.base import Task
 from replearn.controllers.convergence import max_norm, warn_if_fails
 from replearn.controllers.feedforward_ilc import (
@@ -20,7 +20,7 @@ from replearn.controllers.feedforward_ilc import (
     nominal_inertia_along,
     velocity_error,
 )
-from replearn.controllers.qfilter import qfilter_option
+from replearn.controllers.qfilter import filtered_map, forgetting_of, qfilter_option
 from replearn.core.trial import Trial
 from replearn.model.gains import per_joint
 from replearn.options import Gain, expand, joints, word
@@ -167,11 +167,10 @@ class Arimoto(FeedforwardILC):
             wx[:-1, half : half + n] += gw
             return G.state_adjoint(wx)
 
-        return wrap(
+        return filtered_map(
+            self,
             lambda x: G.feedback_change(x) + corr(x),
             lambda x: G.feedback_adjoint(x) + corr_t(x),
-            float(self.options.forgetting or 0.0),
-            self.qfilter,
         )
 
     def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
@@ -192,7 +191,7 @@ class Arimoto(FeedforwardILC):
             return -(Gamma[i] / dt + Phi[i]) @ B[i][n : 2 * n]
 
         fz = Frozen(
-            A, B, K, n, inner, diagonal, float(self.options.forgetting or 0.0), self.qfilter,
+            A, B, K, n, inner, diagonal, forgetting_of(self), self.qfilter,
             np.asarray(self.kp, float) if np.any(self.kp) else np.ones(n), task.dt,
         )  # fmt: skip
         return fz

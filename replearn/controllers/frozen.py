@@ -19,6 +19,7 @@ from replearn.analysis.frozen import (
     samples,
 )
 from replearn.controllers.base import Task
+from replearn.controllers.qfilter import QFilter, forgetting_of
 
 #: the gain margin of a model-chosen learning gain: the gain could be 1 / (1 - 0.1) times
 #: larger and still be monotone on the nominal model.
@@ -32,6 +33,7 @@ class PDLearner(Protocol):
     kp: np.ndarray
     kd: np.ndarray
     options: Any
+    qfilter: QFilter | None
 
 
 def auto_gain(
@@ -69,7 +71,7 @@ def auto_gain(
     z = np.exp(1j * w)
     qf = getattr(controller, "qfilter", None)
     q = (np.ones_like(w) if qf is None else qf.response(w))[:, None, None]
-    gamma = float(getattr(controller.options, "forgetting", 0.0) or 0.0)
+    gamma = forgetting_of(controller)
     probe = Frozen(A, B, K, n, lambda i, z: z, None, 0.0, None, np.ones(n), task.dt)
     parts = []
     arimoto = corrections is not None

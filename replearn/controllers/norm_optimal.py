@@ -19,7 +19,6 @@ from replearn.analysis.frozen import (
     FrozenTerm,
     Operator,
     samples,
-    wrap,
 )
 from replearn.analysis.identify import Fit, fit_parameters
 from replearn.analysis.solvers import Riccati, cg_step, limited_step, qp_step, riccati_step
@@ -35,7 +34,13 @@ from replearn.analysis.trial_model import (
 )
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions
-from replearn.controllers.qfilter import QFilter, default_cutoff, forget, make_qfilter
+from replearn.controllers.qfilter import (
+    QFilter,
+    default_cutoff,
+    filtered_map,
+    forget,
+    make_qfilter,
+)
 from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.options import Gain, integer, joints, number, switch, word
@@ -282,7 +287,7 @@ class ModelILC(Controller):
 
     def _wrap(self, inner: Operator, inner_t: Operator) -> tuple[Operator, Operator]:
         """(1 - gamma) I + Qf inner, and its transpose."""
-        return wrap(inner, inner_t, self.options.forgetting, self.qfilter)
+        return filtered_map(self, inner, inner_t)
 
     def learning_map(self, task: Task) -> tuple[Operator, Operator]:
         """:meth:`learning_operator` on the nominal trial model of the first trial."""

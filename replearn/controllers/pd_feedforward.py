@@ -7,13 +7,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model, wrap
+from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
+    filtered_map,
     forget,
+    forgetting_of,
     make_qfilter,
     qfilter_option,
 )
@@ -114,11 +116,10 @@ class PDFeedforward(Controller):
         self.reset(task)
         G = rigid_model(task, self.kp, self.kd)
         beta = self.beta
-        return wrap(
+        return filtered_map(
+            self,
             lambda x: beta * G.feedback_change(x),
             lambda x: beta * G.feedback_adjoint(x),
-            float(self.options.forgetting or 0.0),
-            self.qfilter,
         )
 
     def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
@@ -136,7 +137,7 @@ class PDFeedforward(Controller):
             return np.zeros((n, n))  # fb_i does not see ff_i: the one-step delay
 
         fz = Frozen(
-            A, B, K, n, inner, diagonal, float(self.options.forgetting or 0.0), self.qfilter,
+            A, B, K, n, inner, diagonal, forgetting_of(self), self.qfilter,
             np.asarray(self.kp, float), task.dt,
         )  # fmt: skip
         return fz

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from scipy.signal import butter, filtfilt, lfilter
 
+from replearn.analysis.frozen import Operator, wrap
 from replearn.errors import ReplearnError
 from replearn.options import Options, number
 
@@ -136,3 +137,20 @@ def low_pass(x: np.ndarray, cutoff: float, dt: float) -> np.ndarray:
     # cutoff (scipy's default, 6 samples, leaves edge transients of a few % of the signal).
     padlen = min(math.ceil(1.0 / (cutoff * dt)), x.shape[0] - 1)
     return filtfilt(b, a, x, axis=0, padlen=padlen)
+
+
+class FilteredLaw(Protocol):
+    """A law that learns a feedforward through a Q-filter and forgetting (FilterOptions)."""
+
+    options: Any
+    qfilter: QFilter | None
+
+
+def forgetting_of(law: FilteredLaw) -> float:
+    """The law's forgetting gamma (0 where its options have none)."""
+    return float(getattr(law.options, "forgetting", 0.0) or 0.0)
+
+
+def filtered_map(law: FilteredLaw, inner: Operator, inner_t: Operator) -> tuple[Operator, Operator]:
+    """(1 - gamma) I + Q inner and its transpose, with the law's forgetting and Q-filter."""
+    return wrap(inner, inner_t, forgetting_of(law), law.qfilter)
