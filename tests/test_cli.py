@@ -33,7 +33,12 @@ def table_rows(text):
     """The rows of the per-trial table in ``replearn run``'s output, as lists of cells."""
     lines = text.splitlines()
     head = next(i for i, line in enumerate(lines) if line.split()[:2] == ["trial", "max|e|"])
-    return [line.split() for line in lines[head + 1 :] if line.strip()]
+    rows = []
+    for line in lines[head + 1 :]:
+        if not line.split() or not line.split()[0].isdigit():
+            break  # the lines below the table: what fb share is, what was learnt and saved
+        rows.append(line.split())
+    return rows
 
 
 # -- replearn run ------------------------------------------------------------------------------
@@ -105,7 +110,9 @@ def test_cli_options_reach_replearn_run(tmp_path, capsys):
 def test_robot_without_the_run_word(capsys):
     assert main(["two_link_ch10", "--trials", "1", "--duration", "0.2", "--quiet"]) == 0
     out, _ = capsys.readouterr()
-    assert out.startswith("two_link_ch10") and len(table_rows(out)) == 1
+    lines = out.splitlines()
+    assert lines[0].startswith("check: two-mode is not checkable")  # the check, before trial 1
+    assert lines[1].startswith("two_link_ch10") and len(table_rows(out)) == 1
 
 
 def test_same_seed_same_json_twice(tmp_path, capsys):

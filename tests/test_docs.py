@@ -173,3 +173,31 @@ def test_the_site_nav_names_every_page():
     pages |= {f"notebooks/{p.name}" for p in (ROOT / "notebooks").glob("*.ipynb")}
     missing = [p for p in sorted(pages) if f" {p}\n" not in nav and f"- {p}\n" not in nav]
     assert not missing
+
+
+def _text_blocks(text: str) -> list[str]:
+    return re.findall(r"```text\n(.*?)```", text, re.S)
+
+
+def test_getting_started_shows_what_run_prints(tmp_path, monkeypatch, capsys):
+    """The output shown in getting-started is what the command it names prints."""
+    from replearn.cli import main
+
+    (block,) = _text_blocks((DOCS / "getting-started.md").read_text())
+    monkeypatch.chdir(tmp_path)
+    argv = "run two_link_ch4 --trials 3 --duration 1 --json run.json --save-memory mem.npz"
+    assert main([*argv.split(), "--quiet"]) == 0
+    assert capsys.readouterr().out.splitlines() == block.strip().splitlines()
+
+
+def test_the_check_lines_shown_are_what_run_prints(capsys):
+    """The convergence guide's check lines, one per verdict, are the ones replearn prints."""
+    from replearn.cli import main
+
+    (block,) = _text_blocks((DOCS / "guide" / "convergence.md").read_text())
+    for shown in block.strip().splitlines():
+        law = shown.split()[1]
+        extra = ["--gain", "gamma=3.5"] if law == "arimoto-d" else []
+        argv = ["run", "two_link_ch4", "--duration", "1", "--trials", "1", "--controller", law]
+        main([*argv, *extra, "--quiet"])
+        assert capsys.readouterr().out.splitlines()[0] == shown

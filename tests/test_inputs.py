@@ -534,7 +534,8 @@ def test_an_output_that_fails_at_the_end_keeps_the_table(files, capsys, monkeypa
     argv = ["run", *PD, *QUICK, "--json", "out.json", "--save-memory", "next.npz"]
     assert main([*argv, "--export-feedforward", "next.csv"]) == 2
     out, err = capsys.readouterr()
-    assert len(out.splitlines()) == 1 + 1 + 2 + 1, out  # check, header, table head, 2 trials
+    # the check, the header, the table's head, 2 trials, what fb share is (no closing line)
+    assert len(out.splitlines()) == 1 + 1 + 1 + 2 + 1, out
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("replearn: error: could not write "), err
     assert flag in lines[0] and "Permission denied" in lines[0] and "2 trial(s)" in lines[0]

@@ -239,7 +239,8 @@ def test_history_keeps_every_time_series(arm, traj):
 def test_history_table_has_a_row_per_trial(arm, traj):
     history = run(arm, traj, trials=3)
     lines = history.table().splitlines()
-    assert lines[0].split() == ["trial", "max|e|", "RMS", "e", "RMS", "e'", "fb", "share"]
+    head = ["trial", "max|e|", "rad", "RMS", "e", "rad", "RMS", "e'", "rad/s", "fb", "share"]
+    assert lines[0].split() == head
     assert len(lines) == 4
     for line, m in zip(lines[1:], history.metrics(), strict=True):
         cells = line.split()

@@ -46,6 +46,20 @@ def test_mujoco_reads_damping_and_friction_from_the_urdf(tmp_path):
     plant = MujocoPlant(load_robot(str(urdf)))
     np.testing.assert_allclose(plant.mj_model.dof_damping, ex.DAMPING)
     np.testing.assert_allclose(plant.mj_model.dof_frictionloss, ex.FRICTION)
+    # what the run's header says it simulates beyond the rigid model: the same numbers
+    said = plant.simulates
+    for what, values in (("viscous damping", ex.DAMPING), ("dry friction", ex.FRICTION)):
+        on = np.asarray(values) > 0
+        assert f"{what} on {on.sum()} joint(s) ({min(np.asarray(values)[on]):.3g}-" in said
+
+
+def test_mujoco_run_header_says_what_it_simulates(capsys):
+    from replearn.cli import main
+
+    argv = ["run", "two_link_ch4", "--plant", "mujoco", "--trials", "1", "--duration", "0.2"]
+    assert main([*argv, "--quiet"]) == 0
+    header = capsys.readouterr().out.splitlines()[1]
+    assert header.startswith("two_link_ch4") and "; plant: MuJoCo's RK4 of the URDF" in header
 
 
 def test_mujoco_refuses_a_payload():
@@ -53,7 +67,7 @@ def test_mujoco_refuses_a_payload():
         replearn.run("two_link_ch4", simulator="mujoco", payload=1.0, trials=1, duration=0.2)
 
 
-def test_learn_refuses_a_log_without_a_column(tmp_path):
+def test_learn_refuses_a_log_without_a_column(tmp_path, capsys):
     from replearn.cli import main
 
     cfg = tmp_path / "run.toml"
@@ -61,8 +75,15 @@ def test_learn_refuses_a_log_without_a_column(tmp_path):
     log = tmp_path / "log.csv"
     log.write_text("t,q_joint1\n0,0\n")
     assert main(["learn", "--config", str(cfg), "--trial", str(log)]) == 2
+    capsys.readouterr()
     assert main(["learn", "--config", str(cfg), "--out", str(tmp_path / "ff.csv")]) == 0
     assert (tmp_path / "ff.csv").read_text().startswith("t,")
+    said = capsys.readouterr().out
+    rows = len((tmp_path / "ff.csv").read_text().splitlines()) - 1
+    what = f"the feedforward of trial 1, {rows} samples x 2 joints, N m"
+    assert said == f"wrote {tmp_path / 'ff.csv'} ({what}).\n"
+    assert main(["learn", "--config", str(cfg)]) == 0
+    assert capsys.readouterr().out.startswith("nothing written: give --out")
 
 
 def test_offline_learn_is_the_simulated_learn(tmp_path):

@@ -173,7 +173,7 @@ def test_check_verdicts(two_link):
     assert wild.verdict == "diverges" and wild.radius > 1
     neural = check(plant, make_controller("neural"), tr, model)
     print(neural.report())
-    assert not neural.checkable and "not checkable because" in neural.report()
+    assert not neural.checkable and "neural is not checkable: its update" in neural.report()
 
 
 def grad_scale(plant, tr, model):

@@ -6,6 +6,9 @@ import argparse
 import sys
 from typing import Any
 
+#: the unit of a command for the unit of the joints' coordinates.
+EFFORT = {"rad": "N m", "m": "N", "rad|m": "N m|N"}
+
 
 def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
     """The ``learn`` subcommand's parser (``help``: its line in ``replearn --help``)."""
@@ -58,4 +61,19 @@ def run_learn(args: argparse.Namespace) -> int:
         )
         index += 1
     write_next(law, robot, reference, config, index, args.out, args.save_memory)
+    wrote = [
+        f"{path} ({what})"
+        for path, what in (
+            (args.out, f"the feedforward of trial {index}, {reference.trajectory.steps} "
+             f"samples x {robot.dof} joints, {EFFORT[robot.position_unit]}"),
+            (args.save_memory, f"{law.name}'s memory after trial {index - 1}"),
+        )
+        if path
+    ]
+    print(
+        f"wrote {', '.join(wrote)}."
+        if wrote
+        else "nothing written: give --out NEXT.csv (the next feedforward) and/or --save-memory "
+        "MEM2.npz (the memory)."
+    )
     return 0

@@ -11,7 +11,7 @@ from pathlib import Path
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.runs.history import History, RunInterrupted
+from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted
 from replearn.runs.outputs import (
     OutputError,
     check_output,
@@ -31,6 +31,8 @@ def _header(history: History) -> str:
         f"{r.robot} ({r.dof} dof), controller {r.controller}, {r.trajectory} motion over "
         f"{r.duration:g} s at dt {r.dt:g} s, model {r.model}"
     )
+    if r.plant_notes:
+        line += f"; plant: {r.plant_notes}"
     locked = r.locked
     if locked:
         line += (
@@ -62,6 +64,7 @@ def _finish(history: History, args: argparse.Namespace, json_path: Path | None) 
     """Print the header and the table, write --json; returns what could not be written."""
     print(_header(history))
     print(history.table())
+    print(FEEDBACK_SHARE)
     note = _saturation_note(history)
     if note:
         warnings.warn(note, ReplearnWarning, stacklevel=1)
@@ -71,6 +74,40 @@ def _finish(history: History, args: argparse.Namespace, json_path: Path | None) 
         except OSError as exc:
             return [f"--json {json_path} ({reason(exc)})"]
     return []
+
+
+def _closing(history: History, args: argparse.Namespace) -> str:
+    """The run's last line: what was learnt (last / first RMS error, the best) and saved."""
+    runs = history.summaries
+    unit = history.resolved.unit
+    first, last = runs[0], runs[-1]
+    best = min(runs, key=lambda s: s.rms_error)
+    if len(runs) == 1:
+        line = f"one trial, RMS e {first.rms_error:.3e} {unit}: nothing learnt yet (--trials N)"
+    else:
+        ratio = last.rms_error / first.rms_error if first.rms_error > 0 else float("nan")
+        line = (
+            f"learnt: RMS e trial {last.trial} / trial 1 = {ratio:.3g} ({first.rms_error:.3e} "
+            f"-> {last.rms_error:.3e} {unit}); best: trial {best.trial} ({best.rms_error:.3e})"
+        )
+    memory = (
+        f"the memory trial {history.memory_for} "
+        + ("would start from" if args.save_last else "ran on")
+        if history.memory_for is not None
+        else "the memory"
+    )
+    saved = [
+        f"{path} ({what})"
+        for path, what in (
+            (args.json, "the trials"),
+            (args.save_memory, memory),
+            (args.export_feedforward, f"{memory.replace('the memory', 'the feedforward')}"),
+            (args.plot, "the figures"),
+            (args.html, "the trials to replay"),
+        )
+        if path
+    ]
+    return f"{line}; saved: {', '.join(saved) if saved else 'nothing (--json PATH keeps it)'}."
 
 
 def _outputs(args: argparse.Namespace) -> dict[str, str | None]:
@@ -150,6 +187,8 @@ def run_command(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if len(history):
+        print(_closing(history, args))
     return 0
 
 

@@ -170,6 +170,21 @@ class Robot:
         return np.array(Y).reshape(self.dof, -1)
 
     @property
+    def prismatic(self) -> tuple[bool, ...]:
+        """Per degree of freedom, whether its joint is prismatic (coordinates in m, not rad)."""
+        kinds = [False] * self.dof
+        for joint in self.model.joints[1:]:
+            if 0 <= joint.idx_v < self.dof and joint.nv == 1:
+                kinds[joint.idx_v] = joint.shortname().startswith("JointModelP")
+        return tuple(kinds)
+
+    @property
+    def position_unit(self) -> str:
+        """The unit of the joint coordinates: 'rad', 'm', or 'rad|m' for an arm with both."""
+        kinds = set(self.prismatic)
+        return "rad|m" if len(kinds) == 2 else ("m" if True in kinds else "rad")
+
+    @property
     def parameters(self) -> np.ndarray:
         """Inertial parameter vector theta of :meth:`regressor`: 10 per joint body.
 

@@ -247,7 +247,7 @@ def default_motion(
     """
     lim = robot.limits
     q0 = robot.reference.copy()
-    prismatic = np.array([_is_prismatic(robot, j) for j in range(robot.dof)])
+    prismatic = np.array(robot.prismatic)
     A = np.where(prismatic, 0.1 * amplitude, amplitude)
     bounded = np.isfinite(lim.lower) & np.isfinite(lim.upper)
     span = np.where(bounded, lim.upper - lim.lower, np.inf)
@@ -270,13 +270,6 @@ def default_motion(
         dt,
         "default",
     )
-
-
-def _is_prismatic(robot: Robot, dof_index: int) -> bool:
-    for joint in robot.model.joints[1:]:
-        if joint.idx_v == dof_index:
-            return joint.shortname().startswith("JointModelP")
-    return False
 
 
 def named_trajectory(name: str, robot: Robot, duration: float | None, dt: float) -> Trajectory:

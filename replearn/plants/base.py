@@ -64,6 +64,15 @@ class Plant(ABC):
         """World direction of each measured force component, (m, 3), or None (no force)."""
         return None
 
+    @property
+    def simulates(self) -> str | None:
+        """What this plant simulates that its robot's rigid model lacks (one phrase), or None.
+
+        For a plant made outside Pinocchio's model (``--plant mujoco``): the run's header says
+        it, so a user sees why its first trial differs from the default plant's.
+        """
+        return None
+
     @abstractmethod
     def initial_state(
         self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None

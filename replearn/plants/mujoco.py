@@ -130,6 +130,24 @@ class MujocoPlant(RigidPlant):
         self.mj_model.dof_armature[self._vadr] = np.asarray(arm, float)
         self.armature = np.asarray(arm, float)
 
+    @property
+    def simulates(self) -> str:
+        """What MuJoCo simulates beyond the rigid model, in one phrase (the run's header)."""
+        parts = []
+        for what, values, unit in (
+            ("viscous damping", self.mj_model.dof_damping[self._vadr], "N m s/rad"),
+            ("dry friction", self.mj_model.dof_frictionloss[self._vadr], "N m"),
+            ("armature", self.mj_model.dof_armature[self._vadr], "kg m^2"),
+        ):
+            on = np.asarray(values) > 0
+            if on.any():
+                parts.append(
+                    f"{what} on {int(on.sum())} joint(s) ({values[on].min():.3g}-"
+                    f"{values[on].max():.3g} {unit})"
+                )
+        found = ", ".join(parts) if parts else "nothing the rigid model lacks"
+        return f"MuJoCo's RK4 of the URDF, with its <dynamics>: {found}"
+
     def initial_state(
         self, q0: np.ndarray, v0: np.ndarray, a0: np.ndarray | None = None
     ) -> np.ndarray:

@@ -371,6 +371,7 @@ def _write_outputs(
         ready = supervisor.learning and supervisor.learns_last
         if history.status is RunStatus.COMPLETE and ready and learner is not None:
             learner.learn(history.trials[-1])  # what the next trial starts from
+    history.memory_for = done + 1
     failed: list[str] = []
     try:
         table = None
@@ -396,7 +397,7 @@ def _write_outputs(
 
 
 def _check_before(built: Built, on_check: Callable[[str], None], supervised: bool) -> None:
-    """The fast check's line, and a warning when it predicts divergence (none if it fails).
+    """The fast check's line (or why there is none), and a warning when it predicts divergence.
 
     A predicted divergence does not change the gains: the prediction is of the nominal model;
     a supervised run (``supervised``) acts on the trials themselves, and the warning says so.
@@ -409,10 +410,12 @@ def _check_before(built: Built, on_check: Callable[[str], None], supervised: boo
     try:
         result = check(built.plant, built.law, built.trajectory, built.nominal)
     except (ReplearnError, np.linalg.LinAlgError):
-        return  # a plant the trial model cannot linearise: no prediction, the run goes on
+        # options the task refuses (the loop says so at once) or a plant the trial model
+        # cannot linearise: no prediction, the run goes on
+        return
+    on_check(f"check: {result.report(supervised)}")
     if not result.checkable:
         return
-    on_check(f"check: {result.report()}")
     if result.verdict == "diverges":
         then = (
             "the run is supervised: a trial that gets worse sends it back to the best trial's "
@@ -474,4 +477,5 @@ def describe(history: History, config: RunConfig, built: Built) -> None:
         source=built.true_robot.source,
         locked=built.true_robot.auto_locked,
         motion_notes=built.notes,
+        plant_notes=built.plant.simulates,
     )

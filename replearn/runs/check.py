@@ -70,34 +70,63 @@ class CheckResult:
         """Predicted to converge (monotonically or not)."""
         return self.verdict in VERDICTS[:2]
 
-    def report(self) -> str:
-        """One line."""
+    def report(self, supervised: bool | None = None) -> str:
+        """One line a person reads: the verdict, the figures that make it, what to do.
+
+        ``supervised``: whether the run it precedes is supervised (:mod:`replearn.runs.
+        supervisor`), which changes the advice; None for a check on its own.
+        """
+        guard = {
+            True: "the supervisor (on) goes back to the best trial's memory if a trial gets worse",
+            False: "the run is not supervised: drop --supervise off to guard it",
+            None: "keep the supervisor on (the default of replearn run)",
+        }[supervised]
         if not self.checkable or self.norm is None or self.radius is None:
-            return f"{self.law}: not checkable because {self.reason}."
-        note = ""
+            watch = (
+                "nothing watches the trials (--supervise off)"
+                if supervised is False
+                else "the supervisor watches every trial instead"
+            )
+            return f"{self.law} is not checkable: {self.reason}; {watch}."
         d = self.details or {}
+        norm, radius = _figure(self.norm), _figure(self.radius)
+        at = f" at {d['norm_at_hz']:.3g} Hz" if "norm_at_hz" in d else ""
+        tail = " on the nominal model"
+        if self.verdict == "converges monotonically" and 1.0 - self.norm < SLOW:
+            return (
+                f"{self.law} never grows from one trial to the next: ||I - LG|| = {norm} "
+                f"(no frequency grows; those the loop barely passes are learnt slowly), "
+                f"spectral radius {radius}{tail}; nothing to do."
+            )
+        if self.verdict == "converges monotonically":
+            return (
+                f"{self.law} converges: each trial's feedforward error is at most {norm} x the "
+                f"last's (||I - LG||), {radius} x in the end (spectral radius){tail}; "
+                "nothing to do."
+            )
+        if self.verdict == "converges":
+            return (
+                f"{self.law} converges after a transient: spectral radius {radius} < 1, but "
+                f"||I - LG|| = {norm}{at} > 1, so some trials may rise before it falls{tail}; "
+                f"{guard}."
+            )
         if self.verdict == "may diverge" and self.radius > 1 + ROUNDING:
-            note = (
-                " (with the Q-filter the radius is the frozen-time estimate, not the lifted "
-                "map's; check(..., exact=True), `replearn check --exact`, computes that)"
+            return (
+                f"{self.law} may diverge: ||I - LG|| = {norm}{at} and a frozen-time spectral "
+                f"radius {radius}{tail} (an estimate with a Q-filter; `replearn check --exact` "
+                f"computes the exact one); {guard}."
             )
-        elif self.verdict == "may diverge":
-            note = (
-                " (every eigenvalue of I - LG is 1: the update does not see the sampled "
-                "loop's one-step delay, and the frequency below grows, if at all, slowly and "
-                "after the first trials)"
+        if self.verdict == "may diverge":
+            return (
+                f"{self.law} may diverge slowly: every eigenvalue of I - LG is 1 (radius "
+                f"{radius}: the update does not see the loop's one-step delay) and "
+                f"||I - LG|| = {norm}{at} > 1, a frequency that can grow over hundreds of "
+                f"trials{tail}; {guard}, or filter it (--gain qfilter=auto)."
             )
-        elif self.verdict != "diverges" and min(abs(1 - self.norm), abs(1 - self.radius)) < SLOW:
-            note = " (slowly at the frequencies the loop barely passes)"
-        at = (
-            f" at {d['norm_at_hz']:.3g} Hz"
-            if "norm_at_hz" in d and self.norm > 1 + ROUNDING
-            else ""
-        )
         return (
-            f"{self.law}: {self.verdict}{note}: per-trial contraction ||I - LG|| = "
-            f"{_figure(self.norm)}{at}, spectral radius {_figure(self.radius)} (nominal "
-            f"model, {self.seconds:.2f} s)."
+            f"{self.law} diverges: spectral radius {radius} > 1, ||I - LG|| = {norm}{at}"
+            f"{tail}; lower its learning gain (`replearn controllers {self.law}` names it), "
+            f"or {guard}."
         )
 
 
@@ -143,6 +172,7 @@ def check(
                 task, np.union1d(samples(N, postures), samples(N, DIAGONALS))
             )
     except NotCheckable as why:
+        controller.reset(task)  # as for a checkable law: its options are checked on the task
         return CheckResult(name, "not checkable", reason=str(why))
     details: dict[str, Any] = {}
     if exact:

@@ -23,12 +23,19 @@ if TYPE_CHECKING:
     from replearn.motion.reference import Reference
     from replearn.plants.base import Plant
 
+#: (figure, column label, format); "{u}" in a label is the joints' unit (Resolved.unit).
 TABLE_COLUMNS = (
     ("trial", "trial", "{:>5d}"),
-    ("max_abs_error", "max|e|", "{:>10.3e}"),
-    ("rms_error", "RMS e", "{:>10.3e}"),
-    ("rms_velocity_error", "RMS e'", "{:>10.3e}"),
+    ("max_abs_error", "max|e| {u}", "{:>10.3e}"),
+    ("rms_error", "RMS e {u}", "{:>10.3e}"),
+    ("rms_velocity_error", "RMS e' {u}/s", "{:>10.3e}"),
     ("feedback_share", "fb share", "{:>8.3f}"),
+)
+
+#: what the table's "fb share" column is, for a line below it.
+FEEDBACK_SHARE = (
+    "fb share: the feedback's part of the command, sum|u_fb| / (sum|u_fb| + sum|u_ff|); "
+    "it falls as the learnt feedforward takes over."
 )
 
 
@@ -90,6 +97,9 @@ class Resolved:
             (steps + 1, m, 3) (:attr:`replearn.motion.reference.Reference.force_axes`);
             None without a force.
         motion_notes: how a motion file (or a Trajectory from Python) was read, or None.
+        unit: the joint coordinates' unit ('rad', 'm', or 'rad|m' for an arm with both).
+        plant_notes: what the plant simulates that the rigid model lacks (``--plant
+            mujoco``: damping, dry friction), or None.
     """
 
     robot: str
@@ -104,6 +114,8 @@ class Resolved:
     locked: tuple[str, ...] = ()
     force_axes: np.ndarray | None = field(default=None, compare=False)
     motion_notes: str | None = None
+    unit: str = "rad"
+    plant_notes: str | None = None
 
     @classmethod
     def of(cls, plant: Plant, controller: str, reference: Reference, model: Robot) -> Resolved:
@@ -122,6 +134,7 @@ class Resolved:
             source=robot.source,
             locked=tuple(getattr(robot, "auto_locked", ()) or ()),
             force_axes=reference.force_axes,
+            unit=robot.position_unit,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -164,6 +177,9 @@ class History:
         annotations: what a caller adds about a run not made from a RunConfig (a case
             study's gains, surface, initial estimates); free-form, into the JSON.
         true_robot: the true robot (for drawing); not part of the JSON.
+        memory_for: the trial whose memory ``save_memory`` / ``export_feedforward`` wrote
+            (the best trial's, or with ``save_last`` the next trial's), else None; not part
+            of the JSON.
     """
 
     resolved: Resolved
@@ -175,6 +191,7 @@ class History:
     config: RunConfig | None = field(default=None, repr=False, compare=False)
     annotations: dict[str, Any] = field(default_factory=dict)
     true_robot: Robot | None = field(default=None, repr=False, compare=False)
+    memory_for: int | None = field(default=None, repr=False, compare=False)
 
     # -- what was run -------------------------------------------------------------------------
     @property
@@ -313,23 +330,25 @@ class History:
     def table(self) -> str:
         """A text table, one row per trial (trial, max |e|, RMS e, RMS e', feedback share).
 
-        The mean force error where there is a force, and the steps clipped at the effort
-        limits where any trial was clipped.
+        The header gives the units (:attr:`Resolved.unit`). The mean force error (N) where
+        there is a force, and the steps clipped at the effort limits where any trial was.
         """
         metrics = self.metrics()
         cols = list(TABLE_COLUMNS)
         if metrics and "mean_abs_force_error" in metrics[0]:
-            cols.append(("mean_abs_force_error", "mean|f-fd|", "{:>10.3e}"))
+            cols.append(("mean_abs_force_error", "mean|f-fd| N", "{:>10.3e}"))
         if any(m["saturated_steps"] for m in metrics):
             # Steps clipped at the effort limits: the figures above say less when this is large.
-            cols.append(("saturated_steps", "clipped", "{:>7d}"))
-        head = "  ".join(
-            f"{label:>{len(fmt.format(0 if fmt.endswith('d}') else 0.0))}}"
-            for key, label, fmt in cols
-        )
-        rows = [head]
+            cols.append(("saturated_steps", "clipped steps", "{:>7d}"))
+        labels = [label.format(u=self.resolved.unit) for _, label, _ in cols]
+        widths = [
+            max(len(label), len(fmt.format(0 if fmt.endswith("d}") else 0.0)))
+            for label, (_, _, fmt) in zip(labels, cols, strict=True)
+        ]
+        rows = ["  ".join(f"{label:>{w}}" for label, w in zip(labels, widths, strict=True))]
         for m in metrics:
-            rows.append("  ".join(fmt.format(m[key]) for key, _, fmt in cols))
+            cells = (fmt.format(m[key]) for key, _, fmt in cols)
+            rows.append("  ".join(f"{c:>{w}}" for c, w in zip(cells, widths, strict=True)))
         return "\n".join(rows)
 
     def plot(self, path: str | None = None, **kwargs: Any) -> Any:
