@@ -101,3 +101,26 @@ def test_qfilter_option_of_every_feedforward_law(two_link):
         history = learn(plant, c, tr, model, trials=2)
         assert np.isfinite(history.metrics()[-1]["rms_error"])
         assert c.qfilter is not None
+
+
+@pytest.mark.parametrize("qfilter", [0.0, None])
+def test_two_mode_learning_map_predicts_the_next_change(two_link, qfilter):
+    """Two-mode is checkable: its map T, applied to one trial's change of S_hat, gives the
+    next trial's change, measured on the robot itself (no model error: the trial model is
+    the plant's, linearised along q_d; what is left is the linearisation's rest)."""
+    from replearn.core.task import Task
+    from replearn.runs.history import Keep
+
+    plant, tr, _ = two_link
+    robot = plant.robot
+    law = make_controller("two-mode", qfilter=qfilter)
+    history = learn(plant, law, tr, robot, trials=4, keep=Keep.ALL, supervise=False)
+    ff = [trial.u_feedforward for trial in history]  # S_hat_{k-1}, as trial k applied it
+    first, second = ff[2] - ff[1], ff[3] - ff[2]
+    T, Tt = make_controller("two-mode", qfilter=qfilter).learning_map(Task(tr, robot))
+    miss = np.linalg.norm(T(first) - second) / np.linalg.norm(second)
+    print(f"qfilter={qfilter}: ||T dS_2 - dS_3|| / ||dS_3|| = {miss:.3e}")
+    assert miss < 0.02
+    # the adjoint is the adjoint: <T x, y> = <x, T^T y>
+    y = np.random.default_rng(0).standard_normal(first.shape)
+    assert np.vdot(T(first), y) == pytest.approx(np.vdot(first, Tt(y)), rel=1e-9)

@@ -111,7 +111,7 @@ def test_robot_without_the_run_word(capsys):
     assert main(["two_link_ch10", "--trials", "1", "--duration", "0.2", "--quiet"]) == 0
     out, _ = capsys.readouterr()
     lines = out.splitlines()
-    assert lines[0].startswith("check: two-mode is not checkable")  # the check, before trial 1
+    assert lines[0].startswith("check: two-mode is marginal")  # the check, before trial 1
     assert lines[1].startswith("two_link_ch10") and len(table_rows(out)) == 1
 
 

@@ -197,7 +197,9 @@ def test_the_check_lines_shown_are_what_run_prints(capsys):
     (block,) = _text_blocks((DOCS / "guide" / "convergence.md").read_text())
     for shown in block.strip().splitlines():
         law = shown.split()[1]
-        extra = ["--gain", "gamma=3.5"] if law == "arimoto-d" else []
+        extra = {"arimoto-d": ["--gain", "gamma=3.5"]}.get(law, [])
+        if law == "two-mode" and "slowly" in shown:
+            extra = ["--gain", "qfilter=0"]
         argv = ["run", "two_link_ch4", "--duration", "1", "--trials", "1", "--controller", law]
         main([*argv, *extra, "--quiet"])
         assert capsys.readouterr().out.splitlines()[0] == shown

@@ -28,11 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
+    filtered_map,
     forget,
+    forgetting_of,
     make_qfilter,
     qfilter_option,
 )
@@ -291,6 +294,55 @@ class TwoMode(Controller):
         self.kp = self.kp + (1.0 - factor) * self.kl
         self.kl = factor * self.kl
         return True
+
+    def _linear_loop(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kp_e, kd_e, D): the trial's loop as a PD on (e, e') and the update as D times it.
+
+        Linearised at e = 0 (where the robust term beta r |e|^2 vanishes), the feedback is
+        -(kp + K_L) r = -(kp + K_L) lambda e - (kp + K_L) e' (4.12), (4.24), and the learning
+        step -K_L r of (4.27) is D = K_L / (kp + K_L) times that feedback, joint by joint.
+        """
+        gain = self.kp + self.kl
+        return gain * self.lam, gain, self.kl / gain
+
+    def learning_map(self, task: Task) -> tuple[Operator, Operator]:
+        """T = (1 - gamma) I + Q D F of (4.27), F the loop's change of feedback per S_hat change.
+
+        The linear part of the law: S_hat_k = S_hat_{k-1} + Q(-K_L r_k) with
+        -K_L r_k = D u_fb,k (:meth:`_linear_loop`), u_fb,k = F (S_hat_{k-1} - S*) on the
+        nominal trial model of the loop -(kp + K_L) r.
+        """
+        self.reset(task)
+        if not self.learns_across_trials:
+            return super().learning_map(task)
+        kp_e, kd_e, D = self._linear_loop()
+        G = rigid_model(task, kp_e, kd_e)
+        return filtered_map(
+            self,
+            lambda x: D * G.feedback_change(x),
+            lambda x: G.feedback_adjoint(D * x),
+        )
+
+    def frozen_map(self, task: Task, indices: np.ndarray, fresh: bool = True) -> Frozen:
+        """(4.27) frozen at ``indices``: -D K (zI - A_i)^-1 B_i, a zero diagonal block."""
+        if fresh:
+            self.reset(task)
+        if not self.learns_across_trials:
+            return super().frozen_map(task, indices, fresh=False)
+        n = task.model.dof
+        kp_e, kd_e, D = self._linear_loop()
+        A, B, K = frozen_rigid(task, kp_e, kd_e, indices)
+
+        def inner(i: int, z: np.ndarray) -> np.ndarray:
+            return -D[None, :, None] * np.einsum("ks,fsj->fkj", K, fz.response(i, z))
+
+        def diagonal(i: int) -> np.ndarray:
+            return np.zeros((n, n))  # the feedback of sample i does not see S_hat(t_i)
+
+        fz = Frozen(
+            A, B, K, n, inner, diagonal, forgetting_of(self), self.qfilter, kp_e, task.dt
+        )  # fmt: skip
+        return fz
 
     def record(self) -> TwoModeRecord:
         """S_hat_k over the trial (N m), and the RMS of the learning step K_L r_k."""

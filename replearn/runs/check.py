@@ -34,7 +34,14 @@ SLOW = 1e-3
 #: samples along the motion at which the fast check takes the lifted diagonal blocks.
 DIAGONALS = 41
 
-VERDICTS = ("converges monotonically", "converges", "diverges", "not checkable", "may diverge")
+#: a frozen-time spectral radius (with a Q-filter) within this of 1 is "marginal": closer than
+#: the estimate can tell convergence from slow growth (docs/readings.md, replearn.runs.check).
+MARGINAL = 5e-3
+
+VERDICTS = (
+    "converges monotonically", "converges", "diverges", "not checkable", "may diverge",
+    "marginal",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -43,7 +50,8 @@ class CheckResult:
 
     Attributes:
         law: the controller's name.
-        verdict: one of :data:`VERDICTS`.
+        verdict: one of :data:`VERDICTS` ('marginal': a Q-filtered law whose frozen-time
+            radius is within :data:`MARGINAL` of 1, which the fast check cannot decide).
         norm: ||I - L G||_2, the per-trial contraction bound of the feedforward's distance to
             the exact one (None when not checkable).
         radius: rho(I - L G), which decides asymptotic convergence (None when not checkable).
@@ -109,6 +117,13 @@ class CheckResult:
                 f"{self.law} converges after a transient: spectral radius {radius} < 1, but "
                 f"||I - LG|| = {norm}{at} > 1, so some trials may rise before it falls{tail}; "
                 f"{guard}."
+            )
+        if self.verdict == "marginal":
+            return (
+                f"{self.law} is marginal{tail}: frozen-time spectral radius {radius}, within "
+                f"{MARGINAL:.1%} of 1, too close for this estimate to tell convergence from "
+                f"slow growth (`replearn check --exact` decides), and ||I - LG|| = {norm}{at}: "
+                f"a trial may rise before the error falls; {guard}."
             )
         if self.verdict == "may diverge" and self.radius > 1 + ROUNDING:
             return (
@@ -212,7 +227,7 @@ def check(
     if verdict == VERDICTS[2] and method == "the frozen-time frequency response":
         # a Q-filter makes T non-causal: the frozen-time rho is an estimate, not the lifted
         # map's (on the Panda with the noise's Q-filter it says 1.12 while the run falls)
-        verdict = VERDICTS[4]
+        verdict = VERDICTS[4] if radius > 1.0 + MARGINAL else VERDICTS[5]
     return CheckResult(
         name,
         verdict,
