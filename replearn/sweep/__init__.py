@@ -3,9 +3,10 @@
 ``replearn sweep SPEC.toml --out results.parquet`` (or :func:`run_sweep`) runs every
 config of a spec (:mod:`replearn.sweep.spec`) as a Dask task and writes a row per finished
 run into a Parquet folder (:mod:`replearn.sweep.store`); a killed sweep started again runs
-only the missing runs. Needs the ``sweep`` extra (``pip install replearn[sweep]``: dask
-distributed, pyarrow); the names below are imported when first used, so
-``replearn --help`` works without it.
+only the missing runs. The files the runs read travel with the tasks
+(:mod:`replearn.sweep.files`): workers need only replearn. Needs the ``sweep`` extra
+(``pip install replearn[sweep]``: dask distributed, pyarrow); the names below are imported
+when first used, so ``replearn --help`` works without it.
 """
 
 from __future__ import annotations

@@ -13,6 +13,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from replearn.sweep.files import FileBundle
+
 #: a small group is cut into about this many tasks per worker (a large one into ``size``).
 TASKS_PER_WORKER = 4
 
@@ -40,19 +42,28 @@ def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
 
 
 def run_group(
-    configs_data: Sequence[Mapping[str, Any]], dynamics: str = "loop"
+    configs_data: Sequence[Mapping[str, Any]],
+    dynamics: str = "loop",
+    files: Sequence[FileBundle] | None = None,
+    contents: Mapping[str, bytes] | None = None,
 ) -> list[dict[str, Any]]:
     """Run configs of one batch group (their ``to_dict`` forms) on a worker; an outcome each.
 
     Should the batch itself fail (not a run's own error: those are the run's outcome), the
     runs are made one at a time instead. ``dynamics``: :func:`replearn.runs.batch.run_batch`'s.
+    ``files`` (a bundle per config) and ``contents``: the files shipped with the task, as
+    :func:`replearn.sweep.outcome.run_one` takes them.
     """
     from replearn.runs.batch import simulate_batch
     from replearn.runs.config import RunConfig
+    from replearn.sweep.files import localise
     from replearn.sweep.outcome import outcome_of, run_one
 
+    bundles = list(files) if files is not None else [FileBundle()] * len(configs_data)
     try:
-        outcomes = simulate_batch([RunConfig.from_dict(d) for d in configs_data], dynamics=dynamics)
+        local = [localise(d, b, contents or {}) for d, b in zip(configs_data, bundles, strict=True)]
+        configs = [RunConfig.from_dict(x.config_data) for x in local]
+        outcomes = simulate_batch(configs, dynamics=dynamics)
     except Exception:
-        return [run_one(d) for d in configs_data]
-    return [outcome_of(o.history, o.error) for o in outcomes]
+        return [run_one(d, b, contents) for d, b in zip(configs_data, bundles, strict=True)]
+    return [x.restore(outcome_of(o.history, o.error)) for x, o in zip(local, outcomes, strict=True)]

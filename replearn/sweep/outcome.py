@@ -10,11 +10,20 @@ from typing import Any
 from replearn.errors import ReplearnError
 from replearn.runs.history import History
 from replearn.runs.simulate import DivergenceError
+from replearn.sweep.files import FileBundle, localise
 from replearn.sweep.store import METRICS
 
 
-def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
+def run_one(
+    config_data: Mapping[str, Any],
+    files: FileBundle | None = None,
+    contents: Mapping[str, bytes] | None = None,
+) -> dict[str, Any]:
     """Run one config (its :meth:`~replearn.runs.config.RunConfig.to_dict` form) on a worker.
+
+    ``files``: the files the config names, shipped with the task, and ``contents`` their
+    bytes by sha256 (:mod:`replearn.sweep.files`): the run reads this worker's copies, and
+    the outcome names the files as the client does.
 
     Returns:
         The outcome: status, error type and text (None on success), the traceback of an
@@ -24,10 +33,15 @@ def run_one(config_data: Mapping[str, Any]) -> dict[str, Any]:
     from replearn.runs.api import execute
     from replearn.runs.config import RunConfig
 
+    local = None
     try:
-        return outcome_of(execute(RunConfig.from_dict(config_data)))
+        if files is not None and files.files:
+            local = localise(config_data, files, contents or {})
+            config_data = local.config_data
+        outcome = outcome_of(execute(RunConfig.from_dict(config_data)))
     except Exception as exc:
-        return outcome_of(exc.history if isinstance(exc, DivergenceError) else None, exc)
+        outcome = outcome_of(exc.history if isinstance(exc, DivergenceError) else None, exc)
+    return local.restore(outcome) if local is not None else outcome
 
 
 def outcome_of(history: History | None, exc: BaseException | None = None) -> dict[str, Any]:

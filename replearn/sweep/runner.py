@@ -5,7 +5,10 @@
 rest (``client.submit``, one task per run, or per batch of runs that simulate in lockstep:
 :mod:`replearn.sweep.batched`) to a ``dask.distributed`` cluster (a
 ``LocalCluster`` of processes, one per core, by default; an existing one by its scheduler's
-address) and writes each batch that :func:`dask.distributed.as_completed` hands back.
+address) and writes each batch that :func:`dask.distributed.as_completed` hands back. The
+files the runs read (URDFs, motion, memory) go with the tasks (:mod:`replearn.sweep.files`),
+so the workers need not see the client's files; each row has their sha256, and a folder
+whose rows read a file that has changed since is refused.
 
 A run that fails is a row, not the end of the sweep: status ``error`` for a
 :class:`~replearn.errors.ReplearnError` (a divergence, a law that does not drive the plant,
@@ -26,6 +29,7 @@ from typing import Any
 
 from replearn.errors import ReplearnError
 from replearn.sweep.batched import plan, run_group
+from replearn.sweep.files import HASH_COLUMNS, KEY_PREFIX, FileBundle, content, needed, pack
 from replearn.sweep.outcome import _failure, run_one
 from replearn.sweep.spec import SweepSpec, load_spec
 from replearn.sweep.store import SweepStore
@@ -155,11 +159,17 @@ def run_sweep(
     store = SweepStore(out, spec)
     result = SweepResult(Path(out), spec, total=len(store.runs), _store=None)
     try:
-        done = store.done_keys()
+        packed = pack(r.config for r in store.runs)  # each file read once, here
+        bundles = dict(zip((r.key for r in store.runs), packed.bundles, strict=True))
+        done = store.done_hashes()
+        _refuse_changed(store, done, bundles)
         todo = [r for r in store.runs if r.key not in done]
         result.skipped = len(store.runs) - len(todo)
         if todo:
-            _run(store, todo, result, scheduler, workers, client, progress, batching)
+            _run(
+                store, todo, result, scheduler, workers, client, progress, batching,
+                bundles, packed.contents,
+            )  # fmt: skip
     finally:
         store.close()
     return result
@@ -174,6 +184,8 @@ def _run(
     client: Any,
     progress: bool,
     batching: tuple[int, str] = (64, "loop"),
+    bundles: Mapping[str, FileBundle] | None = None,
+    contents: Mapping[str, bytes] | None = None,
 ) -> None:
     from concurrent.futures import CancelledError
 
@@ -211,11 +223,22 @@ def _run(
         futures = []
         workers_now = len(client.scheduler_info().get("workers", {})) or 1
         batch, dynamics = batching
+        files = {r.key: (bundles or {}).get(r.key) or FileBundle() for r in todo}
+        # Each file's bytes once, as a task keyed by their hash, that the runs' tasks take:
+        # the workers need not see the client's files (replearn.sweep.files).
+        shipped = {
+            sha: client.submit(content, (contents or {})[sha], key=f"{KEY_PREFIX}{sha}", pure=False)
+            for sha in needed(list(files.values()))
+        }
         for task in plan(todo, batch, workers_now):
+            task_files = [files[run.key] for run in task]
+            contents = {sha: shipped[sha] for sha in needed(task_files)}
             if len(task) == 1:
                 future = client.submit(
                     run_one,
                     task[0].config.to_dict(),
+                    task_files[0],
+                    contents,
                     key=f"replearn-sweep-{task[0].key}",
                     pure=False,
                 )
@@ -224,6 +247,8 @@ def _run(
                     run_group,
                     [run.config.to_dict() for run in task],
                     dynamics,
+                    task_files,
+                    contents,
                     key=f"replearn-batch-{task[0].key}-{len(task)}",
                     pure=False,
                 )
@@ -256,7 +281,7 @@ def _run(
                 if len(task) == 1 and isinstance(outcomes, dict):
                     outcomes = [outcomes]
                 for run, outcome in zip(task, outcomes, strict=True):
-                    rows.append(store.layout.row(run, outcome))
+                    rows.append(store.layout.row(run, outcome, files[run.key]))
                     failed += outcome["status"] in FAILED
                 future.release()
             if rows:
@@ -284,6 +309,34 @@ def _run(
             own_client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _refuse_changed(
+    store: SweepStore,
+    done: Mapping[str, Mapping[str, str | None]],
+    bundles: Mapping[str, FileBundle],
+) -> None:
+    """Refuse to finish a sweep whose rows on disk read a file that has changed since.
+
+    Raises:
+        ReplearnError: the first such file, with its hashes then and now.
+    """
+    for run in store.runs:
+        then = done.get(run.key)
+        if then is None:
+            continue
+        bundle = bundles.get(run.key) or FileBundle()
+        now = bundle.hashes()
+        for file in bundle.files:
+            column = HASH_COLUMNS[file.field]
+            was = then.get(column)
+            if was is not None and was != now[column]:
+                raise ReplearnError(
+                    f"--out {store.path}: its rows ran the {file.field} file {file.path} as it "
+                    f"was (sha256 {was[:12]}...), not as it is now "
+                    f"({str(now[column])[:12]}...); give another --out to run the file as it "
+                    "is, or put the old file back to finish the sweep."
+                )
 
 
 def _batching(spec: SweepSpec, batch: Any, dynamics: Any) -> tuple[int, str]:

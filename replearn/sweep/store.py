@@ -33,6 +33,7 @@ import pyarrow.parquet as pq
 from replearn.errors import ReplearnError
 from replearn.fileio import parse_json, read_text
 from replearn.runs.config import NOT_RESULT_FIELDS, RunConfig
+from replearn.sweep.files import HASH_COLUMNS, FileBundle
 from replearn.sweep.spec import Run, SweepSpec, canonical_json, load_spec
 
 try:  # POSIX: one writer per folder
@@ -125,12 +126,19 @@ class Layout:
             pa.field("plant.spec", pa.string()),
             pa.field("plant.force", pa.float64()),
         ]
+        fields += [pa.field(column, pa.string()) for column in HASH_COLUMNS.values()]
         fields += [pa.field(k, pa.list_(t)) for k, t in METRICS.items()]
         fields += [pa.field("trial_extras", pa.string()), pa.field("config", pa.string())]
         return cls(pa.schema(fields), frozenset(json_gains))
 
-    def row(self, run: Run, outcome: Mapping[str, Any]) -> dict[str, Any]:
-        """One row: the run's number, key and fields (flattened), then its outcome."""
+    def row(
+        self, run: Run, outcome: Mapping[str, Any], files: FileBundle | None = None
+    ) -> dict[str, Any]:
+        """One row: the run's number, key and fields (flattened), files, then its outcome.
+
+        ``files``: what the run's task shipped (:mod:`replearn.sweep.files`); the row has the
+        sha256 of each (None in a column whose field named no file).
+        """
         data = run.config.result_dict()
         row: dict[str, Any] = {"run": run.index, "key": run.key}
         for f in dataclasses.fields(RunConfig):
@@ -148,6 +156,7 @@ class Layout:
         for k, v in data["plant"].items():
             row[f"plant.{k}"] = v
         row["config"] = canonical_json(data)
+        row.update((files or FileBundle()).hashes())
         for k in OUTCOME:
             if k not in ("run", "key"):
                 row[k] = outcome.get(k)
@@ -263,6 +272,21 @@ class SweepStore:
             except (pa.ArrowException, OSError) as exc:
                 raise _bad_part(part, exc) from None
         return keys
+
+    def done_hashes(self) -> dict[str, dict[str, str | None]]:
+        """The file hashes of the rows on disk, by key (:data:`.files.HASH_COLUMNS`).
+
+        None where a run's field named no file, or in a row written before rows had them.
+        """
+        columns = ["key", *HASH_COLUMNS.values()]
+        out: dict[str, dict[str, str | None]] = {}
+        for part in self.parts():
+            try:
+                rows = pq.read_table(part, columns=columns, schema=self.layout.schema).to_pylist()
+            except (pa.ArrowException, OSError) as exc:
+                raise _bad_part(part, exc) from None
+            out.update((r.pop("key"), r) for r in rows)
+        return out
 
     def write(self, rows: list[dict[str, Any]]) -> Path:
         """Write rows as one new file, whole or not at all (temp file, fsync, rename)."""
