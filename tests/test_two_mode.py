@@ -208,7 +208,7 @@ def test_default_bandwidth_is_lowered_where_the_sampled_loop_needs_it():
 
     from replearn import ReplearnWarning
 
-    with pytest.warns(ReplearnWarning, match="bandwidth lowered from 15 to 7.68"):
+    with pytest.warns(ReplearnWarning, match="bandwidth lowered from 15 to .* on joint.s. 1, 3"):
         xarm = run("xarm7", controller="two-mode", trials=5)
     rms = xarm.series("rms_error")  # at 15 rad/s it vibrated at 1.2 rad/s RMS and saturated
     assert all(b < a for a, b in zip(rms[:-1], rms[1:], strict=True)) and rms[-1] < 0.7 * rms[0]
@@ -216,3 +216,46 @@ def test_default_bandwidth_is_lowered_where_the_sampled_loop_needs_it():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ReplearnWarning)
         run("panda", controller="two-mode", trials=1, duration=0.2)
+
+
+def test_the_sampled_loop_slows_only_the_joints_of_its_fast_mode():
+    """The xArm7's coaxial joints 1 and 3 make the too-fast mode; the wrist keeps 15 rad/s."""
+    import warnings
+
+    from replearn.controllers.base import Task
+    from replearn.controllers.two_mode import GAIN_MARGIN, sampled_bandwidth
+    from replearn.model.gains import inertia_along, sampled_loop_mode
+    from replearn.runs.api import build, config_of
+
+    b = build(config_of("xarm7", model_error=0.0))
+    tr, model = b.trajectory, b.nominal
+    m = inertia_along(model, tr.q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        w = sampled_bandwidth(model, tr, m, 15.0)
+    slowed = np.flatnonzero(w < 15.0)
+    assert slowed.tolist() == [0, 2], w
+    M = np.array([model.mass_matrix(tr.q[i]) for i in np.linspace(0, tr.steps, 50).astype(int)])
+    kv = 2 * w * m
+    assert sampled_loop_mode(M, GAIN_MARGIN * kv * w / 2, GAIN_MARGIN * kv, None, tr.dt)[0] < 1
+    every = np.full(7, w.min())  # the former default: every joint as slow as the slowest
+    assert sampled_loop_mode(M, GAIN_MARGIN * every**2 * m, GAIN_MARGIN * 2 * every * m, None,
+                             tr.dt)[0] < 1  # fmt: skip
+    law = b.law
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        law.reset(Task(b.reference, model, None))
+    assert np.array_equal(law.joint_bandwidth, w)
+    assert np.array_equal(law.lam, w / 2) and law.bandwidth_used == w.min()
+
+
+@pytest.mark.slow
+def test_the_rotor_allowance_learns_a_panda_whose_rotors_the_urdf_lacks():
+    """Armature 0.1 kg m^2 on every joint (16 times joint 7's link inertia): gains that allow
+    for a rotor (rotor=0.05) reach 10 % by trial 10; on the links' inertia only (the default,
+    rotor=0) they do not."""
+    fields = dict(armature=0.1, model_error=0.0, trials=10)
+    rms = run("panda", **fields, gains={"rotor": 0.05}).series("rms_error")
+    assert rms[9] <= 0.1 * rms[0], rms
+    links = run("panda", **fields).series("rms_error")
+    assert links[9] > 0.1 * links[0], links

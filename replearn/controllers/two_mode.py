@@ -38,7 +38,7 @@ from replearn.controllers.qfilter import (
 )
 from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnWarning
-from replearn.model.gains import inertia_along, per_joint, sampled_loop_radius
+from replearn.model.gains import inertia_along, per_joint, sampled_loop_mode
 from replearn.model.robot import Robot
 from replearn.motion.trajectory import Trajectory
 from replearn.options import Gain, expand, joints, number, word
@@ -54,6 +54,12 @@ STARTS = ("model", "desired", "zero")
 #: converges monotonically (two_link_ch4/ch8, panda, ur5, kinova, z1).
 DEFAULT_BANDWIDTH = 15.0
 
+#: the reflected rotor inertia (armature) the default gains allow for on every joint, as a
+#: share of the model's largest joint inertia: none by default. 0.05 learns a Panda with
+#: armature 0.1 kg m^2 but makes its joint 7 unstable with a 2-sample delay
+#: (docs/readings.md, "The true robot's differences").
+ROTOR_SHARE = 0.0
+
 #: |e| (rad) at which the default robust term beta r |e|^2 equals kp r (our choice).
 ROBUST_ERROR_SCALE = 0.1
 
@@ -62,41 +68,43 @@ ROBUST_ERROR_SCALE = 0.1
 GAIN_MARGIN = 1.5
 
 
-def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: float) -> float:
-    """The default bandwidth, lowered until the sampled loop keeps a gain margin of 1.5.
+#: a joint whose share of the too-fast sampled mode is at least this is slowed (our choice).
+MODE_SHARE = 0.25
+
+
+def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: float) -> np.ndarray:
+    """The default bandwidth per joint, rad/s: w, lowered where the sampled loop needs a margin.
 
     Gains scaled by diag M give a pair of coupled joints whose combined inertia is small (the
     xArm7's coaxial joints 1 and 3 when it stands upright) a mode much faster than w. With
     the command held over each sample, that mode can be unstable at 1 ms. The loop
     M e'' = -(kp + K_L)(e' + lambda e) is checked on the nominal model along the motion
-    (:func:`replearn.model.gains.sampled_loop_radius`) with its gains times
-    :data:`GAIN_MARGIN`; w is lowered by 20 % steps until the spectral radius is below 1,
-    and a ReplearnWarning says so. On the arms we tried (thesis arms, Panda, UR5/10, Kinova,
-    Z1, Talos arm, SO-101) w = 15 rad/s passes as it is; the xArm7 gets 7.7 rad/s.
+    (:func:`replearn.model.gains.sampled_loop_mode`) with its gains times
+    :data:`GAIN_MARGIN`; while its spectral radius is not below 1, w is lowered by 20 % on
+    the joints that move in the mode (a share of at least :data:`MODE_SHARE`), and a
+    ReplearnWarning says so. Only those joints: lowering every joint's w as well leaves a
+    joint that gravity stiffens (the xArm7's wrist joint 6) learning slowly. On the arms we
+    tried (thesis arms, Panda, UR5/10, Kinova, Z1, Talos arm, SO-101) w = 15 rad/s passes as
+    it is; the xArm7 gets 7.68 rad/s on joints 1 and 3.
     """
     rows = np.linspace(0, len(trajectory.q) - 1, 50).round().astype(int)
     M = np.array([model.mass_matrix(trajectory.q[i]) for i in rows])
-    chosen = w
-    while chosen > 1.0:
+    chosen = np.full(m.shape, float(w))
+    while chosen.min() > 1.0:
         kv = 2 * chosen * m
-        if (
-            sampled_loop_radius(
-                M,
-                GAIN_MARGIN * kv * chosen / 2,
-                GAIN_MARGIN * kv,
-                None,
-                trajectory.dt,
-                samples=len(rows),
-            )
-            < 1.0
-        ):
+        radius, share = sampled_loop_mode(
+            M, GAIN_MARGIN * kv * chosen / 2, GAIN_MARGIN * kv, None, trajectory.dt,
+            samples=len(rows),
+        )  # fmt: skip
+        if radius < 1.0:
             break
-        chosen *= 0.8
-    if chosen < w:
+        chosen = np.where(share >= MODE_SHARE, 0.8 * chosen, chosen)
+    if np.any(chosen < w):
+        slowed = ", ".join(str(j + 1) for j in np.flatnonzero(chosen < w))
         warnings.warn(
-            f"two-mode: default bandwidth lowered from {w:g} to {chosen:.3g} rad/s so that the "
-            f"sampled loop on {model.name} keeps a gain margin of {GAIN_MARGIN:g} at dt = "
-            f"{trajectory.dt:g} s; give kp, kl and lam to override.",
+            f"two-mode: default bandwidth lowered from {w:g} to {chosen.min():.3g} rad/s on "
+            f"joint(s) {slowed} so that the sampled loop on {model.name} keeps a gain margin of "
+            f"{GAIN_MARGIN:g} at dt = {trajectory.dt:g} s; give kp, kl and lam to override.",
             ReplearnWarning,
             stacklevel=3,
         )
@@ -135,6 +143,11 @@ class TwoModeOptions(FilterOptions):
         DEFAULT_BANDWIDTH, unit="rad/s", help="w of the default gains (lowered if the sampled "
         "loop needs it)", low=0.0, low_open=True,
     )  # fmt: skip
+    rotor: float = number(
+        ROTOR_SHARE, help="reflected rotor inertia the default gains allow for on every joint, "
+        "as a share of the model's largest joint inertia (0: the links' inertia only)",
+        low=0.0, low_open=False,
+    )  # fmt: skip
     start: str = word(
         "model",
         STARTS,
@@ -170,9 +183,11 @@ class TwoMode(Controller):
     trials (Theorem 4.2). The feedforward part of the command is the memory S_hat_{k-1}(t)
     (S_hat_0 in the first trial); the feedback part is -(kp + K_L) r - beta r |e|^2.
 
-    Default gains (our choice; the thesis gives none): with w = ``bandwidth`` and m_i the
-    largest inertia joint i sees in the model along the motion (:func:`inertia_along`),
-    kp_i = K_L,i = w m_i and lambda_i = w / 2. The feedback on r then has gain 2 w m_i, i.e.
+    Default gains (our choice; the thesis gives none): with w_i = ``bandwidth`` (lowered on
+    the joints of a sampled mode that needs it, :func:`sampled_bandwidth`) and m_i the
+    largest inertia joint i sees in the model along the motion (:func:`inertia_along`) plus
+    ``rotor`` times the largest m_j (a rotor inertia the URDF does not give),
+    kp_i = K_L,i = w_i m_i and lambda_i = w_i / 2. The feedback on r then has gain 2 w m_i, i.e.
     the PD of :func:`replearn.model.gains.default_pd` (w^2 m_i, 2 w m_i) with a critically damped
     double pole at -w; each trial keeps kp / (kp + K_L) = 1/2 of the slowly varying
     feedforward error.
@@ -211,15 +226,17 @@ class TwoMode(Controller):
         super().reset(task)
         tr, model = task.trajectory, task.model
         n = model.dof
-        m = inertia_along(model, tr.q)
         o = self.options
-        w = o.bandwidth
+        links = inertia_along(model, tr.q)
+        m = links + o.rotor * float(links.max())  # the inertia the gains are scaled to
+        w = np.full(n, o.bandwidth)
         if o.kp is None and o.kl is None and o.lam is None:
-            w = sampled_bandwidth(model, tr, m, w)
-        self.bandwidth_used = w
+            w = sampled_bandwidth(model, tr, m, o.bandwidth)
+        self.joint_bandwidth = w  # rad/s per joint
+        self.bandwidth_used = float(w.min())  # the Q-filter's
         self.kp = w * m if o.kp is None else per_joint(o.kp, n, "kp")
         self.kl = w * m if o.kl is None else per_joint(o.kl, n, "kl")
-        self.lam = np.full(n, w / 2) if o.lam is None else per_joint(o.lam, n, "lam")
+        self.lam = w / 2 if o.lam is None else per_joint(o.lam, n, "lam")
         self.beta = (
             self.kp / ROBUST_ERROR_SCALE**2
             if o.beta is None
@@ -237,7 +254,7 @@ class TwoMode(Controller):
             )
         self._used = np.zeros((tr.steps, n))  # S_hat_{k-1}(t_i) as applied in trial k
         self._current = np.zeros((tr.steps, n))  # S_hat_k(t_i)
-        self.qfilter = make_qfilter(o.qfilter, tr.dt, w)
+        self.qfilter = make_qfilter(o.qfilter, tr.dt, self.bandwidth_used)
         self._first: np.ndarray | None = None  # S_hat_0 as the first trial used it
 
     def start_trial(self, index: int) -> None:

@@ -94,9 +94,26 @@ def sampled_loop_radius(
         dt: sample time, s.
         samples: how many times along the motion to test.
     """
+    return sampled_loop_mode(M, kp, kv, ka, dt, samples)[0]
+
+
+def sampled_loop_mode(
+    M: np.ndarray,
+    kp: np.ndarray,
+    kv: np.ndarray,
+    ka: np.ndarray | None,
+    dt: float,
+    samples: int = 50,
+) -> tuple[float, np.ndarray]:
+    """The spectral radius of :func:`sampled_loop_radius` and each joint's share of its mode.
+
+    Same loop and arguments. The share of joint j is |z_e'j| / max_i |z_e'i| of the velocity
+    part of the eigenvector z of the largest eigenvalue (at the time along the motion where
+    it is largest): 1 for the joint that moves most in the mode, (dof,).
+    """
     n = M.shape[1]
     eye, zero = np.eye(n), np.zeros((n, n))
-    radius = 0.0
+    radius, share = 0.0, np.ones(n)
     for i in np.unique(np.linspace(0, M.shape[0] - 1, samples).astype(int)):
         Minv = np.linalg.inv(M[i])
         Ka = zero if ka is None else ka[i] / dt
@@ -109,8 +126,13 @@ def sampled_loop_radius(
                 np.hstack([zero, eye, zero]),
             ]
         )
-        radius = max(radius, float(np.max(np.abs(np.linalg.eigvals(A)))))
-    return radius
+        values, vectors = np.linalg.eig(A)
+        k = int(np.argmax(np.abs(values)))
+        if abs(values[k]) > radius:
+            radius = float(abs(values[k]))
+            moves = np.abs(vectors[n : 2 * n, k])
+            share = moves / moves.max() if moves.max() > 0 else np.ones(n)
+    return radius, share
 
 
 #: the gain margin a model-chosen feedback keeps in the sampled loop (our choice): its gains
