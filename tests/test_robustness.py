@@ -103,14 +103,15 @@ def test_output_paths_are_checked_and_their_folders_made_before_the_first_trial(
 def test_saturation_is_said_in_one_line_and_in_the_table(capsys):
     assert main(["run", "--gain", "kp=1e9", *QUICK]) == 0
     out, err = capsys.readouterr()
-    assert "clipped" in out.splitlines()[1]
+    (head,) = [line for line in out.splitlines() if line.startswith("trial ")]
+    assert "clipped" in head
     warning = [line for line in err.splitlines() if line.startswith("replearn: warning:")]
     assert len(warning) == 1 and "effort limits" in warning[0]
 
 
 def test_auto_locked_joints_are_named_in_the_header(capsys):
     assert main(["run", "panda", *QUICK]) == 0
-    header = capsys.readouterr().out.splitlines()[0]
+    header = capsys.readouterr().out.splitlines()[1]  # after the check's line
     assert "locked automatically: panda_finger_joint1, panda_finger_joint2" in header
     assert "--keep-gripper" in header
 
@@ -141,7 +142,8 @@ def test_a_divergence_keeps_the_finished_trials(tmp_path, capsys, monkeypatch):
     data = json.loads(out.read_text())
     assert len(data["trials"]) == 2 and data["status"]["state"] == "diverged"
     assert data["status"]["reason"].startswith("trial 3 diverged at t = ")
-    assert len(stdout.splitlines()) == 1 + 1 + 2  # header, table head, two trials
+    # the check, the header, the table's head, two trials, what fb share is
+    assert len(stdout.splitlines()) == 1 + 1 + 1 + 2 + 1
     assert err.strip().splitlines()[-1].startswith("replearn: error: ")
 
 
@@ -175,7 +177,7 @@ def test_an_interrupt_ends_with_the_table_the_file_and_one_line(tmp_path, sig, c
     assert done.returncode == code
     assert "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith(f"replearn: {word}")
-    rows = [line for line in done.stdout.splitlines()[2:] if line.strip()]
+    rows = [line for line in done.stdout.splitlines() if line[:5].strip().isdigit()]
     assert len(rows) == len(data["trials"]) >= 2
     assert data["status"] == {"state": "interrupted", "reason": None}
     assert data["config"]["trials"] == 200
