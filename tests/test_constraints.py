@@ -350,6 +350,7 @@ def test_setup_from_option_starts_on_the_surface_and_traces_a_curve_on_it(panda)
     assert np.all(tr.q >= panda.limits.lower) and np.all(tr.q <= panda.limits.upper)
 
 
+@pytest.mark.slow
 def test_setup_from_option_on_a_planar_arm_and_for_a_sphere(arm, panda):
     setup = setup_from_option(arm, "plane:z=0.30", force=5.0, duration=1.0)
     q0 = setup.trajectory.q[0]

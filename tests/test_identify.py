@@ -104,6 +104,7 @@ def test_torques_the_model_cannot_explain_leave_the_nominal_model():
     assert "explains the trial's torques" in fit.why
 
 
+@pytest.mark.slow
 def test_joint_friction_is_fitted_where_the_rigid_body_misses(panda):
     """Panda, damping 0.5 / 0.2 N m s/rad and Coulomb friction 0.8 / 0.05 N m (joints 1-4 / 5-7).
 
@@ -136,7 +137,7 @@ def test_joint_friction_is_fitted_where_the_rigid_body_misses(panda):
     assert rms[True][2] < 0.05 * rms[False][2]
 
 
-@pytest.mark.parametrize("name", ["two_link_ch4", "kinova"])
+@pytest.mark.parametrize("name", ["two_link_ch4", pytest.param("kinova", marks=pytest.mark.slow)])
 def test_norm_optimal_learns_faster_on_the_fitted_model(name):
     """Trial 2 / trial 1 with and without the fit; the fit is used from trial 1 on."""
     robot = load_robot(name)

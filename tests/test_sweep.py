@@ -394,6 +394,7 @@ def sweep_subprocess(spec, out, address) -> tuple[dict, list[str]]:
     return env, [*command, "--scheduler", address, "--quiet"]
 
 
+@pytest.mark.slow  # a sweep killed and started again through the scheduler: a minute
 def test_killed_sweep_started_again_equals_an_uninterrupted_one(cluster, tmp_path):
     c, client = cluster
     spec = write(tmp_path, SPEC_KILL)
@@ -497,7 +498,10 @@ def test_what_a_trial_records_beside_the_figures_is_kept():
 
 @pytest.mark.parametrize(
     ("sig", "code", "word"),
-    [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")],
+    [
+        (signal.SIGTERM, 143, "terminated"),
+        pytest.param(signal.SIGINT, 130, "interrupted", marks=pytest.mark.slow),
+    ],
 )
 def test_sigterm_or_ctrl_c_keeps_the_finished_rows_and_says_so(cluster, tmp_path, sig, code, word):
     c, _ = cluster
