@@ -159,6 +159,39 @@ def test_a_non_finite_update_is_reverted(built):
     assert history.trials[2].q.tobytes() == history.trials[1].q.tobytes()
 
 
+class Singular(PDFeedforward):
+    """pd-feedforward whose update after trial ``at`` fails as a singular solve does."""
+
+    def __init__(self, at: int, **kw):
+        super().__init__(**kw)
+        self.at = at
+
+    def learn(self, trial):
+        if trial.index == self.at:
+            self.H = self.H + 1.0  # half-done: the failed update must leave no trace
+            np.linalg.solve(np.zeros((2, 2)), np.ones(2))
+        super().learn(trial)
+
+
+def test_a_failed_update_stops_learning_not_the_robot(built):
+    """A LinAlgError in the update (norm-optimal's Riccati solve on a hard case did this)."""
+    sup = Supervisor()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        history = learn(built.plant, Singular(2), built.reference, built.nominal, trials=4,
+                        supervise=sup, keep="all")  # fmt: skip
+    lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
+    assert len(lines) == 1 and "its update failed (LinAlgError: Singular matrix)" in lines[0]
+    assert history.status == "complete" and len(history) == 4
+    assert sup.gain_scale == FACTOR
+    # trial 3 played the memory of trial 2 (the best), not the half-done update
+    assert history.trials[2].q.tobytes() == history.trials[1].q.tobytes()
+    with pytest.raises(DivergenceError, match="update after trial 2 failed") as raised:
+        learn(built.plant, Singular(2), built.reference, built.nominal, trials=4,
+              supervise=False)  # fmt: skip
+    assert len(raised.value.history) == 2 and raised.value.history.status == "diverged"
+
+
 def test_saved_memory_is_the_best_trials_unless_the_last(tmp_path):
     """--save-memory writes the memory the best trial ran on; --save-last what follows trial K."""
     kw = dict(trials=6, supervise=False, duration=1.0, **DIVERGING)

@@ -139,7 +139,17 @@ def learn(
             if on_trial is not None:
                 on_trial(history)
             if k < trials and learns:
-                controller.learn(trial)
+                try:
+                    controller.learn(trial)
+                except (np.linalg.LinAlgError, ArithmeticError) as exc:
+                    # a numerical failure of the update stops learning, not the robot
+                    if supervisor is None or not supervisor.update_failed(exc, k):
+                        raise DivergenceError(
+                            f"{controller.name}'s update after trial {k} failed "
+                            f"({type(exc).__name__}: {exc}); the trials so far are kept; "
+                            "a supervised run (--supervise on) goes back to its best memory"
+                        ) from exc
+                    continue
                 if supervisor is not None:
                     supervisor.learnt(trial)
         if history.status is RunStatus.RUNNING:  # the last trial diverged; the run went on

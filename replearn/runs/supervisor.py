@@ -244,6 +244,18 @@ class Supervisor:
             return
         self._current = state
 
+    def update_failed(self, error: Exception, index: int) -> bool:
+        """The law's update after trial ``index`` raised a numerical error (a singular matrix).
+
+        As a non-finite update: back to the best memory with the gain reduced (or learning
+        stopped), one line. Returns False where the run cannot go on (not acting: the raw law).
+        """
+        if not self.act:
+            return False
+        self._fresh = False
+        self._rise(index, f"its update failed ({type(error).__name__}: {error})")
+        return True
+
     def diverged(self, error: ReplearnError, index: int) -> bool:
         """A trial blew up: True if the run goes on (learning stopped), False to end it."""
         best = self._best
