@@ -61,7 +61,7 @@ def test_a_batch_equals_the_runs_one_at_a_time(robot):
     configs = runs(robot)
     assert can_batch(configs)
     alone = [replearn.run(c) for c in configs]
-    for dynamics, tolerance in (("parallel", 1e-9), ("loop", 0.0)):
+    for dynamics, tolerance in (("parallel", 0.0), ("loop", 0.0)):
         batched = run_batch(configs, dynamics=dynamics)
         for b, a, c in zip(batched, alone, configs, strict=True):
             assert difference(b, a) <= tolerance, dynamics
@@ -87,28 +87,29 @@ def test_a_diverging_run_ends_alone_and_the_others_go_on():
 
 def test_can_batch_refuses_what_it_cannot_batch():
     base = config_of("two_link_ch4", controller="pd-feedforward", trials=2, duration=0.3)
-    refused = [
-        base.with_changes(controller="two-mode"),
-        base.with_changes(flexible="1e4,0.1"),
-        base.with_changes(payload_variation=0.1),
-        base.with_changes(friction=True),
-    ]
-    for c in refused:
-        assert batch_key(c) is None
-        assert not can_batch([base, c])
-        assert why_not([base, c]).startswith("run 1:")
+    refused = base.with_changes(payload_variation=0.1)
+    assert batch_key(refused) is None
+    assert not can_batch([base, refused])
+    assert why_not([base, refused]).startswith("run 1: payload_variation")
+    # every law and every plant batches; a batch shares its robot, plant, motion and clock
+    for c in (base.with_changes(controller="two-mode"), base.with_changes(friction=True)):
+        assert can_batch([base, c])
     other = [
         base.with_changes(dt=5e-4),
         base.with_changes(trials=3),
         base.with_changes(robot="panda"),
+        base.with_changes(flexible="1e4,0.1"),
+        base.with_changes(measure_delay=1),
     ]
     for c in other:
         assert batch_key(c) is not None and not can_batch([base, c])
         assert "differs from run 0" in why_not([base, c])
     with pytest.raises(ReplearnError, match="do not batch"):
-        run_batch([base, refused[0]])
-    groups, alone = group_runs([base, refused[0], other[0], base.with_changes(seed=3)])
-    assert sorted(groups) == [[0, 3], [2]] and alone == [1]
+        run_batch([base, refused])
+    two_mode = base.with_changes(controller="two-mode")
+    groups, alone = group_runs([two_mode, base, refused, other[0], base.with_changes(seed=3)])
+    # a group's runs in the order of their laws (a batch's laws of one class together)
+    assert sorted(groups) == [[1, 4, 0], [3]] and alone == [2]
 
 
 def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_path, monkeypatch):
@@ -150,8 +151,8 @@ def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_pa
     ):
         got = run_sweep(spec, tmp_path / "b.parquet", client=client, progress=False)
         ref = run_sweep(spec, tmp_path / "s.parquet", client=client, progress=False, batch=1)
-    # 4 two-mode runs alone; the 4 pd-feedforward runs in 2 batches (4 tasks per worker)
-    assert sorted(tasks[0]) == [1, 1, 1, 1, 2, 2]
+    # the 8 runs are one group, cut into 4 batches of one law each (4 tasks per worker)
+    assert sorted(tasks[0]) == [2, 2, 2, 2]
     assert set(tasks[1]) == {1}
     drop = {"run", "key"}
     a = got.table().sort_by("run").to_pylist()
@@ -162,3 +163,105 @@ def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_pa
         assert {k: v for k, v in ra.items() if k not in drop} == {
             k: v for k, v in rb.items() if k not in drop
         }
+
+
+# -- every law, every plant: bit for bit the single runs ---------------------------------------
+
+ALL_FIELDS = (*FIELDS, "motor_q", "motor_v", "force")
+
+
+def same_to_the_bit(a, b):
+    """Two Histories of one config hold the same bytes: series, figures, records, status."""
+    assert (a.status, a.reason, len(a), a.kept) == (b.status, b.reason, len(b), b.kept)
+    for ta, tb in zip(a.trials, b.trials, strict=True):
+        assert ta.saturated_steps == tb.saturated_steps
+        for f in ALL_FIELDS:
+            x, y = getattr(ta, f), getattr(tb, f)
+            assert (x is None) == (y is None), f
+            if x is not None:
+                assert x.tobytes() == y.tobytes(), f
+        assert ta.record.figures == tb.record.figures
+    for ma, mb in zip(a.metrics(), b.metrics(), strict=True):
+        assert ma == mb
+    assert a.to_dict() == b.to_dict()
+
+
+def rigid_laws():
+    from replearn.controllers.registry import controller_classes
+    from replearn.plants.rigid import RigidPlant
+
+    return [n for n, c in controller_classes().items() if issubclass(RigidPlant, c.plants)]
+
+
+def three(config):
+    """Three runs of a config: other seeds, noise on one, a model error on another."""
+    return [
+        config,
+        config.with_changes(seed=3, noise=True),
+        config.with_changes(seed=5, model_error=0.2),
+    ]
+
+
+def check_batch(configs, dynamics="loop"):
+    alone = []
+    for c in configs:
+        try:
+            alone.append(replearn.run(c))
+        except DivergenceError as exc:
+            alone.append(exc.history)
+    batched = run_batch(configs, dynamics=dynamics)
+    for b, a in zip(batched, alone, strict=True):
+        same_to_the_bit(b, a)
+    return batched
+
+
+@pytest.mark.parametrize("law", rigid_laws())
+def test_every_law_batches_bit_for_bit(law):
+    base = config_of("two_link_ch4", controller=law, trials=2, duration=0.2)
+    configs = three(base)
+    assert can_batch(configs)
+    check_batch(configs)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"controller": "two-mode", "flexible": "1e4,0.1"},
+        {"controller": "flexible-nonsingular", "flexible": "1e4,0.1"},
+        {"controller": "pd-feedforward", "friction": True},
+        {"controller": "two-mode", "joint_friction": "coulomb:fc=0.5", "armature": 0.01},
+        {"controller": "pd-feedforward", "simulator": "mujoco"},
+        {"controller": "arimoto-pd", "measure_delay": 2, "command_delay": 1},
+        {"controller": "norm-optimal", "encoder_resolution": 1e-4},
+        {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8"},
+    ],
+    ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()),
+)
+def test_other_plants_and_sensors_batch_bit_for_bit(changes):
+    base = dict(robot="two_link_ch4", trials=2, duration=0.2) | changes
+    configs = three(config_of(base.pop("robot"), **base))
+    assert can_batch(configs)
+    check_batch(configs)
+
+
+def test_mixed_laws_in_one_batch_and_the_fast_dynamics():
+    base = config_of("two_link_ch4", trials=2, duration=0.2)
+    configs = [
+        base.with_changes(controller=c, seed=s)
+        for c, s in (("two-mode", 1), ("pd", 2), ("two-mode", 3), ("arimoto-d", 4))
+    ]
+    check_batch(configs)
+    fast = run_batch(configs, dynamics="parallel")
+    alone = [replearn.run(c) for c in configs]
+    for f, a in zip(fast, alone, strict=True):  # abaInParallel is the plant's WORLD ABA
+        same_to_the_bit(f, a)
+
+
+def test_a_run_from_a_memory_batches(tmp_path):
+    from replearn.runs.api import execute
+
+    base = config_of("two_link_ch4", controller="two-mode", trials=2, duration=0.2)
+    execute(base, save_memory=tmp_path / "m.npz")
+    configs = three(base.with_changes(memory=str(tmp_path / "m.npz")))
+    assert can_batch(configs)
+    check_batch(configs)

@@ -332,7 +332,8 @@ def test_config_round_trip_and_refusals():
     ):
         with pytest.raises(ReplearnError):
             replearn.runs.api.config_of("panda", **bad)
-    assert refusal(RunConfig(controller="pd-feedforward", measure_delay=1)) is not None
+    # the delays batch (replearn.runs.lockstep): the same for every run of a batch
+    assert refusal(RunConfig(controller="pd-feedforward", measure_delay=1)) is None
 
 
 def test_cli_flags_give_the_config():

@@ -363,6 +363,12 @@ class Loop:
             return np.concatenate([y.q, y.motor_q, y.v, y.motor_v])
         return np.concatenate([y.q, y.v])
 
+    def states(self, y: Measurement) -> np.ndarray:
+        """:meth:`state` of a batch's measurement ((B, dof) arrays), (B, ns)."""
+        if isinstance(self.plant, FlexiblePlant):
+            return np.concatenate([y.q, y.motor_q, y.v, y.motor_v], axis=1)
+        return np.concatenate([y.q, y.v], axis=1)
+
     def feedback(self, i: int, y: Measurement) -> np.ndarray:
         """Fb_i = -K (x_i - x_ref,i)."""
         return -self.K @ (self.state(y) - self.x_ref[i])

@@ -52,17 +52,16 @@ def add_sweep_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         "--batch",
         type=positive_int,
         metavar="N",
-        help="most runs per task simulated in lockstep (runs of one robot and motion under "
-        "pd or pd-feedforward that differ only in numbers); 1 turns batching off (default: "
-        "the spec's [sweep] batch, else 64)",
+        help="most runs per task simulated in lockstep (runs of one robot, plant and motion, "
+        "any law); 1 turns batching off (default: the spec's [sweep] batch, else 64)",
     )
     p.add_argument(
         "--fast-dynamics",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="a batch's dynamics by Pinocchio's abaInParallel: faster, but its rows differ "
-        "from `replearn run`'s by rounding (~1e-12); the default is the exact pin.aba loop, "
-        "bit for bit (default: the spec's [sweep] fast_dynamics, else off)",
+        help="a rigid batch's dynamics by Pinocchio's abaInParallel (on) or a pin.aba loop "
+        "(off, slower); rows bit for bit `replearn run`'s either way (default: the spec's "
+        "[sweep] fast_dynamics, else on)",
     )
     p.add_argument(
         "--max-runs",

@@ -6,6 +6,7 @@ import dataclasses
 import importlib
 import json
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -23,13 +24,62 @@ if TYPE_CHECKING:
     pass
 
 
+class BatchCommand:
+    """The command of several laws of one class at one sample, for runs made in lockstep.
+
+    :meth:`Controller.batched` makes one for each trial, once every law has started it
+    (:meth:`Controller.start_trial`); :mod:`replearn.runs.batch` then calls :meth:`command`
+    at every sample with the measurements of all runs. This one asks each law's own
+    :meth:`Controller.command` in turn, so that any law runs in a batch exactly as alone.
+    """
+
+    def __init__(self, laws: Sequence[Controller]) -> None:
+        self.laws = list(laws)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(feedback, feedforward), each (B, dof), from the (B, ...) arrays of ``y``."""
+        fb: np.ndarray | None = None
+        ff: np.ndarray | None = None
+        for b, law in enumerate(self.laws):
+            f, g = law.command(i, row(y, b))
+            if fb is None or ff is None:
+                fb = np.empty((len(self.laws), f.size))
+                ff = np.empty((len(self.laws), g.size))
+            fb[b], ff[b] = f, g
+        assert fb is not None and ff is not None
+        return fb, ff
+
+
+def row(y: Measurement, b: int) -> Measurement:
+    """Run ``b``'s measurement of a batch's (B, ...) measurement."""
+    return rows(y, b)
+
+
+def rows(y: Measurement, index: int | np.ndarray) -> Measurement:
+    """The measurement of one run (an int) or of some runs (an index array) of a batch's."""
+
+    def pick(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else a[index]
+
+    return Measurement(y.q[index], y.v[index], pick(y.motor_q), pick(y.motor_v), pick(y.force))
+
+
+def stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """Per-run tables (N, ...) as one (N, B, ...), or (N, 1, ...) where all runs share one."""
+    first = arrays[0]
+    if all(a is first or np.array_equal(a, first) for a in arrays[1:]):
+        return first[:, None]
+    return np.ascontiguousarray(np.stack(arrays, axis=1))
+
+
 class Controller(ABC):
     """A learning controller: feedback now, memory from the last trial.
 
     The trial loop calls :meth:`reset` once, then for each trial :meth:`start_trial`, then
     :meth:`command` at every sample, then :meth:`learn` with the finished trial. Classic ILC
     laws work in ``learn`` (between trials); adaptive laws in ``command`` (within a trial);
-    the two-mode laws in both.
+    the two-mode laws in both. Runs made in lockstep (:mod:`replearn.runs.batch`) ask
+    :meth:`batched` for the command of all their laws of one class at once instead.
     """
 
     #: what ``--controller`` takes.
@@ -93,6 +143,18 @@ class Controller(ABC):
 
         The torque applied is their sum (then saturated), held over [t_i, t_{i+1}).
         """
+
+    @classmethod
+    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
+        """The command of ``laws`` (each of this class, each started on the trial) as one.
+
+        Called once per trial, after every law's :meth:`start_trial`. The default,
+        :class:`BatchCommand`, asks each law's :meth:`command`; a law overrides it with the
+        same arithmetic over (B, dof) arrays (gains and tables stacked once per trial), which
+        must give its single run's numbers to the bit, and whatever the law writes in
+        :meth:`command` must be written for every law as there.
+        """
+        return BatchCommand(laws)
 
     def learn(self, trial: Trial) -> None:
         """Update the memory from a finished trial (between trials)."""

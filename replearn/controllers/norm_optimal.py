@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -32,7 +33,7 @@ from replearn.analysis.trial_model import (
     step_jacobian,
     trial_model,
 )
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import BatchCommand, Controller, Task, stacked
 from replearn.controllers.pd import PDOptions
 from replearn.controllers.qfilter import (
     QFilter,
@@ -207,6 +208,11 @@ class ModelILC(Controller):
             ff = np.minimum(np.maximum(ff, -self.effort - fb), self.effort - fb)
         return fb, ff
 
+    @classmethod
+    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
+        """Every run's loop feedback and clipped feedforward at once (stacked for the trial)."""
+        return ModelILCBatch(laws)
+
     def trial_model_of(self, trial: Trial) -> TrialModel:
         """G along the finished trial (or along q_d when relinearise is off).
 
@@ -350,6 +356,33 @@ class ModelILC(Controller):
         fz = Frozen(A, B, K, n, inner, None, o.forgetting, qf, kp, task.dt, selfadjoint=True)
         fz.whole = whole
         return fz
+
+
+class ModelILCBatch(BatchCommand):
+    """:meth:`ModelILC.command` for B runs: K (B, dof, ns), x_ref and u (N, B, ...)."""
+
+    def __init__(self, laws: Sequence[Controller]) -> None:
+        super().__init__(laws)
+        own: list[ModelILC] = list(laws)  # type: ignore[arg-type]  # laws of this class
+        self.loop = own[0].loop
+        self.minus_K = np.stack([-law.loop.K for law in own])
+        self.x_ref = stacked([law.loop.x_ref for law in own])
+        self.u = stacked([law.u for law in own])
+        limited = [law.effort is not None for law in own]
+        self.clip = [b for b, on in enumerate(limited) if on]
+        effort = [law.effort if law.effort is not None else np.zeros(law.kp.size) for law in own]
+        self.effort = np.stack(effort)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(feedback, feedforward), (B, dof) each."""
+        dx = self.loop.states(y) - self.x_ref[i]
+        # (-K) dx per run: the stacked matmul is the single run's -K @ dx, row by row
+        fb = np.matmul(self.minus_K, dx[:, :, None])[:, :, 0]
+        ff = np.array(np.broadcast_to(self.u[i], fb.shape))
+        if self.clip:
+            c, effort = self.clip, self.effort[self.clip]
+            ff[c] = np.minimum(np.maximum(ff[c], -effort - fb[c]), effort - fb[c])
+        return fb, ff
 
 
 class NormOptimal(ModelILC):

@@ -24,12 +24,13 @@ lower S_hat, hence the minus sign.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import BatchCommand, Controller, Task, stacked
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
@@ -266,6 +267,11 @@ class TwoMode(Controller):
         feedback = -self._gain * r - self.beta * r * float(e @ e)  # -K_L r - kp r - f (4.25)
         return feedback, previous
 
+    @classmethod
+    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
+        """Every run's (4.12), (4.24)-(4.27) at once; S_hat_0 'model' per run (4.26)."""
+        return TwoModeBatch(laws)
+
     def learn(self, trial: Trial) -> None:
         """Keep S_hat_k for the next trial (the repetitive operational mode).
 
@@ -351,6 +357,46 @@ class TwoMode(Controller):
             figures={"rms_learning_step": float(np.sqrt(np.mean(step**2)))},
             S_hat=self._current.copy(),
         )
+
+
+class TwoModeBatch(BatchCommand):
+    """:meth:`TwoMode.command` for B runs: gains (B, dof), S_hat_{k-1} (N, B, dof).
+
+    Each law's S_hat_{k-1}(t_i) as applied and S_hat_k(t_i) (``_used``, ``_current``) become
+    rows of one (B, N, dof) array each, written at every sample as the law writes its own.
+    S_hat_0 from the model estimate (4.26) at the measured state is each law's own
+    :meth:`TwoMode.model_estimate` (Pinocchio per run).
+    """
+
+    def __init__(self, laws: Sequence[Controller]) -> None:
+        super().__init__(laws)
+        own: list[TwoMode] = list(laws)  # type: ignore[arg-type]  # laws of this class
+        self.own = own
+        B, (N, n) = len(own), own[0]._used.shape
+        self.used, self.current = np.zeros((B, N, n)), np.zeros((B, N, n))
+        for b, law in enumerate(own):  # what start_trial zeroed, as views of the batch's
+            law._used, law._current = self.used[b], self.current[b]
+        self.q, self.v = stacked([law._q for law in own]), stacked([law._v for law in own])
+        self.lam = np.stack([law.lam for law in own])
+        self.kl = np.stack([law.kl for law in own])
+        self.gain = np.stack([law._gain for law in own])
+        self.beta = np.stack([law.beta for law in own])
+        self.estimated = [b for b, law in enumerate(own) if law.memory is None]
+        memories = [np.zeros((N, n)) if law.memory is None else law.memory for law in own]
+        self.memory = stacked(memories)
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """Feedback -(kp + K_L) r - beta r |e|^2 and feedforward S_hat_{k-1}(t_i), (B, dof)."""
+        e = y.q - self.q[i]
+        r = (y.v - self.v[i]) + self.lam * e  # (4.12)
+        previous = np.array(np.broadcast_to(self.memory[i], r.shape))
+        for b in self.estimated:
+            previous[b] = self.own[b].model_estimate(y.q[b], y.v[b], i)  # (4.26)
+        self.used[:, i] = previous
+        self.current[:, i] = previous - self.kl * r  # (4.27), within the trial
+        # |e|^2 per run as the single run's e @ e (the same BLAS dot, row by row)
+        feedback = -self.gain * r - self.beta * r * np.vecdot(e, e)[:, None]  # (4.25)
+        return feedback, previous
 
 
 class TwoModeSingle(TwoMode):

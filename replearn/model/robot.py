@@ -11,6 +11,7 @@ The equation of motion is the thesis's (4.1): ``M(q) q'' + C(q, q') q' + g(q) = 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -136,7 +137,9 @@ class Robot:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) by the composite rigid body algorithm, (dof, dof)."""
         M = pin.crba(self.model, self.data, self.configuration(q))
-        return np.triu(M) + np.triu(M, 1).T
+        rows, cols = _upper_of(M.shape[0])
+        # the upper triangle mirrored; + 0.0 as np.triu(M) + np.triu(M, 1).T adds (-0.0 -> 0.0)
+        return M[rows, cols] + 0.0
 
     def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis matrix C(q, q') of (4.1), the one for which M' - 2C is skew-symmetric."""
@@ -407,3 +410,10 @@ def _middle_of_limits(limits: Limits) -> np.ndarray:
     bounded = np.isfinite(limits.lower) & np.isfinite(limits.upper)
     middle = 0.5 * (np.where(bounded, limits.lower, 0.0) + np.where(bounded, limits.upper, 0.0))
     return middle
+
+
+@functools.cache
+def _upper_of(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays that read an (n, n) symmetric matrix from its upper triangle."""
+    i, j = np.indices((n, n))
+    return np.minimum(i, j), np.maximum(i, j)

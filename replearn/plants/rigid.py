@@ -9,6 +9,11 @@ from replearn.model.robot import Robot
 from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
 
+#: the frame convention of the plant's ABA: WORLD is what pin.abaInParallel computes (to the
+#: bit), so a batch of rigid runs (replearn.runs.lockstep) is bit for bit its single runs;
+#: it is also the faster of the two (docs/readings.md, replearn.runs.batch).
+CONVENTION = pin.Convention.WORLD
+
 
 class RigidPlant(Plant):
     """A rigid serial robot driven by joint torques; it measures q and q'."""
@@ -36,7 +41,9 @@ class RigidPlant(Plant):
         out = np.empty(2 * n)
         out[:n] = v
         cfg = self._cfg
-        out[n:] = pin.aba(self._model, self._data, q if cfg is None else cfg(q), v, u)
+        out[n:] = pin.aba(
+            self._model, self._data, q if cfg is None else cfg(q), v, u, CONVENTION
+        )
         return out
 
     def measure(self, x: np.ndarray, u: np.ndarray) -> Measurement:

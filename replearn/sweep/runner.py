@@ -130,14 +130,14 @@ def run_sweep(
         workers: local worker processes (default: one per core); not with ``scheduler``.
         client: a ``dask.distributed.Client`` to use instead (neither of the above).
         progress: a tqdm bar over the runs on stderr.
-        batch: runs that batch (:mod:`replearn.runs.batch`: same robot and motion, pd or
-            pd-feedforward, ...) go in tasks of up to this many, simulated in lockstep; the
+        batch: runs that batch (:mod:`replearn.runs.batch`: same robot, plant and motion,
+            any law) go in tasks of up to this many, simulated in lockstep; the
             rows of a task are written when it finishes. 1: one task per run. None: the
             spec's ``[sweep] batch``, else :data:`DEFAULT_BATCH`.
-        batch_dynamics: the batch's ABA (:func:`replearn.runs.batch.run_batch`): 'loop' (rows
-            bit for bit those of single runs) or 'parallel' (abaInParallel, faster, equal to
-            rounding, ~1e-12). None: 'parallel' if the spec's ``[sweep] fast_dynamics`` is
-            true, else 'loop'.
+        batch_dynamics: the batch's ABA (:func:`replearn.runs.batch.run_batch`): 'loop'
+            (pin.aba per run) or 'parallel' (abaInParallel, faster); both give rows bit for
+            bit those of single runs. None: 'loop' if the spec's ``[sweep] fast_dynamics``
+            is false, else 'parallel'.
 
     Returns:
         The SweepResult (``.table()``, ``.summary()``, ``.plot(path)``).
@@ -346,10 +346,10 @@ def _batching(spec: SweepSpec, batch: Any, dynamics: Any) -> tuple[int, str]:
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ReplearnError(f"--batch is a whole number >= 1 (1: no batching); got {batch!r}.")
     if dynamics is None:
-        dynamics = "parallel" if spec.fast_dynamics else "loop"
+        dynamics = "loop" if spec.fast_dynamics is False else "parallel"
     if dynamics not in ("loop", "parallel"):
         raise ReplearnError(
-            f"batch_dynamics is 'loop' (exact) or 'parallel' (--fast-dynamics); got {dynamics!r}."
+            f"batch_dynamics is 'loop' or 'parallel' (--fast-dynamics); got {dynamics!r}."
         )
     return batch, dynamics
 
