@@ -140,8 +140,11 @@ def samples(N: int, count: int) -> np.ndarray:
 
 
 def frozen_rigid(task: Task, kp, kd, indices) -> tuple[dict, dict, np.ndarray]:
-    """A_i - B_i K and B_i of the rigid nominal model along q_d at the given samples only."""
-    plant, tr, robot = model_plant(task.model), task.trajectory, task.model
+    """A_i - B_i K and B_i of the rigid model along q_d at the given samples only.
+
+    The model is ``task.plant_robot`` (the nominal one unless the check's band says otherwise).
+    """
+    plant, tr, robot = model_plant(task.plant_robot), task.trajectory, task.plant_robot
     K = feedback_matrix(np.asarray(kp, float), np.asarray(kd, float), 2 * robot.dof)
     A, B = {}, {}
     for i in indices:  # desired_reference's (q_d, q_d') and inverse dynamics, at i only
@@ -153,8 +156,8 @@ def frozen_rigid(task: Task, kp, kd, indices) -> tuple[dict, dict, np.ndarray]:
 
 
 def rigid_model(task: Task, kp: np.ndarray, kd: np.ndarray) -> TrialModel:
-    """G of the rigid nominal model along q_d with the PD (kp, kd)."""
-    plant = model_plant(task.model)
+    """G of the rigid model (``task.plant_robot``) along q_d with the PD (kp, kd)."""
+    plant = model_plant(task.plant_robot)
     X, U = desired_reference(plant, task.trajectory)
     K = feedback_matrix(np.asarray(kp, float), np.asarray(kd, float), X.shape[1])
     return linearise(plant, X, U, K, task.dt)

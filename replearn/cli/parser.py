@@ -207,8 +207,35 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
 
 _NOT_CONFIG = {
     "command", "config", "quiet", "json", "plot", "html", "view", "save_memory",
-    "export_feedforward", "save_last", "exact",
+    "export_feedforward", "save_last", "exact", "band", "corners",
 }  # fmt: skip
+
+
+def add_check_options(chk: argparse.ArgumentParser) -> None:
+    """Every :class:`~replearn.runs.check.CheckOptions` field as a flag of ``replearn check``."""
+    from replearn.runs.check import CheckOptions
+
+    for f in dataclasses.fields(CheckOptions):
+        if "kind" not in f.metadata:
+            continue
+        m = f.metadata
+
+        def read(text: str, name: str = f.name) -> Any:
+            try:
+                value = CheckOptions.check_value(name, CheckOptions.parse(name, text))
+                CheckOptions(**{name: value})  # the conditions between values (the band's)
+            except ReplearnError as exc:
+                raise argparse.ArgumentTypeError(str(exc).rstrip(".")) from None
+            return value
+
+        read.__name__ = m["kind"]
+        chk.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            default=f.default,
+            type=read,
+            metavar=f.name.upper(),
+            help=f"{m['help']} (default: {_default_text(f)})",
+        )
 
 
 # -- run -------------------------------------------------------------------------------------
@@ -269,6 +296,7 @@ def build_parser(options: bool = True) -> argparse.ArgumentParser:
     chk.add_argument(
         "--exact", action="store_true", help="the lifted power iteration (slow) instead"
     )
+    add_check_options(chk)
 
     rep = sub.add_parser("reproduce", help=COMMANDS["reproduce"])
     rep.add_argument("case", help="ch2, ch4, ch5, ch6, ch8, ch9 or ch10")

@@ -195,7 +195,7 @@ def run_command(args: argparse.Namespace) -> int:
 def check_command(args: argparse.Namespace) -> int:
     """``replearn check``: the trial model's prediction, one line per figure."""
     from replearn.runs.api import build
-    from replearn.runs.check import check
+    from replearn.runs.check import CheckOptions, check, robust_check
 
     built = build(config_from_args(args))
     result = check(built.plant, built.law, built.trajectory, built.nominal, exact=args.exact)
@@ -206,4 +206,10 @@ def check_command(args: argparse.Namespace) -> int:
     print(f"spectral radius rho(I - LG): {result.radius:.6g}")
     print(f"verdict: {result.verdict}")
     print(result.report())
+    options = CheckOptions(band=args.band, corners=args.corners)
+    if options.band_limits != (1.0, 1.0):
+        band = robust_check(
+            built.plant, built.law, built.trajectory, built.nominal, options, exact=args.exact
+        )
+        print(band.report())
     return 0

@@ -112,7 +112,9 @@ class Controller(ABC):
 
         u_{k+1} - u* = T (u_k - u*) on the linearised nominal model along the motion, with
         T^T its adjoint, each a map of a (steps, dof) array; the law is reset on ``task``
-        first. What ``replearn check --exact`` runs its power iteration on.
+        first. What ``replearn check --exact`` runs its power iteration on. Where
+        ``task.plant_model`` is set (the check's band), the plant's trial model is of that
+        robot while the law's gains and its own model stay those of ``task.model``.
 
         Raises:
             NotCheckable: the law has no linear learning map (:attr:`not_checkable` says why).

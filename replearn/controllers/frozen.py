@@ -64,6 +64,7 @@ def auto_gain(
 
     from replearn.errors import ReplearnWarning
 
+    task = task.nominal  # the gain is chosen on the law's model, never the check's band
     N, n = task.trajectory.steps, task.model.dof
     idx = samples(N, POSTURES)
     A, B, K = frozen_rigid(task, controller.kp, controller.kd, idx)

@@ -73,26 +73,37 @@ class Gradient(ModelILC):
         """-beta W^-1 G^T Q e."""
         return -self.beta * G.adjoint(self.Q * e) / self.W
 
-    def learning_operator(self, G: TrialModel):
-        """T = I - beta W^-1 G^T Q G (then filter and forgetting)."""
+    def learning_operator(self, G: TrialModel, plant: TrialModel | None = None):
+        """T = I - beta W^-1 G^T Q G_p (then filter and forgetting), G_p = ``plant`` or G."""
+        Gp = G if plant is None else plant
 
         def inner(x):
-            return -self.beta * G.adjoint(self.Q * G.apply(x)) / self.W
+            return -self.beta * G.adjoint(self.Q * Gp.apply(x)) / self.W
 
         def inner_t(x):
-            return -self.beta * G.adjoint(self.Q * G.apply(x / self.W))
+            return -self.beta * Gp.adjoint(self.Q * G.apply(x / self.W))
 
         return self._wrap(inner, inner_t)
 
     def frozen_terms(
-        self, gram: FrozenTerm, kp: np.ndarray, sigma: float, fresh: bool
+        self,
+        gram: FrozenTerm,
+        kp: np.ndarray,
+        sigma: float,
+        fresh: bool,
+        cross: FrozenTerm | None = None,
     ) -> tuple[FrozenTerm, FrozenTerm | None]:
-        """-beta W^-1 G^H Q G, frozen (beta from the frozen sigma when the law is fresh)."""
+        """-beta W^-1 G^H Q G_p, frozen (beta from the frozen sigma when the law is fresh).
+
+        G_p the plant's G where ``cross`` gives G^H Q G_p (the check's band), else G.
+        """
         Wg = 1.0 / kp**2
         b = self.options.beta
         beta = (1.0 / sigma**2 if b is None else b) if fresh else self.beta
 
+        product = gram if cross is None else cross
+
         def inner(i: int, z: np.ndarray) -> np.ndarray:
-            return -beta * gram(i, z) / Wg[None, :, None]
+            return -beta * product(i, z) / Wg[None, :, None]
 
         return inner, None

@@ -26,7 +26,9 @@ from replearn.analysis.trial_model import (
     Loop,
     TrialModel,
     closed_loop,
+    desired_reference,
     linearise,
+    model_plant,
     power_norm,
     simulate_reference,
     step_jacobian,
@@ -277,11 +279,14 @@ class ModelILC(Controller):
         """The change of the feedforward, (N, dof)."""
         raise NotImplementedError
 
-    def learning_operator(self, G: TrialModel) -> tuple[Operator, Operator]:
+    def learning_operator(
+        self, G: TrialModel, plant: TrialModel | None = None
+    ) -> tuple[Operator, Operator]:
         """T with u_{k+1} - u* = T (u_k - u*) to first order on the trial model G.
 
         Returns (T, T^T) as functions of an (N, dof) array. The Q-filter is taken as
-        self-adjoint (filtfilt is, but for its edge padding).
+        self-adjoint (filtfilt is, but for its edge padding). ``plant``: the trial model of
+        the plant where it is not the law's own G (the check's band); None: G.
         """
         raise NotImplementedError
 
@@ -290,17 +295,32 @@ class ModelILC(Controller):
         return filtered_map(self, inner, inner_t)
 
     def learning_map(self, task: Task) -> tuple[Operator, Operator]:
-        """:meth:`learning_operator` on the nominal trial model of the first trial."""
+        """:meth:`learning_operator` on the nominal trial model of the first trial.
+
+        With ``task.plant_model`` (the check's band) the plant's G is of that robot, closed
+        with the law's own feedback, while the law's update keeps its nominal G.
+        """
         self.reset(task)
-        return self.learning_operator(self.model_1)
+        if task.plant_model is None:
+            return self.learning_operator(self.model_1)
+        plant = model_plant(task.plant_model, task.plant)
+        x_ref, u_ref = desired_reference(plant, task.trajectory)
+        loop = dataclasses.replace(self.loop, plant=plant, x_ref=x_ref, u_ref=u_ref)
+        return self.learning_operator(self.model_1, trial_model(loop, task.trajectory))
 
     def frozen_terms(
-        self, gram: FrozenTerm, kp: np.ndarray, sigma: float, fresh: bool
+        self,
+        gram: FrozenTerm,
+        kp: np.ndarray,
+        sigma: float,
+        fresh: bool,
+        cross: FrozenTerm | None = None,
     ) -> tuple[FrozenTerm, FrozenTerm | None]:
         """The law's learning term and (where that keeps digits) the whole T, frozen.
 
         Both are transfer matrices of (i, z), built from ``gram(i, z)`` = G(z)^H Q G(z) at
-        sample i.
+        sample i, G the law's own trial model, and ``cross(i, z)`` = G(z)^H Q G_p(z), G_p
+        the plant's where it differs (the check's band; None: ``gram``).
         """
         raise NotImplementedError
 
@@ -316,7 +336,7 @@ class ModelILC(Controller):
         """
         n, o = task.model.dof, self.options
         if fresh:
-            loop = closed_loop(task, o.kp, o.kd, o.bandwidth)
+            loop = closed_loop(task.nominal, o.kp, o.kd, o.bandwidth)
             kp = loop.kp
             Q = np.broadcast_to(np.asarray(o.q, float), (n,)).copy()
             A, B = {}, {}
@@ -329,10 +349,24 @@ class ModelILC(Controller):
             A = {int(i): G.A[i] for i in indices}
             B = {int(i): G.B[i] for i in indices}
             kp, Q, K, qf = self.kp, self.Q, G.K, self.qfilter
+        fp = None  # the plant's frozen model where the check's band gives one
+        if task.plant_model is not None:
+            plant = model_plant(task.plant_model, task.plant)
+            x_ref, u_ref = desired_reference(plant, task.trajectory)
+            Ap, Bp = {}, {}
+            for i in indices:
+                Ai, Bi = step_jacobian(plant, x_ref[i], u_ref[i], task.dt)
+                Ap[int(i)], Bp[int(i)] = Ai - Bi @ K, Bi
+            fp = Frozen(Ap, Bp, K, n, lambda i, z: z, None, 0.0, None, kp, task.dt)
 
         def gram(i: int, z: np.ndarray) -> np.ndarray:
             Gz = fz.response(i, z)[:, :n, :]  # |z| = 1: the factor z of G cancels in G^H G
             return np.einsum("fki,k,fkj->fij", Gz.conj(), Q, Gz)
+
+        def cross(i: int, z: np.ndarray) -> np.ndarray:  # G^H Q G_p: the plant's G on the right
+            assert fp is not None
+            Gz, Gp = fz.response(i, z)[:, :n, :], fp.response(i, z)[:, :n, :]
+            return np.einsum("fki,k,fkj->fij", Gz.conj(), Q, Gp)
 
         if fresh:
             w = np.concatenate([[0.0], np.geomspace(2 * np.pi / task.trajectory.steps, np.pi, 60)])
@@ -346,8 +380,10 @@ class ModelILC(Controller):
             ) ** 0.5  # fmt: skip
         else:
             sigma = self.sigma
-        inner, whole = self.frozen_terms(gram, kp, sigma, fresh)
-        fz = Frozen(A, B, K, n, inner, None, o.forgetting, qf, kp, task.dt, selfadjoint=True)
+        inner, whole = self.frozen_terms(gram, kp, sigma, fresh, None if fp is None else cross)
+        fz = Frozen(
+            A, B, K, n, inner, None, o.forgetting, qf, kp, task.dt, selfadjoint=fp is None
+        )  # fmt: skip
         fz.whole = whole
         return fz
 
@@ -433,25 +469,34 @@ class NormOptimal(ModelILC):
             self._prediction = e_next + G.apply(step)
         return du
 
-    def learning_operator(self, G: TrialModel):
-        """T = I - H^-1 (G^T Q G + R), H = G^T Q G + S + R (then filter and forgetting)."""
+    def learning_operator(self, G: TrialModel, plant: TrialModel | None = None):
+        """T = I - H^-1 (G^T Q G_p + R), H = G^T Q G + S + R (then filter and forgetting).
+
+        G_p = ``plant`` (the check's band), else G.
+        """
+        Gp = G if plant is None else plant
         zero = np.zeros((G.steps, G.dof))
         lq = Riccati(G, self.Q, self.W)
 
         def inner(x):
-            return lq.solve(G.apply(x), self.R * x)  # -H^-1 (G^T Q G x + R x)
+            return lq.solve(Gp.apply(x), self.R * x)  # -H^-1 (G^T Q G_p x + R x)
 
         def inner_t(x):
-            # (H^-1 (G^T Q G + R))^T = (G^T Q G + R) H^-1, and H^-1 x = -solve(0, x)
+            # (H^-1 (G^T Q G_p + R))^T = (G_p^T Q G + R) H^-1, and H^-1 x = -solve(0, x)
             y = -lq.solve(zero, x)
-            return -(G.adjoint(self.Q * G.apply(y)) + self.R * y)
+            return -(Gp.adjoint(self.Q * G.apply(y)) + self.R * y)
 
         return self._wrap(inner, inner_t)
 
     def frozen_terms(
-        self, gram: FrozenTerm, kp: np.ndarray, sigma: float, fresh: bool
+        self,
+        gram: FrozenTerm,
+        kp: np.ndarray,
+        sigma: float,
+        fresh: bool,
+        cross: FrozenTerm | None = None,
     ) -> tuple[FrozenTerm, FrozenTerm | None]:
-        """-H^-1 (G^H Q G + R) and T = H^-1 S itself, H = G^H Q G + S + R, frozen."""
+        """-H^-1 (G^H Q G_p + R) and (G_p = G) T = H^-1 S itself, H = G^H Q G + S + R, frozen."""
         o = self.options
         n = kp.size
         scale = sigma**2 / kp**2
@@ -460,11 +505,12 @@ class NormOptimal(ModelILC):
 
         def inner(i: int, z: np.ndarray) -> np.ndarray:
             GQG = gram(i, z)
-            return -np.linalg.solve(GQG + np.diag(W), GQG + np.diag(R))
+            GQGp = GQG if cross is None else cross(i, z)
+            return -np.linalg.solve(GQG + np.diag(W), GQGp + np.diag(R))
 
         def whole(i: int, z: np.ndarray) -> np.ndarray:  # I - H^-1 (G^H Q G + R) = H^-1 S
             return np.linalg.solve(
                 gram(i, z) + np.diag(W), np.broadcast_to(np.diag(S), (z.size, n, n))
             )
 
-        return inner, whole
+        return inner, whole if cross is None else None

@@ -35,20 +35,43 @@ class Task:
         model: the nominal robot the controller believes in (not the true plant).
         plant: what the controller may know of the plant beyond the rigid robot (its
             ``spec``: FlexibleJoints, a Constraint, a WallContact), or None.
+        plant_model: for the convergence check only (:mod:`replearn.runs.check`'s band): the
+            robot whose trial model stands for the plant in a law's ``learning_map`` and
+            ``frozen_map``, while the law keeps the gains and the model it resolves on
+            ``model``. None: ``model`` (a law never reads this field itself: the analysis
+            helpers do, :attr:`plant_robot`).
     """
 
     reference: Reference
     model: Robot
     plant: PlantSpec = None
+    plant_model: Robot | None = None
 
     def __init__(
-        self, reference: Reference | Trajectory, model: Robot, plant: PlantSpec = None
+        self,
+        reference: Reference | Trajectory,
+        model: Robot,
+        plant: PlantSpec = None,
+        plant_model: Robot | None = None,
     ) -> None:
         if isinstance(reference, Trajectory):
             reference = Reference(reference)
         object.__setattr__(self, "reference", reference)
         object.__setattr__(self, "model", model)
         object.__setattr__(self, "plant", plant)
+        object.__setattr__(self, "plant_model", plant_model)
+
+    @property
+    def plant_robot(self) -> Robot:
+        """The robot the trial model of the plant is of: ``plant_model``, else ``model``."""
+        return self.model if self.plant_model is None else self.plant_model
+
+    @property
+    def nominal(self) -> Task:
+        """This task without ``plant_model``: what a law resolves its gains on."""
+        if self.plant_model is None:
+            return self
+        return Task(self.reference, self.model, self.plant)
 
     @property
     def trajectory(self) -> Trajectory:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -23,8 +23,10 @@ from replearn.analysis.frozen import (
 from replearn.analysis.trial_model import power_norm
 from replearn.controllers.base import Controller
 from replearn.core.task import PlantSpec, Task
+from replearn.errors import ReplearnError
 from replearn.model.robot import Robot
 from replearn.motion.trajectory import Trajectory
+from replearn.options import Options, integer, word
 from replearn.plants.base import Plant
 
 #: within this of 1, a contraction is reported as slow.
@@ -156,6 +158,7 @@ def check(
     iterations: int = 60,
     postures: int = POSTURES,
     frequencies: int = FREQUENCIES,
+    plant_model: Robot | None = None,
 ) -> CheckResult:
     """Predict, before any trial, whether ``controller``'s gains converge (docs/readings.md).
 
@@ -173,9 +176,12 @@ def check(
         iterations: most power iterations for the norm (``exact``).
         postures: how many frozen postures along the motion (fast).
         frequencies: points of the frequency grid, 0 to Nyquist (fast).
+        plant_model: the robot whose trial model stands for the plant (``Task.plant_model``:
+            the law keeps the gains it resolves on ``model``); None: ``model``.
     """
     start = time.perf_counter()
-    task = Task(trajectory, model, plant.spec if knowledge is None else knowledge)
+    spec = plant.spec if knowledge is None else knowledge
+    task = Task(trajectory, model, spec, plant_model=plant_model)
     name = getattr(controller, "name", type(controller).__name__)
     N = trajectory.steps
     try:
@@ -206,7 +212,8 @@ def check(
         if radius is None:
             radius, method = spectral_radius(T, shape)
     else:
-        structured = frozen.qfilter is None
+        # rho from the structure (lifted_radius), else from the frozen frequency response
+        structured = frozen.qfilter is None and (frozen.diagonal is not None or frozen.selfadjoint)
         norm, freq_radius, where = frozen.frequency_norm(
             samples(N, postures), frequencies, radius=not structured
         )
@@ -224,9 +231,10 @@ def check(
         verdict = VERDICTS[4]  # marginal: every eigenvalue 1, and some frequency grows
     else:
         verdict = VERDICTS[2]
-    if verdict == VERDICTS[2] and method == "the frozen-time frequency response":
+    if verdict in VERDICTS[2::2] and method == "the frozen-time frequency response":
         # a Q-filter makes T non-causal: the frozen-time rho is an estimate, not the lifted
-        # map's (on the Panda with the noise's Q-filter it says 1.12 while the run falls)
+        # map's (on the Panda with the noise's Q-filter it says 1.12 while the run falls);
+        # a radius of 1 is the filter's stop band (nothing learnt there), not a decision
         verdict = VERDICTS[4] if radius > 1.0 + MARGINAL else VERDICTS[5]
     return CheckResult(
         name,
@@ -237,6 +245,182 @@ def check(
         seconds=time.perf_counter() - start,
         details=details,
     )
+
+
+#: how bad a verdict is, for the worst over a band (not checkable: no figure to compare).
+SEVERITY = {
+    "converges monotonically": 0, "converges": 1, "marginal": 2, "may diverge": 3,
+    "diverges": 4,
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class CheckOptions(Options):
+    """What ``replearn check`` adds to a run's description: the band of its robust figure.
+
+    The band: every body's mass and inertia (:meth:`Robot.with_bodies_scaled`) from LOW to
+    HIGH times the nominal model's, the plant's trial model taken at the band's corners while
+    the law keeps the gains it resolves on the nominal model (docs/readings.md,
+    replearn.runs.check, "Robust margin and verdicts against runs").
+    """
+
+    owner: ClassVar[str] = "check"
+
+    band: str = word(
+        "0.5:2",
+        help="inertia band of the robust figure: every body's mass and inertia from LOW to "
+        "HIGH times the model's, LOW:HIGH with 0 < LOW <= 1 <= HIGH (1:1: the nominal only)",
+    )
+    corners: int = integer(
+        4,
+        help="random corners of the band (each body LOW or HIGH, seeded) beside its four "
+        "fixed ones (all LOW, all HIGH, alternating both ways)",
+        low=0,
+        high=64,
+    )
+
+    def check(self) -> None:
+        """The band is LOW:HIGH with 0 < LOW <= 1 <= HIGH."""
+        band_limits(self.band)
+
+    @property
+    def band_limits(self) -> tuple[float, float]:
+        """(LOW, HIGH) of :attr:`band`."""
+        return band_limits(self.band)
+
+
+def band_limits(text: str) -> tuple[float, float]:
+    """(LOW, HIGH) of a band's text ``LOW:HIGH``, or a ReplearnError saying what it takes."""
+    low, colon, high = text.partition(":")
+    try:
+        lo, hi = float(low), float(high)
+    except ValueError:
+        lo = hi = float("nan")
+    if not colon or not (0.0 < lo <= 1.0 <= hi < float("inf")):
+        raise ReplearnError(
+            f"check: option band is LOW:HIGH with 0 < LOW <= 1 <= HIGH (e.g. 0.5:2); got {text!r}."
+        )
+    return lo, hi
+
+
+def band_corners(
+    bodies: int, low: float, high: float, count: int = 4, seed: int = 0
+) -> list[tuple[str, tuple[float, ...]]]:
+    """The band's corners to check: (label, a factor per body), without repeats.
+
+    All ``low``, all ``high``, alternating from each end, then ``count`` random ones (each body
+    ``low`` or ``high``, seeded by ``seed``). A band of 1:1 gives one corner, all 1.
+    """
+    alternate = tuple(low if j % 2 == 0 else high for j in range(bodies))
+    fixed = [
+        (f"all x {low:g}", (low,) * bodies),
+        (f"all x {high:g}", (high,) * bodies),
+        (f"{low:g}/{high:g} alternating", alternate),
+        (f"{high:g}/{low:g} alternating", tuple(low * high / f for f in alternate)),
+    ]
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, 2, size=(count, bodies)).astype(bool)
+    for k, row in enumerate(pick):
+        fixed.append((f"random {k + 1}", tuple(high if b else low for b in row)))
+    seen: set[tuple[float, ...]] = set()
+    out = []
+    for label, factors in fixed:
+        if factors not in seen:
+            seen.add(factors)
+            out.append((label, factors))
+    return out
+
+
+@dataclass(frozen=True)
+class RobustResult:
+    """The check over a band of plant models (:func:`robust_check`).
+
+    Attributes:
+        band: (LOW, HIGH), the factors of every body's mass and inertia.
+        cases: (corner's label, its CheckResult), one per plant model checked.
+        seconds: what the band cost, s.
+    """
+
+    band: tuple[float, float]
+    cases: tuple[tuple[str, CheckResult], ...]
+    seconds: float = 0.0
+
+    @property
+    def checkable(self) -> bool:
+        """Whether every corner had figures."""
+        return bool(self.cases) and all(r.checkable for _, r in self.cases)
+
+    @property
+    def worst(self) -> tuple[str, CheckResult]:
+        """The corner with the worst verdict (then the largest radius, then norm)."""
+        return max(
+            self.cases,
+            key=lambda c: (SEVERITY.get(c[1].verdict, -1), c[1].radius or 0.0, c[1].norm or 0.0),
+        )
+
+    @property
+    def verdict(self) -> str:
+        """The worst verdict over the band."""
+        return self.worst[1].verdict
+
+    @property
+    def radius(self) -> float | None:
+        """The largest spectral radius over the band (None: not checkable)."""
+        return max((r.radius for _, r in self.cases if r.radius is not None), default=None)
+
+    @property
+    def norm(self) -> float | None:
+        """The largest ||I - LG|| over the band (None: not checkable)."""
+        return max((r.norm for _, r in self.cases if r.norm is not None), default=None)
+
+    def report(self) -> str:
+        """One line: the worst verdict and figures over the band, and where they are."""
+        lo, hi = self.band
+        head = f"robust over inertia x{lo:g} to x{hi:g} ({len(self.cases)} models)"
+        if not self.checkable or self.radius is None or self.norm is None:
+            return f"{head}: not checkable."
+        at_r = max(self.cases, key=lambda c: c[1].radius or 0.0)[0]
+        at_n = max(self.cases, key=lambda c: c[1].norm or 0.0)[0]
+        label, _ = self.worst
+        return (
+            f"{head}: worst verdict '{self.verdict}' (at {label}), spectral radius up to "
+            f"{_figure(self.radius)} (at {at_r}), ||I - LG|| up to {_figure(self.norm)} "
+            f"(at {at_n})."
+        )
+
+
+def robust_check(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    model: Robot,
+    options: CheckOptions | None = None,
+    *,
+    knowledge: PlantSpec = None,
+    exact: bool = False,
+    seed: int = 0,
+) -> RobustResult:
+    """:func:`check` with the plant's trial model at each corner of ``options.band``.
+
+    The law resolves its gains (and its own model) on ``model`` as it would run; the plant's
+    trial model is that of ``model`` with every body's mass and inertia scaled
+    (:func:`band_corners`). The worst verdict and figures over the corners is the robust one.
+    """
+    start = time.perf_counter()
+    o = CheckOptions() if options is None else options
+    low, high = o.band_limits
+    bodies = model.model.njoints - 1
+    cases = []
+    for label, factors in band_corners(bodies, low, high, o.corners, seed):
+        scaled = model.with_bodies_scaled(factors, f"{model.name} ({label})")
+        result = check(
+            plant, controller, trajectory, model, knowledge=knowledge, exact=exact,
+            plant_model=scaled,
+        )  # fmt: skip
+        cases.append((label, result))
+        if not result.checkable:
+            break
+    return RobustResult((low, high), tuple(cases), time.perf_counter() - start)
 
 
 def _figure(x: float) -> str:
@@ -274,4 +458,7 @@ def spectral_radius(
     return float(np.max(np.abs(ritz))), f"{k}-step Arnoldi"
 
 
-__all__ = ["CheckResult", "NotCheckable", "check", "spectral_radius"]
+__all__ = [
+    "CheckOptions", "CheckResult", "NotCheckable", "RobustResult", "band_corners", "check",
+    "robust_check", "spectral_radius",
+]  # fmt: skip
