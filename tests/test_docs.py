@@ -194,7 +194,7 @@ def test_the_check_lines_shown_are_what_run_prints(capsys):
     """The convergence guide's check lines, one per verdict, are the ones replearn prints."""
     from replearn.cli import main
 
-    (block,) = _text_blocks((DOCS / "guide" / "convergence.md").read_text())
+    block, robust = _text_blocks((DOCS / "guide" / "convergence.md").read_text())
     for shown in block.strip().splitlines():
         law = shown.split()[1]
         extra = {"arimoto-d": ["--gain", "gamma=3.5"]}.get(law, [])
@@ -203,3 +203,6 @@ def test_the_check_lines_shown_are_what_run_prints(capsys):
         argv = ["run", "two_link_ch4", "--duration", "1", "--trials", "1", "--controller", law]
         main([*argv, *extra, "--quiet"])
         assert capsys.readouterr().out.splitlines()[0] == shown
+    # the robust line of `replearn check`, as the guide names it
+    assert main(["check", "two_link_ch4", "--controller", "arimoto-pd"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == robust.strip()
