@@ -85,6 +85,7 @@ nav:
       - The trial model and the check: guide/convergence.md
       - "Your robot: motion, memory, logs": guide/your-robot.md
       - Sweeps on Dask: guide/sweeps.md
+      - "Speed: the compiled trial": guide/speed.md
       - The viewer: guide/viewer.md
       - Adding a law: guide/adding-a-law.md
   - Thesis cases:

@@ -42,7 +42,7 @@ def prepare(name: str):
     plant = RigidPlant(robot)
     law = PDFeedforward()
     law.reset(Task(traj, robot.nominal(0.2)))
-    settings = TrialSettings()
+    settings = TrialSettings(compiled="off")  # the Python loop (bench_compiled_trial.py: the other)
     first = run_trial(plant, law, traj, 1, settings)
     law.learn(first)
     assert np.abs(law.H).max() > 0, "the feedforward should be non-zero after one trial"

@@ -14,6 +14,7 @@ from replearn.analysis.frozen import Frozen, NotCheckable, Operator
 from replearn.core.task import Task
 from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnError
+from replearn.model.robot import Robot
 from replearn.options import Options
 from replearn.options import Options as OptionsBase
 from replearn.plants.base import Measurement, Plant
@@ -21,6 +22,36 @@ from replearn.plants.rigid import RigidPlant
 
 if TYPE_CHECKING:
     pass
+
+
+@dataclasses.dataclass(frozen=True)
+class TableCommand:
+    """A law's whole command within one trial, as data (what a compiled trial runs).
+
+    fb_i = -kp (q_i - q_ref,i) - kd (q'_i - q'_ref,i) (the PD of (2.16); 0 where
+    ``feedback`` is False) and ff_i = table_i. With ``model``, computed torque on that
+    robot (8.8): fb_i = M(q_i) pd_i and ff_i = M(q_i) table_i + C(q_i, q'_i) q'_i + g(q_i),
+    pd_i the PD above. With ``feedforward_limit`` e: ff_i clipped to [-e - fb_i, e - fb_i].
+
+    Attributes:
+        kp, kd: PD gains per joint (dof,).
+        q_ref, v_ref: what the PD tracks, (N + 1, dof) (rad, rad/s).
+        table: the per-sample term (N, dof): a torque (N m), or with ``model`` an
+            acceleration (rad/s^2).
+        exact: the law's :meth:`Controller.command` computes these in this order, so a
+            compiled trial is its Python trial to the bit; False: the same quantities by
+            other arithmetic (a matrix product), equal within rounding.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    table: np.ndarray
+    feedback: bool = True
+    model: Robot | None = None
+    feedforward_limit: np.ndarray | None = None
+    exact: bool = True
 
 
 class Controller(ABC):
@@ -130,6 +161,15 @@ class Controller(ABC):
             NotCheckable: as :meth:`learning_map`.
         """
         raise NotCheckable(self.not_checkable)
+
+    def table_command(self) -> TableCommand | None:
+        """This trial's command as data, where it is PD plus a table (after :meth:`start_trial`).
+
+        What :mod:`replearn.runs.compiled` runs in place of :meth:`command` at every sample;
+        a law declares it only where its command is exactly that. None (the default): the
+        command does more (adapts within the trial, reads a force).
+        """
+        return None
 
     def record(self) -> LawRecord:
         """What the law records of the trial at its end (:class:`~replearn.core.trial.LawRecord`).

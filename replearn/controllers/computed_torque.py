@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.model.gains import per_joint
 from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
@@ -62,3 +62,10 @@ class ComputedTorque(Controller):
         fb = M @ (-self.kp * (y.q - tr.q[i]) - self.kd * (y.v - tr.v[i]))
         ff = M @ tr.a[i] + model.nonlinear_effects(y.q, y.v)
         return fb, ff
+
+    def table_command(self) -> TableCommand:
+        """(8.8) on the nominal model, the table q_d''; M~ products: within rounding."""
+        tr = self.task.trajectory
+        return TableCommand(
+            self.kp, self.kd, tr.q, tr.v, tr.a[: tr.steps], model=self.task.model, exact=False
+        )

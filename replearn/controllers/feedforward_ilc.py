@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.core.trial import Trial
@@ -88,6 +88,10 @@ class FeedforwardILC(Controller):
         else:
             fb = np.zeros(self.task.model.dof)
         return fb, self.u[i]
+
+    def table_command(self) -> TableCommand:
+        """The optional PD and the learned table u_k."""
+        return TableCommand(self.kp, self.kd, self._q, self._v, self.u, self.options.feedback)
 
     def learn(self, trial: Trial) -> None:
         """u_{k+1} = u_k + the law's correction, u_k the command the robot got in trial k.

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.controllers.computed_torque import ComputedTorque
 from replearn.controllers.qfilter import low_pass
 from replearn.core.trial import LawRecord, Trial
@@ -138,6 +138,12 @@ class NeuralLearning(Controller):
             return self.teacher.command(i, y)
         fb = -self.kp * (y.q - self._q[i]) - self.kd * (y.v - self._v[i])
         return fb, self.feedforward[i]
+
+    def table_command(self) -> TableCommand | None:
+        """The teacher's (computed torque) on trial 1, then the PD and the network's table."""
+        if self.feedforward is None:
+            return self.teacher.table_command()
+        return TableCommand(self.kp, self.kd, self._q, self._v, self.feedforward)
 
     def learn(self, trial: Trial) -> None:
         """Retrain the network on the trial's (measured q, q', desired q'') -> u (fig. 8.2)."""

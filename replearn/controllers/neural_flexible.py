@@ -143,6 +143,10 @@ class NeuralFlexible(NeuralLearning):
             tr.q[:-1], tr.v[:-1], self.motor_velocity_desired[:-1], tr.a[:-1]
         )
 
+    def table_command(self) -> None:
+        """None: the command reads more than the link PD and a table."""
+        return None
+
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """Teacher trial: (10.2). Afterwards link PD and spring damping, network feedforward."""
         if self.teaching:

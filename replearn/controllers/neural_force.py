@@ -104,6 +104,10 @@ class NeuralForce(NeuralLearning):
             Jn_pinv = np.linalg.pinv(Jn[None, :])[:, 0]
             self.kf = force_gain(float(Jn_pinv @ (self.kd * Jn_pinv)), self.wall.stiffness, tr.dt)
 
+    def table_command(self) -> None:
+        """None: the command reads more than the link PD and a table."""
+        return None
+
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """Teacher trial: (9.16). Afterwards PD and P force feedback, network feedforward."""
         if self.teaching:

@@ -32,7 +32,7 @@ from replearn.analysis.trial_model import (
     step_jacobian,
     trial_model,
 )
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.controllers.pd import PDOptions
 from replearn.controllers.qfilter import (
     QFilter,
@@ -206,6 +206,20 @@ class ModelILC(Controller):
         if self.effort is not None:
             ff = np.minimum(np.maximum(ff, -self.effort - fb), self.effort - fb)
         return fb, ff
+
+    def table_command(self) -> TableCommand | None:
+        """The loop's PD (a rigid one) and the table u_k, clipped as :meth:`command` does.
+
+        fb = -K (x - x_ref) is a matrix product here: within rounding of the PD's form.
+        """
+        loop = self.loop
+        n = self.task.model.dof
+        if loop.kv is not None or loop.x_ref.shape[1] != 2 * n:
+            return None  # flexible joints: the feedback reads the motors too
+        return TableCommand(
+            loop.kp, loop.kd, loop.x_ref[:, :n], loop.x_ref[:, n:], self.u,
+            feedforward_limit=self.effort, exact=False,
+        )  # fmt: skip
 
     def trial_model_of(self, trial: Trial) -> TrialModel:
         """G along the finished trial (or along q_d when relinearise is off).

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.model.gains import default_pd, per_joint
 from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
@@ -53,6 +53,11 @@ class PD(Controller):
         """Feedback only."""
         tr = self._traj
         return -self.kp * (y.q - tr.q[i]) - self.kd * (y.v - tr.v[i]), np.zeros_like(y.q)
+
+    def table_command(self) -> TableCommand:
+        """The PD and a zero table."""
+        tr = self._traj
+        return TableCommand(self.kp, self.kd, tr.q, tr.v, np.zeros((tr.steps, tr.q.shape[1])))
 
 
 def pd_gains(

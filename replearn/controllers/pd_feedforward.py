@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import (
     FilterOptions,
@@ -100,6 +100,10 @@ class PDFeedforward(Controller):
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """T_i (feedback) and H_i (feedforward)."""
         return -self.kp * (y.q - self._q[i]) - self.kd * (y.v - self._v[i]), self.H[i]
+
+    def table_command(self) -> TableCommand:
+        """T_i and the table H (2.16)."""
+        return TableCommand(self.kp, self.kd, self._q, self._v, self.H)
 
     def learn(self, trial: Trial) -> None:
         """(2.20) with the feedback actually applied in the trial."""

@@ -301,6 +301,7 @@ def execute(
         measure_delay=config.measure_delay,
         command_delay=config.command_delay,
         resolution=config.encoder_resolution,
+        compiled=config.compiled,
     )
     # Off, it only watches: the best trial's memory is still there for --save-memory.
     scattered = config.noise or config.payload_variation > 0  # trials that scatter by themselves

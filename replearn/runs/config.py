@@ -202,6 +202,9 @@ class RunConfig(Options):
     seed: int = integer(0, help="seeds noise and payload draws", low=0, high=2**32 - 1)
     integrator: str = word("rk4", ("rk4", "euler"), help="integrator inside each step")
     saturate: bool = switch(True, help="clip commands at the URDF's effort limits")
+    compiled: str = word("auto", ("auto", "on", "off"), help="one compiled call per trial where "
+        "the law's command is PD plus a table (auto: where that is the Python trial to the bit "
+        "and a C++ compiler is there; on: within rounding too; off: never)")  # fmt: skip
     initial_error: float = number(0.0, unit="rad", help="added to every joint's start")
     stop_rms: float | None = number(
         None,

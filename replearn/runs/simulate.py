@@ -68,6 +68,10 @@ class TrialSettings:
             command before that), whole samples; the trial records the commands as sent.
         resolution: measured positions rounded to a multiple of this (rad or m; 0: exact),
             after the noise; velocities are not rounded.
+        compiled: 'auto' (default): the whole trial in one compiled call
+            (:mod:`replearn.runs.compiled`) where that is this loop to the bit and the
+            library can be had (else it says why once); 'on': wherever the law declares its
+            command as a table (an error where it cannot); 'off': always this loop.
     """
 
     integrator: str = "rk4"
@@ -78,9 +82,12 @@ class TrialSettings:
     measure_delay: int = 0
     command_delay: int = 0
     resolution: float = 0.0
+    compiled: str = "auto"
 
     def __post_init__(self) -> None:
         integrator(self.integrator)  # fails early on an unknown name
+        if self.compiled not in ("auto", "on", "off"):
+            raise ReplearnError(f"compiled is 'auto', 'on' or 'off'; got {self.compiled!r}.")
         for name in ("measure_delay", "command_delay"):
             k = getattr(self, name)
             if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0:
@@ -152,7 +159,18 @@ def run_trial(
     limit = settings.divergence_limit
     limit2 = limit * limit
     controller.start_trial(index)
-    for i in range(N + 1):
+    steps = range(N + 1)
+    if settings.compiled != "off":
+        from replearn.runs.compiled import compiled_trial
+
+        done = compiled_trial(plant, controller, trajectory, settings, x, effort)
+        if done is not None:  # the loop below ran in one compiled call
+            steps = range(0)
+            q, v, u_all, fb_all, ff_all = done.q, done.v, done.u, done.u_feedback, done.u_ff
+            qm, vm = q, v
+            if done.diverged_at is not None:
+                _diverged(plant, done.state, index, trajectory.t[done.diverged_at + 1])
+    for i in steps:
         y = plant.measure(x, u)
         q[i], v[i] = y.q, y.v
         if noise is not None:

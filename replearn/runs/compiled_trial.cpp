@@ -1,0 +1,196 @@
+// One trial of a rigid robot under a PD-plus-table command, in one call (replearn.runs.compiled).
+//
+// The dynamics are Pinocchio's own: the model comes from the Python pin.Model's text archive
+// (Model::loadFromString) and aba / crba / nonLinearEffects are the explicit instantiations
+// in libpinocchio_default, the code pin.aba runs from Python. The arithmetic outside them is
+// run_trial's, operation for operation (built with -ffp-contract=off: no fused multiply-add).
+// A plain C ABI: Python calls it through ctypes (no binding library needed). A call works in
+// its own Data, so calls from several threads may run at once (ctypes releases the GIL).
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/serialization.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace {
+
+using Vec = Eigen::VectorXd;
+using Ref = Eigen::Ref<const Vec>;
+
+struct Robot {
+  pinocchio::Model model;
+  // Robot.configuration: a continuous joint's angle as (cos, sin), the others copied.
+  std::vector<std::pair<int, int>> continuous;  // (idx_q, idx_v)
+  std::vector<std::pair<int, int>> plain;       // (idx_q, idx_v) per coordinate
+};
+
+// What one call works in (its own, so that calls from several threads do not share it).
+struct Work {
+  const Robot& robot;
+  pinocchio::Data data;
+  Vec cfg;
+
+  explicit Work(const Robot& r) : robot(r), data(r.model), cfg(Vec::Zero(r.model.nq)) {}
+
+  void configure(const double* q) {
+    for (const auto& p : robot.plain) cfg[p.first] = q[p.second];
+    for (const auto& c : robot.continuous) {
+      cfg[c.first] = std::cos(q[c.second]);
+      cfg[c.first + 1] = std::sin(q[c.second]);
+    }
+  }
+};
+
+void say(char* err, int size, const std::string& what) {
+  if (err && size > 0) {
+    std::strncpy(err, what.c_str(), size - 1);
+    err[size - 1] = '\0';
+  }
+}
+
+}  // namespace
+
+extern "C" {
+
+// A robot from the text archive of a pin.Model; null (and the reason in err) on failure.
+void* rl_robot_new(const char* archive, char* err, int size) {
+  try {
+    auto* r = new Robot();
+    r->model.loadFromString(std::string(archive));
+    for (std::size_t j = 1; j < r->model.joints.size(); ++j) {
+      const auto& joint = r->model.joints[j];
+      if (joint.nq() == 2 && joint.nv() == 1) {
+        r->continuous.emplace_back(joint.idx_q(), joint.idx_v());
+      } else if (joint.nq() == joint.nv()) {
+        for (int k = 0; k < joint.nq(); ++k) r->plain.emplace_back(joint.idx_q() + k, joint.idx_v() + k);
+      } else {
+        delete r;
+        say(err, size, "a joint with nq != nv that is not a continuous joint");
+        return nullptr;
+      }
+    }
+    return r;
+  } catch (const std::exception& e) {
+    say(err, size, e.what());
+    return nullptr;
+  }
+}
+
+void rl_robot_free(void* robot) { delete static_cast<Robot*>(robot); }
+
+int rl_version() { return 1; }
+
+// One trial. Arrays are C-ordered doubles: ref_q, ref_v (N + 1, n); table (N, n); outputs
+// Q, V (N + 1, n) and U, FB, FF (N, n); x (2n) holds the start and, on return, the last state.
+// feedback 0: fb = 0 (no PD). model: null for the PD form, else computed torque on that robot (fb = M(q) pd,
+// ff = M(q) table_i + h(q, v)). effort, ff_limit: null or (n). integrator: 0 RK4, 1 Euler.
+// Returns -1 when the trial ran to the end, else the sample i whose step diverged.
+long rl_trial(void* plant_p, void* model_p, int n, long N, double dt, int integrator,
+              double* x, const double* ref_q, const double* ref_v, const double* kp,
+              const double* kd, int feedback, const double* table, const double* effort,
+              const double* ff_limit, double limit, double* Q, double* V, double* U,
+              double* FB, double* FF) {
+  Work plant(*static_cast<const Robot*>(plant_p));
+  std::unique_ptr<Work> model;
+  if (model_p != nullptr) model = std::make_unique<Work>(*static_cast<const Robot*>(model_p));
+  const int m = 2 * n;
+  std::vector<double> xs(x, x + m), k1(m), k2(m), k3(m), k4(m), tmp(m), u(n), pd(n);
+  Vec vq(n), vv(n), vu(n);
+  const double limit2 = limit * limit;
+
+  // x' = (v, aba(cfg(q), v, u)): RigidPlant.derivative.
+  auto derivative = [&](const double* s, double* out) {
+    plant.configure(s);
+    for (int j = 0; j < n; ++j) {
+      vv[j] = s[n + j];
+      vu[j] = u[j];
+      out[j] = s[n + j];
+    }
+    const Vec& a = pinocchio::aba(plant.robot.model, plant.data, Ref(plant.cfg), Ref(vv), Ref(vu));
+    for (int j = 0; j < n; ++j) out[n + j] = a[j];
+  };
+
+  for (long i = 0; i <= N; ++i) {
+    const double* q = xs.data();
+    const double* v = xs.data() + n;
+    std::memcpy(Q + i * n, q, n * sizeof(double));
+    std::memcpy(V + i * n, v, n * sizeof(double));
+    if (i == N) break;
+    const double* qd = ref_q + i * n;
+    const double* vd = ref_v + i * n;
+    const double* h = table + i * n;
+    double* fb = FB + i * n;
+    double* ff = FF + i * n;
+    for (int j = 0; j < n; ++j) {
+      pd[j] = feedback ? -kp[j] * (q[j] - qd[j]) - kd[j] * (v[j] - vd[j]) : 0.0;
+    }
+    if (model == nullptr) {
+      for (int j = 0; j < n; ++j) {
+        fb[j] = pd[j];
+        ff[j] = h[j];
+      }
+    } else {  // ComputedTorque.command: M~ symmetrised from crba's upper triangle
+      model->configure(q);
+      for (int j = 0; j < n; ++j) vv[j] = v[j];
+      pinocchio::crba(model->robot.model, model->data, Ref(model->cfg));
+      Eigen::MatrixXd M = model->data.M.triangularView<Eigen::Upper>();
+      M.triangularView<Eigen::StrictlyLower>() = M.transpose();
+      Eigen::Map<const Vec> pdv(pd.data(), n), hv(h, n);
+      Vec fbv = M * pdv;
+      Vec ffv = M * hv;
+      const Vec& nle =
+          pinocchio::nonLinearEffects(model->robot.model, model->data, Ref(model->cfg), Ref(vv));
+      for (int j = 0; j < n; ++j) {
+        fb[j] = fbv[j];
+        ff[j] = ffv[j] + nle[j];
+      }
+    }
+    if (ff_limit != nullptr) {  // ModelILC.command: the feedforward keeps the sum in limits
+      for (int j = 0; j < n; ++j) ff[j] = std::min(std::max(ff[j], -ff_limit[j] - fb[j]), ff_limit[j] - fb[j]);
+    }
+    for (int j = 0; j < n; ++j) {
+      double uj = fb[j] + ff[j];
+      if (effort != nullptr) uj = std::min(std::max(uj, -effort[j]), effort[j]);
+      u[j] = uj;
+      U[i * n + j] = uj;
+    }
+    if (integrator == 0) {  // integrators.rk4
+      const double half = 0.5 * dt;
+      derivative(xs.data(), k1.data());
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + half * k1[j];
+      derivative(tmp.data(), k2.data());
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + half * k2[j];
+      derivative(tmp.data(), k3.data());
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + dt * k3[j];
+      derivative(tmp.data(), k4.data());
+      const double sixth = dt / 6.0;
+      for (int j = 0; j < m; ++j) xs[j] = xs[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    } else {  // integrators.semi_implicit_euler
+      derivative(xs.data(), k1.data());
+      for (int j = 0; j < n; ++j) xs[n + j] = xs[n + j] + dt * k1[n + j];
+      for (int j = 0; j < n; ++j) xs[j] = xs[j] + dt * xs[n + j];
+    }
+    double s = 0.0, big = 0.0;
+    for (int j = 0; j < m; ++j) s += xs[j] * xs[j];
+    if (!(s < limit2)) {
+      for (int j = 0; j < m; ++j) big = std::max(big, std::abs(xs[j]));
+      if (!(big < limit) || std::isnan(s)) {
+        std::memcpy(x, xs.data(), m * sizeof(double));
+        return i;
+      }
+    }
+  }
+  std::memcpy(x, xs.data(), m * sizeof(double));
+  return -1;
+}
+
+}  // extern "C"
