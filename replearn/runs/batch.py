@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from replearn.controllers.base import Controller, Task
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
 from replearn.model.loading import load_robot
@@ -171,27 +171,12 @@ class _Run:
         self.supervisor = Supervisor(act=config.supervise, noise=config.noise)
         self.supervisor.start(law, trajectory.steps, self.history.annotations)
 
-    @property
-    def pd(self) -> tuple[np.ndarray, np.ndarray]:
-        """The batched law's PD gains (kp, kd) per joint (pd and pd-feedforward have one)."""
-        from replearn.controllers.pd import PD
-        from replearn.controllers.pd_feedforward import PDFeedforward
-
-        law = self.law
-        if not isinstance(law, PD | PDFeedforward):
-            raise ReplearnError(f"batch: the law {law.name} is not batched")
-        return law.kp, law.kd
-
-    def feedforward(self, steps: int, n: int) -> np.ndarray:
-        """The law's feedforward table for the next trial, (N, n)."""
-        from replearn.controllers.pd import PD
-        from replearn.controllers.pd_feedforward import PDFeedforward
-
-        if type(self.law) is PDFeedforward:
-            return self.law.H
-        if type(self.law) is PD:
-            return np.zeros((steps, n))
-        raise ReplearnError(f"batch: the law {self.law.name} is not batched")
+    def command(self) -> TableCommand:
+        """The law's PD gains and feedforward table for the trial just started (its declaration)."""
+        command = self.law.table_command()
+        if command is None or command.model is not None or command.feedforward_limit is not None:
+            raise ReplearnError(f"batch: the law {self.law.name} is not batched")
+        return command
 
     def finish(self) -> Outcome:
         from replearn.runs.api import describe
@@ -288,9 +273,12 @@ def _batched_trial(
     q0 = trajectory.q[0] + np.asarray(settings.initial_error, float)
     x0 = np.stack([r.plant.initial_state(q0, trajectory.v[0].copy()) for r in runs])
     x = x0.copy()
-    kp = np.stack([r.pd[0] for r in runs])
-    kd = np.stack([r.pd[1] for r in runs])
-    H = np.ascontiguousarray(np.stack([r.feedforward(N, n) for r in runs], axis=1))  # (N, B, n)
+    for r in runs:
+        r.law.start_trial(index)
+    commands = [r.command() for r in runs]
+    kp = np.stack([c.kp for c in commands])
+    kd = np.stack([c.kd for c in commands])
+    H = np.ascontiguousarray(np.stack([c.table for c in commands], axis=1))  # (N, B, n)
     limits = [r.plant.robot.limits for r in runs]
     saturate = settings.saturate and all(lim.has_effort for lim in limits)
     effort = np.stack([lim.effort for lim in limits]) if saturate else None
@@ -325,8 +313,6 @@ def _batched_trial(
     limit = settings.divergence_limit
     limit2 = limit * limit
     dead = np.zeros(B, bool)
-    for r in runs:
-        r.law.start_trial(index)
     for i in range(N + 1):
         q, v = x[:, :n], x[:, n:]
         Q[:, i], V[:, i] = q, v
