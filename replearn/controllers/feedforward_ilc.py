@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import BatchCommand, Controller, Task
+from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task
 from replearn.controllers.pd import PDOptions, PDTable, pd_gains
 from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.core.trial import Trial
@@ -103,6 +103,9 @@ class FeedforwardILC(Controller):
             [law.u for law in own],
             feedback=np.array([law.options.feedback for law in own]),
         )
+    def table_command(self) -> TableCommand:
+        """The optional PD and the learned table u_k."""
+        return TableCommand(self.kp, self.kd, self._q, self._v, self.u, self.options.feedback)
 
     def learn(self, trial: Trial) -> None:
         """u_{k+1} = u_k + the law's correction, u_k the command the robot got in trial k.

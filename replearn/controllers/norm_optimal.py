@@ -35,7 +35,7 @@ from replearn.analysis.trial_model import (
     step_jacobian,
     trial_model,
 )
-from replearn.controllers.base import BatchCommand, Controller, Task, stacked
+from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task, stacked
 from replearn.controllers.pd import PDOptions
 from replearn.controllers.qfilter import (
     QFilter,
@@ -214,6 +214,19 @@ class ModelILC(Controller):
     def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
         """Every run's loop feedback and clipped feedforward at once (stacked for the trial)."""
         return ModelILCBatch(laws)
+    def table_command(self) -> TableCommand | None:
+        """The loop's PD (a rigid one) and the table u_k, clipped as :meth:`command` does.
+
+        fb = -K (x - x_ref) is a matrix product here: within rounding of the PD's form.
+        """
+        loop = self.loop
+        n = self.task.model.dof
+        if loop.kv is not None or loop.x_ref.shape[1] != 2 * n:
+            return None  # flexible joints: the feedback reads the motors too
+        return TableCommand(
+            loop.kp, loop.kd, loop.x_ref[:, :n], loop.x_ref[:, n:], self.u,
+            feedforward_limit=self.effort, exact=False,
+        )  # fmt: skip
 
     def trial_model_of(self, trial: Trial) -> TrialModel:
         """G along the finished trial (or along q_d when relinearise is off).

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import BatchCommand, Controller, Task, stacked
+from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task, stacked
 from replearn.model.gains import default_pd, per_joint
 from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
@@ -53,6 +53,11 @@ class PD(Controller):
         """Feedback only."""
         tr = self._traj
         return -self.kp * (y.q - tr.q[i]) - self.kd * (y.v - tr.v[i]), np.zeros_like(y.q)
+
+    def table_command(self) -> TableCommand:
+        """The PD and a zero table."""
+        tr = self._traj
+        return TableCommand(self.kp, self.kd, tr.q, tr.v, np.zeros((tr.steps, tr.q.shape[1])))
 
     @classmethod
     def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
@@ -103,6 +108,7 @@ class PDTable(BatchCommand):
             return fb, self.zeros
         ff = self.table[i]
         return fb, ff if ff.shape == fb.shape else np.broadcast_to(ff, fb.shape)
+
 
 
 def pd_gains(

@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import BatchCommand, Controller, Task
+from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task
 from replearn.controllers.pd import PDOptions, PDTable, pd_gains
 from replearn.controllers.qfilter import (
     FilterOptions,
@@ -114,6 +114,9 @@ class PDFeedforward(Controller):
             [law._v for law in own],
             [law.H for law in own],
         )
+    def table_command(self) -> TableCommand:
+        """T_i and the table H (2.16)."""
+        return TableCommand(self.kp, self.kd, self._q, self._v, self.H)
 
     def learn(self, trial: Trial) -> None:
         """(2.20) with the feedback actually applied in the trial."""
