@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from replearn import load_robot
+from replearn.analysis.jacobians import step_jacobians
 from replearn.analysis.trial_model import closed_loop, fd_step_jacobian, step_jacobian, trial_model
 from replearn.controllers.base import Controller, Task
 from replearn.motion.trajectory import default_motion
@@ -105,3 +106,26 @@ def test_analytic_step_jacobian_matches_finite_differences(name):
         Af, Bf = fd_step_jacobian(plant, state, u, 1e-3)
         assert np.allclose(A, Af, atol=1e-6), np.abs(A - Af).max()
         assert np.allclose(B, Bf, atol=1e-8 + 1e-5 * np.abs(B).max()), np.abs(B - Bf).max()
+
+
+@pytest.mark.parametrize("method", ["rk4", "euler"])
+@pytest.mark.parametrize("name", ["two_link_ch4", "kinova"])
+def test_batched_step_jacobians_are_the_per_sample_ones(name, method):
+    # step_jacobians runs Pinocchio stage by stage over all samples and batches the chain
+    # rule: the same Jacobians as step_jacobian sample by sample, to rounding (ABA's rate
+    # from computeABADerivatives, not aba: 1e-13 apart, which the friction's tanh enlarges)
+    robot = load_robot(name)
+    n, rng = robot.dof, np.random.default_rng(3)
+    q = robot.reference + 0.3 * rng.standard_normal((5, n))
+    v = rng.standard_normal((5, n))
+    u = np.stack([robot.gravity(qi) for qi in q]) + rng.standard_normal((5, n))
+    for plant, states in (
+        (RigidPlant(robot), np.hstack([q, v])),
+        (FlexiblePlant(robot, 1e4, 0.1, 0.01), np.hstack([q, q + 1e-3, v, 0.9 * v])),
+        (FrictionPlant(robot, np.full(n, 0.5), np.full(n, 0.8), 0.05), np.hstack([q, v])),
+    ):
+        A, B = step_jacobians(plant, states, u, 1e-3, method)
+        for i in range(5):
+            Ai, Bi = step_jacobian(plant, states[i], u[i], 1e-3, method)
+            assert np.allclose(A[i], Ai, rtol=0, atol=1e-10 * np.abs(Ai).max()), type(plant)
+            assert np.allclose(B[i], Bi, rtol=0, atol=1e-10 * np.abs(Bi).max()), type(plant)

@@ -10,13 +10,32 @@ sparse QP as a cross-check). Readings: ``docs/readings.md`` (replearn.controller
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from threadpoolctl import ThreadpoolController
 
 from replearn.analysis.trial_model import TrialModel
 from replearn.errors import ReplearnWarning, optional_import
+
+_THREADPOOLS: list[ThreadpoolController] = []  # found once: finding them reads every library
+
+
+@contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """BLAS and LAPACK (NumPy's and SciPy's OpenBLAS) on one thread within the block.
+
+    The update's dense operations are small (a regressor of N dof rows by 10 dof columns,
+    matrices of the state's size): their threads cost more than they share, most of all on
+    a machine whose cores are busy (docs/readings.md, replearn.controllers.norm_optimal).
+    """
+    if not _THREADPOOLS:
+        _THREADPOOLS.append(ThreadpoolController())
+    with _THREADPOOLS[0].limit(limits=1, user_api="blas"):
+        yield
 
 
 class Riccati:

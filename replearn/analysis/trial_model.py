@@ -6,28 +6,28 @@ Readings, our choices and what was measured: ``docs/readings.md``
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+# the per-sample Jacobians, here before replearn.analysis.jacobians held them
+from replearn.analysis.jacobians import FD_TOLERANCE as FD_TOLERANCE
+from replearn.analysis.jacobians import continuous_jacobian as continuous_jacobian
+from replearn.analysis.jacobians import fd_step_jacobian as fd_step_jacobian
+from replearn.analysis.jacobians import step_jacobian as step_jacobian
+from replearn.analysis.jacobians import step_jacobians
 from replearn.core.task import Task
 from replearn.core.trial import Trial
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.errors import ReplearnError
 from replearn.model.gains import default_pd, per_joint, spring_damping
 from replearn.model.robot import Robot
 from replearn.motion.trajectory import Trajectory
 from replearn.options import Gain
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
-from replearn.plants.friction import FrictionPlant
 from replearn.plants.integrators import integrator
 from replearn.plants.rigid import RigidPlant
-
-#: relative disagreement of the two finite-difference steps above which we warn.
-FD_TOLERANCE = 1e-4
 
 
 def model_plant(model: Robot, joints: object | None = None) -> Plant:
@@ -40,155 +40,6 @@ def model_plant(model: Robot, joints: object | None = None) -> Plant:
         damping = 0.0 if joints.damping is None else joints.damping
         return FlexiblePlant(model, joints.stiffness, joints.motor_inertia, damping)
     return RigidPlant(model)
-
-
-def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-    """D f/dx (ns, ns) and df/du (ns, dof) of x' = f(x, u), analytically.
-
-    Rigid, flexible, and rigid with joint friction (:class:`FrictionPlant`).
-    """
-    robot = plant.robot
-    n = robot.dof
-    if isinstance(plant, FlexiblePlant):
-        K, Jm, D = plant.stiffness, plant.motor_inertia, plant.motor_damping
-        q, theta, v = x[:n], x[n : 2 * n], x[2 * n : 3 * n]
-        tau = K * (theta - q)
-        dq, dv, Minv = pin.computeABADerivatives(
-            robot.model, robot.data, robot.configuration(q), v, tau
-        )
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        Fx = np.zeros((4 * n, 4 * n))
-        Fx[: 2 * n, 2 * n :] = np.eye(2 * n)
-        Fx[2 * n : 3 * n, :n] = dq - Minv * K[None, :]
-        Fx[2 * n : 3 * n, n : 2 * n] = Minv * K[None, :]
-        Fx[2 * n : 3 * n, 2 * n : 3 * n] = dv
-        Fx[3 * n :, :n] = np.diag(K / Jm)
-        Fx[3 * n :, n : 2 * n] = -np.diag(K / Jm)
-        Fx[3 * n :, 3 * n :] = -np.diag(D / Jm)
-        Fu = np.zeros((4 * n, n))
-        Fu[3 * n :] = np.diag(1.0 / Jm)
-        return Fx, Fu
-    if isinstance(plant, RigidPlant):
-        q, v = x[:n], x[n:]
-        tau, dloss = u, None
-        if isinstance(plant, FrictionPlant):  # tau = u - D q' - F_c tanh(q' / v_s)
-            vs = plant.stiction_speed
-            slope = np.tanh(v / vs)
-            tau = u - plant.damping * v - plant.friction * slope
-            dloss = plant.damping + plant.friction * (1.0 - slope**2) / vs
-        dq, dv, Minv = pin.computeABADerivatives(
-            robot.model, robot.data, robot.configuration(q), v, tau
-        )
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        Fx = np.zeros((2 * n, 2 * n))
-        Fx[:n, n:] = np.eye(n)
-        Fx[n:, :n] = dq
-        Fx[n:, n:] = dv if dloss is None else dv - Minv * dloss[None, :]
-        Fu = np.zeros((2 * n, n))
-        Fu[n:] = Minv
-        return Fx, Fu
-    raise ReplearnError(f"no analytical derivative for a {type(plant).__name__}")
-
-
-def _analytic(plant: Plant) -> bool:
-    return type(plant) in (RigidPlant, FlexiblePlant, FrictionPlant)
-
-
-def step_jacobian(
-    plant: Plant, x: np.ndarray, u: np.ndarray, dt: float, method: str = "rk4"
-) -> tuple[np.ndarray, np.ndarray]:
-    """A = dF/dx and B = dF/du of one integrator step F(x, u) with u held.
-
-    Rigid and flexible plants: the chain rule through the stages with the analytical
-    :func:`continuous_jacobian`. Other plants: :func:`fd_step_jacobian`.
-    """
-    if not _analytic(plant):
-        return fd_step_jacobian(plant, x, u, dt, method)
-    ns, n = x.size, u.size
-    eye = np.eye(ns)
-    f = plant.derivative
-    if method == "euler":
-        half = ns // 2
-        Fx, Fu = continuous_jacobian(plant, x, u)
-        # v+ = v + dt a(x, u); p+ = p + dt v+
-        A, B = np.zeros((ns, ns)), np.zeros((ns, n))
-        A[half:] = eye[half:] + dt * Fx[half:]
-        B[half:] = dt * Fu[half:]
-        A[:half] = eye[:half] + dt * A[half:]
-        B[:half] = dt * B[half:]
-        return A, B
-    if method != "rk4":
-        raise ReplearnError(f"no trial model for the integrator '{method}' (rk4 or euler).")
-    h = dt
-    k1 = f(x, u)
-    F1, U1 = continuous_jacobian(plant, x, u)
-    dk1x, dk1u = F1, U1
-    x2 = x + 0.5 * h * k1
-    k2 = f(x2, u)
-    F2, U2 = continuous_jacobian(plant, x2, u)
-    dk2x = F2 @ (eye + 0.5 * h * dk1x)
-    dk2u = F2 @ (0.5 * h * dk1u) + U2
-    x3 = x + 0.5 * h * k2
-    F3, U3 = continuous_jacobian(plant, x3, u)
-    dk3x = F3 @ (eye + 0.5 * h * dk2x)
-    dk3u = F3 @ (0.5 * h * dk2u) + U3
-    x4 = x + h * f(x3, u)
-    F4, U4 = continuous_jacobian(plant, x4, u)
-    dk4x = F4 @ (eye + h * dk3x)
-    dk4u = F4 @ (h * dk3u) + U4
-    A = eye + (h / 6.0) * (dk1x + 2.0 * (dk2x + dk3x) + dk4x)
-    B = (h / 6.0) * (dk1u + 2.0 * (dk2u + dk3u) + dk4u)
-    return A, B
-
-
-def fd_step_jacobian(
-    plant: Plant,
-    x: np.ndarray,
-    u: np.ndarray,
-    dt: float,
-    method: str = "rk4",
-    rel_step: float = 1e-6,
-    check: bool = True,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Central finite differences of ``plant.project(step(x, u))``, checked.
-
-    Each column is differenced with step ``rel_step * max(1, |z|)`` and, when ``check``, once
-    more with twice that step; where the two disagree by more than :data:`FD_TOLERANCE`
-    relative to the column's size (a contact switching inside the step, say) a
-    ReplearnWarning says so.
-    """
-    step = integrator(method)
-
-    def F(xx: np.ndarray, uu: np.ndarray) -> np.ndarray:
-        return plant.project(step(plant, xx, uu, dt))
-
-    z = np.concatenate([x, u])
-    ns = x.size
-
-    def column(j: int, h: float) -> np.ndarray:
-        zp, zm = z.copy(), z.copy()
-        zp[j] += h
-        zm[j] -= h
-        return (F(zp[:ns], zp[ns:]) - F(zm[:ns], zm[ns:])) / (2 * h)
-
-    J = np.empty((ns, z.size))
-    worst = 0.0
-    for j in range(z.size):
-        h = rel_step * max(1.0, abs(z[j]))
-        J[:, j] = column(j, h)
-        if check:
-            other = column(j, 2 * h)
-            scale = max(np.abs(J[:, j]).max(), 1e-12)
-            worst = max(worst, float(np.abs(other - J[:, j]).max() / scale))
-    if check and worst > FD_TOLERANCE:
-        warnings.warn(
-            f"trial model of {type(plant).__name__}: finite differences of one step disagree "
-            f"by {worst:.1e} between two step sizes (a non-smooth term in the step?); the "
-            "linear trial model is rough there.",
-            ReplearnWarning,
-            stacklevel=3,
-        )
-    return J[:, :ns], J[:, ns:]
 
 
 @dataclass
@@ -408,13 +259,8 @@ def linearise(
     K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`).
     """
     N = commands.shape[0]
-    ns = states.shape[1]
-    A = np.empty((N, ns, ns))
-    B = np.empty((N, ns, commands.shape[1]))
-    for i in range(N):
-        Ai, Bi = step_jacobian(plant, states[i], commands[i], dt, method)
-        A[i] = Ai - Bi @ K
-        B[i] = Bi
+    A, B = step_jacobians(plant, states[:N], commands, dt, method)
+    A -= B @ K
     return TrialModel(A, B, K, dt)
 
 

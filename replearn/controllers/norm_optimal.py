@@ -21,7 +21,14 @@ from replearn.analysis.frozen import (
     samples,
 )
 from replearn.analysis.identify import Fit, fit_parameters
-from replearn.analysis.solvers import Riccati, cg_step, limited_step, qp_step, riccati_step
+from replearn.analysis.solvers import (
+    Riccati,
+    cg_step,
+    limited_step,
+    one_blas_thread,
+    qp_step,
+    riccati_step,
+)
 from replearn.analysis.trial_model import (
     Loop,
     TrialModel,
@@ -235,6 +242,10 @@ class ModelILC(Controller):
 
     def learn(self, trial: Trial) -> None:
         """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied."""
+        with one_blas_thread():
+            self._learn(trial)
+
+    def _learn(self, trial: Trial) -> None:
         G = self.trial_model_of(trial)
         e = trial.measured_error[1:]
         u_k = trial.u_feedforward

@@ -132,6 +132,18 @@ class Robot:
         out[self._cont_q + 1] = np.sin(angles)
         return out
 
+    def configurations(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`configuration` of each row of ``q`` (samples, dof): (samples, nq)."""
+        q = np.asarray(q, dtype=float).reshape(-1, self.dof)
+        if not self._continuous:
+            return q
+        out = np.empty((q.shape[0], self.model.nq))
+        out[:, self._plain_q] = q[:, self._plain_v]
+        angles = q[:, self._cont_v]
+        out[:, self._cont_q] = np.cos(angles)
+        out[:, self._cont_q + 1] = np.sin(angles)
+        return out
+
     # -- dynamics (4.1) ------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) by the composite rigid body algorithm, (dof, dof)."""
