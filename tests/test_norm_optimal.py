@@ -377,3 +377,37 @@ def test_predicted_beside_measured_over_ten_trials(two_link):
         if name == "norm-optimal":
             own = np.array([t.record.predicted_rms_next / t.record.rms_this for t in h.trials[1:]])
             assert np.allclose(own, ratios, rtol=0.01)
+
+
+def test_kept_trial_model_and_skipped_refinement_leave_the_trials_as_they_were(
+    two_link, monkeypatch
+):
+    """The update keeps the last trial model where it still holds and skips the Gauss-Newton
+    step where it would barely change du; the trials are those of relinearising and refining
+    at every update, to 1e-5, with fewer linearisations."""
+    import replearn.analysis.trial_model as trial_model_module
+    import replearn.controllers.norm_optimal as module
+
+    tr = default_motion(two_link, duration=1.0)
+    calls = {"linearise": 0}
+    linearise = module.linearise
+
+    def counted(*args, **kwargs):
+        calls["linearise"] += 1
+        return linearise(*args, **kwargs)
+
+    monkeypatch.setattr(module, "linearise", counted)
+    rms, count = {}, {}
+    for name, reuse, refine in (("every update", 0.0, 0.0), ("default", None, None)):
+        if reuse is not None:
+            monkeypatch.setattr(trial_model_module, "REUSE_TOLERANCE", reuse)
+            monkeypatch.setattr(module, "REFINE_TOLERANCE", refine)
+        else:
+            monkeypatch.undo()
+            monkeypatch.setattr(module, "linearise", counted)
+        calls["linearise"] = 0
+        h = learn(RigidPlant(two_link), NormOptimal(), tr, two_link.nominal(0.2), trials=5)
+        rms[name], count[name] = _rms(h), calls["linearise"]
+    print("RMS", rms, "linearisations", count)
+    assert np.allclose(rms["default"], rms["every update"], rtol=1e-5, atol=0)
+    assert count["default"] < count["every update"]

@@ -264,6 +264,47 @@ def linearise(
     return TrialModel(A, B, K, dt)
 
 
+#: a trial model is kept for a new trajectory where its Jacobians there are within this
+#: fraction of the new ones (:func:`reusable`).
+REUSE_TOLERANCE = 1e-3
+#: how many samples :func:`reusable` judges by: spread over the trial, and where it moved most.
+REUSE_SAMPLES = 16
+
+
+def reusable(
+    G: TrialModel,
+    plant: Plant,
+    states: np.ndarray,
+    commands: np.ndarray,
+    old_states: np.ndarray,
+    old_commands: np.ndarray,
+    tolerance: float | None = None,
+) -> bool:
+    """Whether G, linearised along (old_states, old_commands), is ``plant``'s along the new ones.
+
+    The Jacobians of ``plant`` (states (N + 1, ns), commands (N, dof)) are computed at
+    :data:`REUSE_SAMPLES` samples spread over the trial and as many where the states and
+    commands moved most, and compared with G's there: the largest change of A - I and of B,
+    relative to their largest entry, within ``tolerance`` (None: :data:`REUSE_TOLERANCE`).
+    """
+    tolerance = REUSE_TOLERANCE if tolerance is None else tolerance
+    N = G.steps
+    if states.shape != old_states.shape or commands.shape != (N, G.dof):
+        return False
+    moved = np.abs(states[:N] - old_states[:N]).max(axis=1)
+    moved += np.abs(commands - old_commands).max(axis=1)
+    rows = np.unique(np.concatenate([
+        np.linspace(0, N - 1, REUSE_SAMPLES).astype(int),
+        np.argsort(moved)[-REUSE_SAMPLES:],
+    ]))  # fmt: skip
+    A, B = step_jacobians(plant, states[rows], commands[rows], G.dt)
+    A -= B @ G.K
+    eye = np.eye(G.states)
+    change_A = np.abs(A - G.A[rows]).max() / max(np.abs(G.A[rows] - eye).max(), 1e-300)
+    change_B = np.abs(B - G.B[rows]).max() / max(np.abs(G.B[rows]).max(), 1e-300)
+    return max(change_A, change_B) <= tolerance
+
+
 def trial_states(plant: Plant, trial: Trial) -> np.ndarray:
     """The state along a finished trial as ``plant`` lays it out, (N + 1, ns).
 

@@ -27,7 +27,6 @@ from replearn.analysis.solvers import (
     limited_step,
     one_blas_thread,
     qp_step,
-    riccati_step,
 )
 from replearn.analysis.trial_model import (
     Loop,
@@ -35,9 +34,11 @@ from replearn.analysis.trial_model import (
     closed_loop,
     linearise,
     power_norm,
+    reusable,
     simulate_reference,
     step_jacobian,
     trial_model,
+    trial_states,
 )
 from replearn.controllers.base import Controller, Task
 from replearn.controllers.pd import PDOptions
@@ -54,6 +55,10 @@ from replearn.options import Gain, integer, joints, number, switch, word
 from replearn.plants.base import Measurement
 from replearn.plants.flexible import FlexiblePlant
 from replearn.plants.rigid import RigidPlant
+
+#: the Gauss-Newton step of ``model_steps`` is skipped where it would change du by less than
+#: this fraction (estimated from the last one taken: that change grows as |du|^2).
+REFINE_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -205,6 +210,11 @@ class ModelILC(Controller):
         self.fit: Fit | None = None
         self._fit_refused = False  # said once per run
         self._prediction: np.ndarray | None = None
+        # the last trial model linearised (G, states, commands), kept while it still holds
+        self._linearised: tuple[TrialModel, np.ndarray, np.ndarray] | None = None
+        self._riccati: tuple[TrialModel, np.ndarray, Riccati] | None = None
+        # the last Gauss-Newton step's change of du relative to du, and |du| then
+        self._nonlinearity: tuple[float, float] | None = None
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """The loop's feedback and the learned feedforward (clipped so the sum is in limits)."""
@@ -219,7 +229,10 @@ class ModelILC(Controller):
 
         With ``identify``, G is that of the model fitted to the trial
         (:func:`replearn.analysis.identify.fit_parameters`) where the fit explains its torques, else
-        of the nominal model.
+        of the nominal model. The last trial model linearised (along the last trial, or along
+        the model's prediction of this one in :meth:`NormOptimal.refine`) is kept where it is
+        this trial's to :data:`~replearn.analysis.trial_model.REUSE_TOLERANCE`
+        (:func:`~replearn.analysis.trial_model.reusable`).
         """
         if not self.options.relinearise:
             return self.model_1
@@ -238,7 +251,22 @@ class ModelILC(Controller):
                     ReplearnWarning,
                     stacklevel=3,
                 )
-        return trial_model(loop, self.task.trajectory, along=trial)
+        X, U = trial_states(loop.plant, trial), trial.u
+        last = self._linearised
+        if last is not None and reusable(last[0], loop.plant, X, U, *last[1:]):
+            return last[0]
+        G = linearise(loop.plant, X, U, loop.K, self.task.trajectory.dt)
+        self._linearised = (G, X, U)
+        return G
+
+    def riccati(self, G: TrialModel, W: np.ndarray) -> Riccati:
+        """The Riccati recursion of G with the weight W of du, kept while G and W are the same."""
+        kept = self._riccati
+        if kept is not None and kept[0] is G and np.array_equal(kept[1], W):
+            return kept[2]
+        lq = Riccati(G, self.Q, W)
+        self._riccati = (G, W.copy(), lq)
+        return lq
 
     def learn(self, trial: Trial) -> None:
         """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied."""
@@ -414,10 +442,21 @@ class NormOptimal(ModelILC):
         if self.options.solver == "cg":
             du, self._cg = cg_step(G, e, u, self.Q, self.W, self.R, self.options.cg_iterations)
             return du
-        du = riccati_step(G, e, u, self.Q, self.W, self.R)
-        if self.options.model_steps > 1:
+        du = self.riccati(G, self.W).solve(e, self.R * u)
+        if self.options.model_steps > 1 and self.refine_needed(du):
             du = self.refine(du, e, u)
         return du
+
+    def refine_needed(self, du: np.ndarray) -> bool:
+        """Whether :meth:`refine` would change du by more than :data:`REFINE_TOLERANCE`.
+
+        Estimated from the last refinement: its relative change of du, scaled by |du| (the
+        model's trial departs from e + G du by O(|du|^2)). No refinement yet: True.
+        """
+        if self._nonlinearity is None:
+            return True
+        change, size = self._nonlinearity
+        return size == 0.0 or change * float(np.linalg.norm(du)) / size > REFINE_TOLERANCE
 
     def refine(self, du: np.ndarray, e: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Gauss-Newton on J with the model's own trials in place of e_k + G du.
@@ -434,14 +473,19 @@ class NormOptimal(ModelILC):
             return X, U, X[1:, :n]
 
         _, _, y_k = positions(u)
+        first = du
         for _ in range(self.options.model_steps - 1):
             X, U, y = positions(u + du)
             G = linearise(loop.plant, X, U, loop.K, tr.dt)
+            self._linearised = (G, X, U)  # the model's next trial: where the next G may be
             e_next = e + y - y_k
             r = self.S * du + self.R * (u + du)
-            step = Riccati(G, self.Q, self.W).solve(e_next, r)
+            step = self.riccati(G, self.W).solve(e_next, r)
             du = du + step
             self._prediction = e_next + G.apply(step)
+        size = float(np.linalg.norm(first))
+        change = float(np.linalg.norm(du - first)) / size if size > 0 else 0.0
+        self._nonlinearity = (change, size)
         return du
 
     def learning_operator(self, G: TrialModel):
