@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lapack
 from threadpoolctl import ThreadpoolController
 
 from replearn.analysis.trial_model import TrialModel
@@ -54,41 +55,66 @@ class Riccati:
     """
 
     def __init__(self, G: TrialModel, Q: np.ndarray, W: np.ndarray) -> None:
+        with one_blas_thread():
+            self._factor(G, np.asarray(Q, float), np.asarray(W, float))
+
+    def _factor(self, G: TrialModel, Q: np.ndarray, W: np.ndarray) -> None:
         A, B = G.A, G.B
         N, n, ns = G.steps, G.dof, G.states
-        self.G, self.Q = G, np.asarray(Q, float)
-        P = np.zeros((ns, ns))
-        self.Kx = np.empty((N, n, ns))
-        self.Hinv = np.empty((N, n, n))
+        self.G, self.Q = G, Q
+        KH = np.empty((N, n, ns + n))  # [Kx_i | H_i^-1]
         self.PB = np.empty((N, ns, n))
-        Wd, Qd = np.diag(W), np.diag(Q)
+        # [A_i B_i]^T P [A_i B_i] holds A^T P A, B^T P A and B^T P B in one product
+        AB = np.concatenate([A, B], axis=2)
+        Wd = np.diag(W)
+        rhs = np.zeros((n, ns + n))  # H [Kx | H^-1] = [B^T P A | I]: one Cholesky solve
+        rhs[:, ns:] = np.eye(n)
+        diagonal = np.arange(n) * (ns + 1)  # the link positions' diagonal of P, flat
+        P = np.zeros((ns, ns))
         for i in range(N - 1, -1, -1):
-            P[:n, :n] += Qd  # the output term of sample i + 1
-            Ai, Bi = A[i], B[i]
-            PB = P @ Bi
-            Hinv = np.linalg.inv(Wd + Bi.T @ PB)
-            self.Hinv[i], self.PB[i] = Hinv, PB
-            self.Kx[i] = Hinv @ (PB.T @ Ai)
-            P = Ai.T @ P @ (Ai - Bi @ self.Kx[i])
-            P = 0.5 * (P + P.T)
+            P.reshape(-1)[diagonal] += Q  # the output term of sample i + 1
+            PAB = P.dot(AB[i])
+            Z = AB[i].T.dot(PAB)
+            H = Z[ns:, ns:] + Wd
+            rhs[:, :ns] = Z[ns:, :ns]
+            _, X, info = lapack.dposv(H, rhs)
+            if info != 0:  # not positive definite to rounding: LU instead
+                X = np.linalg.solve(H, rhs)
+            KH[i], self.PB[i] = X, PAB[:, ns:]
+            # P_i = A^T P A - A^T P B H^-1 B^T P A, made symmetric
+            P = Z[:ns, :ns] - Z[:ns, ns:].dot(X[:, :ns])
+            P += P.T
+            P *= 0.5
+        self.Kx, self.Hinv = KH[:, :, :ns], KH[:, :, ns:]
+        # the recursions of solve as p_i = M_i p'_i + d_i and x_{i+1} = (A - B Kx) x_i + b_i
+        At = A.transpose(0, 2, 1)
+        self.AtL = At @ (self.PB @ self.Hinv)  # A^T P B H^-1
+        self.M = At - self.AtL @ B.transpose(0, 2, 1)
+        self.Acl = A - B @ self.Kx
 
     def solve(self, e: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Du for the error e (samples 1..N) and the linear weight r (both (N, dof))."""
         G = self.G
-        A, B = G.A, G.B
+        B = G.B
         N, n, ns = G.steps, G.dof, G.states
+        w = np.zeros((N, ns))
+        w[:, :n] = self.Q * e
+        d = -(self.AtL @ r[..., None])[..., 0]
+        pp = np.empty((N, ns))  # p after sample i's output term
         p = np.zeros(ns)
-        kf = np.empty((N, n))
+        M = self.M
         for i in range(N - 1, -1, -1):
-            p[:n] += self.Q * e[i]
-            kf[i] = self.Hinv[i] @ (B[i].T @ p + r[i])
-            p = A[i].T @ (p - self.PB[i] @ kf[i])
-        du = np.empty((N, n))
+            p = pp[i] = p + w[i]
+            p = M[i].dot(p) + d[i]
+        kf = (self.Hinv @ ((B.transpose(0, 2, 1) @ pp[..., None])[..., 0] + r)[..., None])[..., 0]
+        b = -(B @ kf[..., None])[..., 0]
+        xs = np.empty((N, ns))
         x = np.zeros(ns)
+        Acl = self.Acl
         for i in range(N):
-            du[i] = -self.Kx[i] @ x - kf[i]
-            x = A[i] @ x + B[i] @ du[i]
-        return du
+            xs[i] = x
+            x = Acl[i].dot(x) + b[i]
+        return -(self.Kx @ xs[..., None])[..., 0] - kf
 
 
 def riccati_step(

@@ -78,12 +78,12 @@ class TrialModel:
     def state_response(self, du: np.ndarray) -> np.ndarray:
         """Dx at samples 0..N (dx_0 = 0) for a feedforward change du (N, dof): (N + 1, ns)."""
         du = np.asarray(du, float).reshape(self.steps, self.dof)
-        A, B = self.A, self.B
+        A = self.A
+        b = (self.B @ du[..., None])[..., 0]  # B_i du_i, all at once
         dx = np.zeros((self.steps + 1, self.states))
         x = dx[0]
         for i in range(self.steps):
-            x = A[i] @ x + B[i] @ du[i]
-            dx[i + 1] = x
+            x = dx[i + 1] = A[i].dot(x) + b[i]
         return dx
 
     def apply(self, du: np.ndarray) -> np.ndarray:
@@ -92,15 +92,9 @@ class TrialModel:
 
     def adjoint(self, w: np.ndarray) -> np.ndarray:
         """G^T w for w (N, dof) on samples 1..N: the change of feedforward direction, (N, dof)."""
-        w = np.asarray(w, float).reshape(self.steps, self.dof)
-        A, B, n = self.A, self.B, self.dof
-        out = np.empty((self.steps, n))
-        lam = np.zeros(self.states)
-        for i in range(self.steps - 1, -1, -1):
-            lam[:n] += w[i]  # C^T w_{i+1}
-            out[i] = B[i].T @ lam
-            lam = A[i].T @ lam
-        return out
+        wx = np.zeros((self.steps + 1, self.states))
+        wx[1:, : self.dof] = np.asarray(w, float).reshape(self.steps, self.dof)  # C^T w
+        return self.state_adjoint(wx)
 
     def state_adjoint(self, wx: np.ndarray) -> np.ndarray:
         """The gradient over du of sum_i wx_i . dx_i, for weights wx (N + 1, ns) on the states.
@@ -109,13 +103,13 @@ class TrialModel:
         the link positions only.
         """
         wx = np.asarray(wx, float).reshape(self.steps + 1, self.states)
-        A, B = self.A, self.B
-        out = np.empty((self.steps, self.dof))
+        A = self.A
+        lams = np.empty((self.steps, self.states))  # lambda_{i+1}, the costate after sample i
         lam = wx[-1].copy()
         for i in range(self.steps - 1, -1, -1):
-            out[i] = B[i].T @ lam
-            lam = A[i].T @ lam + wx[i]
-        return out
+            lams[i] = lam
+            lam = A[i].T.dot(lam) + wx[i]
+        return (self.B.transpose(0, 2, 1) @ lams[..., None])[..., 0]
 
     def feedback_change(self, du: np.ndarray) -> np.ndarray:
         """The change of the PD feedback at samples 0..N-1 that du causes, -K dx_i, (N, dof)."""
