@@ -8,11 +8,14 @@ and then trials 1..3 of pd-feedforward, interleaved so that the machine's load h
 The update's time is split into its parts by wrapping the functions it calls (time spent in a
 part nested in another counts for the inner one): the fit to the trial (``identify``), the
 linearisation (the Jacobians of the steps), the Riccati recursion and its solves, the model's
-own trials (simulation), and the rest. Printed: the median of ``--repeat`` of each, in ms
-(wall time; the machine is shared), and the ratios update / trial and norm-optimal per trial
-(trial + update) / pd-feedforward per trial.
+own trials (simulation), and the rest. Printed: the median of ``--repeat`` of each, in ms,
+and the ratios update / trial and norm-optimal per trial (trial + update) / pd-feedforward per
+trial. ``--clock cpu`` (the default) counts this process's CPU time, all its threads (on a
+shared machine what the work costs, not how long the scheduler kept it waiting); ``wall``
+the elapsed time.
 
     PYTHONPATH=$PWD python benchmarks/bench_norm_optimal.py [--repeat 3] [--robots panda]
+        [--clock cpu|wall]
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ from replearn.plants.rigid import RigidPlant
 from replearn.runs.simulate import TrialSettings, run_trial
 
 DT, DURATION, TRIALS = 1e-3, 2.0, 3
+CLOCKS = {"cpu": time.process_time, "wall": time.perf_counter}
+clock = time.process_time
 
 #: the update's parts: (part, object, attribute) of each function wrapped; those missing in
 #: this version of the code are skipped (the parts are named by what they do).
@@ -81,13 +86,13 @@ class Parts:
 
     def _wrap(self, part: str, fn: Callable) -> Callable:
         def timed(*args: Any, **kwargs: Any) -> Any:
-            frame = [time.perf_counter(), 0.0]  # start, time in nested parts
+            frame = [clock(), 0.0]  # start, time in nested parts
             self._stack.append(frame)
             try:
                 return fn(*args, **kwargs)
             finally:
                 self._stack.pop()
-                spent = time.perf_counter() - frame[0]
+                spent = clock() - frame[0]
                 self.time[part] += spent - frame[1]
                 if self._stack:
                     self._stack[-1][1] += spent
@@ -113,17 +118,17 @@ def run(law: Controller, plant: RigidPlant, task: Task, parts: Parts | None) -> 
     law.reset(task)
     trials, updates, rms, split = [], [], [], []
     for k in range(1, TRIALS + 1):
-        t0 = time.perf_counter()
+        t0 = clock()
         trial = run_trial(plant, law, task.trajectory, k, settings)
-        trials.append(time.perf_counter() - t0)
+        trials.append(clock() - t0)
         rms.append(float(np.sqrt(np.mean(trial.measured_error[1:] ** 2))))
         if k == TRIALS:
             break
         if parts is not None:
             parts.time.clear()
-        t0 = time.perf_counter()
+        t0 = clock()
         law.learn(trial)
-        updates.append(time.perf_counter() - t0)
+        updates.append(clock() - t0)
         if parts is not None:
             split.append(dict(parts.time))
     return {"trial": trials, "update": updates, "rms": rms, "parts": split}
@@ -134,10 +139,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--robots", nargs="+", default=["two_link_ch4", "panda"])
+    parser.add_argument("--clock", choices=tuple(CLOCKS), default="cpu")
     args = parser.parse_args()
+    global clock
+    clock = CLOCKS[args.clock]
     print(
         f"{TRIALS} trials of {DURATION:g} s at dt {DT * 1e3:g} ms, RK4, model error 0.2; "
-        f"median of {args.repeat} repeats, ms; load average {os.getloadavg()[0]:.2f}"
+        f"median of {args.repeat} repeats, ms of {args.clock} time; "
+        f"load average {os.getloadavg()[0]:.2f}"
     )
     parts = Parts()
     for name in args.robots:

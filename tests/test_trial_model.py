@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 from replearn import load_robot
-from replearn.analysis.jacobians import step_jacobians
-from replearn.analysis.trial_model import closed_loop, fd_step_jacobian, step_jacobian, trial_model
+from replearn.analysis.jacobians import midpoint_step_jacobians, step_jacobians
+from replearn.analysis.trial_model import (
+    closed_loop,
+    fd_step_jacobian,
+    simulate_reference,
+    step_jacobian,
+    trial_model,
+)
 from replearn.controllers.base import Controller, Task
 from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
@@ -129,3 +135,17 @@ def test_batched_step_jacobians_are_the_per_sample_ones(name, method):
             Ai, Bi = step_jacobian(plant, states[i], u[i], 1e-3, method)
             assert np.allclose(A[i], Ai, rtol=0, atol=1e-10 * np.abs(Ai).max()), type(plant)
             assert np.allclose(B[i], Bi, rtol=0, atol=1e-10 * np.abs(Bi).max()), type(plant)
+
+
+@pytest.mark.parametrize("name", ["two_link_ch4", "kinova"])
+def test_midpoint_jacobians_are_the_rk4_stages_ones_along_a_trial(name):
+    # one Pinocchio call a step, at its middle, against the four of the RK4 stages along a
+    # simulated 1 s trial of the rigid model under its PD: within 1e-5 of A - I and of B
+    plant, tr, task, loop = _setup(name)
+    X, U = simulate_reference(plant, tr, 1.05 * loop.u_ref, loop.K, loop.x_ref)
+    A, B = step_jacobians(plant, X[:-1], U, tr.dt)
+    Am, Bm = midpoint_step_jacobians(plant, X, U, tr.dt)
+    change_A = np.abs(Am - A).max() / np.abs(A - np.eye(A.shape[1])).max()
+    change_B = np.abs(Bm - B).max() / np.abs(B).max()
+    print(f"{name}: midpoint against stages, A {change_A:.1e}, B {change_B:.1e}")
+    assert change_A < 1e-5 and change_B < 1e-5

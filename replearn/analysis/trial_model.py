@@ -15,8 +15,8 @@ import numpy as np
 from replearn.analysis.jacobians import FD_TOLERANCE as FD_TOLERANCE
 from replearn.analysis.jacobians import continuous_jacobian as continuous_jacobian
 from replearn.analysis.jacobians import fd_step_jacobian as fd_step_jacobian
+from replearn.analysis.jacobians import midpoint_step_jacobians, step_jacobians
 from replearn.analysis.jacobians import step_jacobian as step_jacobian
-from replearn.analysis.jacobians import step_jacobians
 from replearn.core.task import Task
 from replearn.core.trial import Trial
 from replearn.errors import ReplearnError
@@ -247,13 +247,20 @@ def linearise(
     K: np.ndarray,
     dt: float,
     method: str = "rk4",
+    midpoint: bool = False,
 ) -> TrialModel:
     """The trial model around the reference (states (N + 1, ns), commands (N, dof)).
 
-    K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`).
+    K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`). ``midpoint``: on a
+    rigid robot (:class:`RigidPlant` itself) with RK4, the Jacobians taken once per step
+    (:func:`~replearn.analysis.jacobians.midpoint_step_jacobians`), a quarter of the
+    Pinocchio calls; elsewhere it changes nothing.
     """
     N = commands.shape[0]
-    A, B = step_jacobians(plant, states[:N], commands, dt, method)
+    if midpoint and method == "rk4" and type(plant) is RigidPlant:
+        A, B = midpoint_step_jacobians(plant, states[: N + 1], commands, dt)
+    else:
+        A, B = step_jacobians(plant, states[:N], commands, dt, method)
     A -= B @ K
     return TrialModel(A, B, K, dt)
 

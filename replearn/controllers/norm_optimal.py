@@ -113,6 +113,11 @@ class ModelILCOptions(PDOptions):
         0.0, help="gamma: pull towards u_1 each trial, u += -gamma (u - u_1)", low=0.0, high=1.0
     )
     relinearise: bool = switch(True, help="re-linearise the trial model along each last trial")
+    midpoint: bool = switch(
+        True,
+        help="re-linearise a rigid robot with each step's Jacobians at its middle (one "
+        "Pinocchio call a step, 1e-6 of the RK4 stages' four); false: at the four stages",
+    )
     identify: bool = switch(
         True,
         help="with relinearise: fit the model's inertial parameters (and joint friction "
@@ -255,7 +260,9 @@ class ModelILC(Controller):
         last = self._linearised
         if last is not None and reusable(last[0], loop.plant, X, U, *last[1:]):
             return last[0]
-        G = linearise(loop.plant, X, U, loop.K, self.task.trajectory.dt)
+        G = linearise(
+            loop.plant, X, U, loop.K, self.task.trajectory.dt, midpoint=self.options.midpoint
+        )
         self._linearised = (G, X, U)
         return G
 
@@ -476,7 +483,7 @@ class NormOptimal(ModelILC):
         first = du
         for _ in range(self.options.model_steps - 1):
             X, U, y = positions(u + du)
-            G = linearise(loop.plant, X, U, loop.K, tr.dt)
+            G = linearise(loop.plant, X, U, loop.K, tr.dt, midpoint=self.options.midpoint)
             self._linearised = (G, X, U)  # the model's next trial: where the next G may be
             e_next = e + y - y_k
             r = self.S * du + self.R * (u + du)
