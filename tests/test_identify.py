@@ -174,3 +174,12 @@ def test_a_fit_that_is_not_used_is_said_once():
         h = learn(SprungPlant(robot), NormOptimal(), tr, robot.nominal(0.2), trials=3, keep="all")
     assert sum("fitted to trial" in str(w.message) for w in said) == 1
     assert [t.record.model_fit.used for t in h.trials[1:]] == [False, False]
+
+
+def test_regressors_stack_the_per_sample_regressor():
+    # the fit's batched regressor is the per-sample one stacked (kinova: continuous joints)
+    robot = load_robot("kinova")
+    rng = np.random.default_rng(4)
+    q, v, a = rng.standard_normal((3, 6, robot.dof))
+    stacked = np.vstack([robot.regressor(q[i], v[i], a[i]) for i in range(6)])
+    assert np.array_equal(robot.regressors(q, v, a), stacked)

@@ -102,7 +102,7 @@ def fit_parameters(
     dt = trial.desired.dt
     u = link_torque(trial, joints)
     qm, vm, a = 0.5 * (q[1:] + q[:-1]), 0.5 * (v[1:] + v[:-1]), (v[1:] - v[:-1]) / dt
-    Y = np.vstack([model.regressor(qm[i], vm[i], a[i]) for i in range(u.shape[0])])
+    Y = model.regressors(qm, vm, a)
     b = (u - np.asarray(model.model.armature) * a).ravel()  # Y leaves the rotors out
     start = model.parameters
     size = max(float(np.linalg.norm(b)), 1e-300)

@@ -58,7 +58,7 @@ from replearn.plants.rigid import RigidPlant
 
 #: the Gauss-Newton step of ``model_steps`` is skipped where it would change du by less than
 #: this fraction (estimated from the last one taken: that change grows as |du|^2).
-REFINE_TOLERANCE = 1e-4
+REFINE_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)

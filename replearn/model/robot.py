@@ -181,6 +181,18 @@ class Robot:
         # Pinocchio hands a one-row matrix back as a vector (one-dof robots): keep it 2-D.
         return np.array(Y).reshape(self.dof, -1)
 
+    def regressors(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """:meth:`regressor` at each row of q, v, a (S, dof), stacked: (S dof, 10 bodies)."""
+        q = self.configurations(q)
+        S, n = v.shape
+        Y = np.empty((S, n, 10 * (self.model.njoints - 1)))
+        regressor = pin.computeJointTorqueRegressor
+        model, data = self.model, self.data
+        v, a = np.ascontiguousarray(v, float), np.ascontiguousarray(a, float)
+        for i in range(S):
+            Y[i] = regressor(model, data, q[i], v[i], a[i])
+        return Y.reshape(S * n, -1)
+
     @property
     def parameters(self) -> np.ndarray:
         """Inertial parameter vector theta of :meth:`regressor`: 10 per joint body.
