@@ -116,7 +116,8 @@ class ModelILCOptions(PDOptions):
     midpoint: bool = switch(
         True,
         help="re-linearise a rigid robot with each step's Jacobians at its middle (one "
-        "Pinocchio call a step, 1e-6 of the RK4 stages' four); false: at the four stages",
+        "Pinocchio call a step, 1e-6 of the RK4 stages' four; not with limits); false: at "
+        "the four stages",
     )
     identify: bool = switch(
         True,
@@ -260,11 +261,19 @@ class ModelILC(Controller):
         last = self._linearised
         if last is not None and reusable(last[0], loop.plant, X, U, *last[1:]):
             return last[0]
-        G = linearise(
-            loop.plant, X, U, loop.K, self.task.trajectory.dt, midpoint=self.options.midpoint
-        )
+        G = linearise(loop.plant, X, U, loop.K, self.task.trajectory.dt, midpoint=self.midpoint)
         self._linearised = (G, X, U)
         return G
+
+    @property
+    def midpoint(self) -> bool:
+        """Whether re-linearising takes each step's Jacobians at its middle (``midpoint``).
+
+        Not with effort limits: there the command sits on its bound at many samples, and
+        how many of them the robot then clips (what the supervisor watches) moves with G's
+        last digits (docs/readings.md, "Cost of the update").
+        """
+        return self.options.midpoint and self.effort is None
 
     def riccati(self, G: TrialModel, W: np.ndarray) -> Riccati:
         """The Riccati recursion of G with the weight W of du, kept while G and W are the same."""
@@ -483,7 +492,7 @@ class NormOptimal(ModelILC):
         first = du
         for _ in range(self.options.model_steps - 1):
             X, U, y = positions(u + du)
-            G = linearise(loop.plant, X, U, loop.K, tr.dt, midpoint=self.options.midpoint)
+            G = linearise(loop.plant, X, U, loop.K, tr.dt, midpoint=self.midpoint)
             self._linearised = (G, X, U)  # the model's next trial: where the next G may be
             e_next = e + y - y_k
             r = self.S * du + self.R * (u + du)
