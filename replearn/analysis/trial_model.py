@@ -6,28 +6,28 @@ Readings, our choices and what was measured: ``docs/readings.md``
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
+# the per-sample Jacobians, here before replearn.analysis.jacobians held them
+from replearn.analysis.jacobians import FD_TOLERANCE as FD_TOLERANCE
+from replearn.analysis.jacobians import continuous_jacobian as continuous_jacobian
+from replearn.analysis.jacobians import fd_step_jacobian as fd_step_jacobian
+from replearn.analysis.jacobians import midpoint_step_jacobians, step_jacobians
+from replearn.analysis.jacobians import step_jacobian as step_jacobian
 from replearn.core.task import Task
 from replearn.core.trial import Trial
-from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.errors import ReplearnError
 from replearn.model.gains import default_pd, per_joint, spring_damping
 from replearn.model.robot import Robot
 from replearn.motion.trajectory import Trajectory
 from replearn.options import Gain
 from replearn.plants.base import Measurement, Plant
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
-from replearn.plants.friction import FrictionPlant
 from replearn.plants.integrators import integrator
 from replearn.plants.rigid import RigidPlant
-
-#: relative disagreement of the two finite-difference steps above which we warn.
-FD_TOLERANCE = 1e-4
 
 
 def model_plant(model: Robot, joints: object | None = None) -> Plant:
@@ -40,155 +40,6 @@ def model_plant(model: Robot, joints: object | None = None) -> Plant:
         damping = 0.0 if joints.damping is None else joints.damping
         return FlexiblePlant(model, joints.stiffness, joints.motor_inertia, damping)
     return RigidPlant(model)
-
-
-def continuous_jacobian(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-    """D f/dx (ns, ns) and df/du (ns, dof) of x' = f(x, u), analytically.
-
-    Rigid, flexible, and rigid with joint friction (:class:`FrictionPlant`).
-    """
-    robot = plant.robot
-    n = robot.dof
-    if isinstance(plant, FlexiblePlant):
-        K, Jm, D = plant.stiffness, plant.motor_inertia, plant.motor_damping
-        q, theta, v = x[:n], x[n : 2 * n], x[2 * n : 3 * n]
-        tau = K * (theta - q)
-        dq, dv, Minv = pin.computeABADerivatives(
-            robot.model, robot.data, robot.configuration(q), v, tau
-        )
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        Fx = np.zeros((4 * n, 4 * n))
-        Fx[: 2 * n, 2 * n :] = np.eye(2 * n)
-        Fx[2 * n : 3 * n, :n] = dq - Minv * K[None, :]
-        Fx[2 * n : 3 * n, n : 2 * n] = Minv * K[None, :]
-        Fx[2 * n : 3 * n, 2 * n : 3 * n] = dv
-        Fx[3 * n :, :n] = np.diag(K / Jm)
-        Fx[3 * n :, n : 2 * n] = -np.diag(K / Jm)
-        Fx[3 * n :, 3 * n :] = -np.diag(D / Jm)
-        Fu = np.zeros((4 * n, n))
-        Fu[3 * n :] = np.diag(1.0 / Jm)
-        return Fx, Fu
-    if isinstance(plant, RigidPlant):
-        q, v = x[:n], x[n:]
-        tau, dloss = u, None
-        if isinstance(plant, FrictionPlant):  # tau = u - D q' - F_c tanh(q' / v_s)
-            vs = plant.stiction_speed
-            slope = np.tanh(v / vs)
-            tau = u - plant.damping * v - plant.friction * slope
-            dloss = plant.damping + plant.friction * (1.0 - slope**2) / vs
-        dq, dv, Minv = pin.computeABADerivatives(
-            robot.model, robot.data, robot.configuration(q), v, tau
-        )
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        Fx = np.zeros((2 * n, 2 * n))
-        Fx[:n, n:] = np.eye(n)
-        Fx[n:, :n] = dq
-        Fx[n:, n:] = dv if dloss is None else dv - Minv * dloss[None, :]
-        Fu = np.zeros((2 * n, n))
-        Fu[n:] = Minv
-        return Fx, Fu
-    raise ReplearnError(f"no analytical derivative for a {type(plant).__name__}")
-
-
-def _analytic(plant: Plant) -> bool:
-    return type(plant) in (RigidPlant, FlexiblePlant, FrictionPlant)
-
-
-def step_jacobian(
-    plant: Plant, x: np.ndarray, u: np.ndarray, dt: float, method: str = "rk4"
-) -> tuple[np.ndarray, np.ndarray]:
-    """A = dF/dx and B = dF/du of one integrator step F(x, u) with u held.
-
-    Rigid and flexible plants: the chain rule through the stages with the analytical
-    :func:`continuous_jacobian`. Other plants: :func:`fd_step_jacobian`.
-    """
-    if not _analytic(plant):
-        return fd_step_jacobian(plant, x, u, dt, method)
-    ns, n = x.size, u.size
-    eye = np.eye(ns)
-    f = plant.derivative
-    if method == "euler":
-        half = ns // 2
-        Fx, Fu = continuous_jacobian(plant, x, u)
-        # v+ = v + dt a(x, u); p+ = p + dt v+
-        A, B = np.zeros((ns, ns)), np.zeros((ns, n))
-        A[half:] = eye[half:] + dt * Fx[half:]
-        B[half:] = dt * Fu[half:]
-        A[:half] = eye[:half] + dt * A[half:]
-        B[:half] = dt * B[half:]
-        return A, B
-    if method != "rk4":
-        raise ReplearnError(f"no trial model for the integrator '{method}' (rk4 or euler).")
-    h = dt
-    k1 = f(x, u)
-    F1, U1 = continuous_jacobian(plant, x, u)
-    dk1x, dk1u = F1, U1
-    x2 = x + 0.5 * h * k1
-    k2 = f(x2, u)
-    F2, U2 = continuous_jacobian(plant, x2, u)
-    dk2x = F2 @ (eye + 0.5 * h * dk1x)
-    dk2u = F2 @ (0.5 * h * dk1u) + U2
-    x3 = x + 0.5 * h * k2
-    F3, U3 = continuous_jacobian(plant, x3, u)
-    dk3x = F3 @ (eye + 0.5 * h * dk2x)
-    dk3u = F3 @ (0.5 * h * dk2u) + U3
-    x4 = x + h * f(x3, u)
-    F4, U4 = continuous_jacobian(plant, x4, u)
-    dk4x = F4 @ (eye + h * dk3x)
-    dk4u = F4 @ (h * dk3u) + U4
-    A = eye + (h / 6.0) * (dk1x + 2.0 * (dk2x + dk3x) + dk4x)
-    B = (h / 6.0) * (dk1u + 2.0 * (dk2u + dk3u) + dk4u)
-    return A, B
-
-
-def fd_step_jacobian(
-    plant: Plant,
-    x: np.ndarray,
-    u: np.ndarray,
-    dt: float,
-    method: str = "rk4",
-    rel_step: float = 1e-6,
-    check: bool = True,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Central finite differences of ``plant.project(step(x, u))``, checked.
-
-    Each column is differenced with step ``rel_step * max(1, |z|)`` and, when ``check``, once
-    more with twice that step; where the two disagree by more than :data:`FD_TOLERANCE`
-    relative to the column's size (a contact switching inside the step, say) a
-    ReplearnWarning says so.
-    """
-    step = integrator(method)
-
-    def F(xx: np.ndarray, uu: np.ndarray) -> np.ndarray:
-        return plant.project(step(plant, xx, uu, dt))
-
-    z = np.concatenate([x, u])
-    ns = x.size
-
-    def column(j: int, h: float) -> np.ndarray:
-        zp, zm = z.copy(), z.copy()
-        zp[j] += h
-        zm[j] -= h
-        return (F(zp[:ns], zp[ns:]) - F(zm[:ns], zm[ns:])) / (2 * h)
-
-    J = np.empty((ns, z.size))
-    worst = 0.0
-    for j in range(z.size):
-        h = rel_step * max(1.0, abs(z[j]))
-        J[:, j] = column(j, h)
-        if check:
-            other = column(j, 2 * h)
-            scale = max(np.abs(J[:, j]).max(), 1e-12)
-            worst = max(worst, float(np.abs(other - J[:, j]).max() / scale))
-    if check and worst > FD_TOLERANCE:
-        warnings.warn(
-            f"trial model of {type(plant).__name__}: finite differences of one step disagree "
-            f"by {worst:.1e} between two step sizes (a non-smooth term in the step?); the "
-            "linear trial model is rough there.",
-            ReplearnWarning,
-            stacklevel=3,
-        )
-    return J[:, :ns], J[:, ns:]
 
 
 @dataclass
@@ -227,12 +78,12 @@ class TrialModel:
     def state_response(self, du: np.ndarray) -> np.ndarray:
         """Dx at samples 0..N (dx_0 = 0) for a feedforward change du (N, dof): (N + 1, ns)."""
         du = np.asarray(du, float).reshape(self.steps, self.dof)
-        A, B = self.A, self.B
+        A = self.A
+        b = (self.B @ du[..., None])[..., 0]  # B_i du_i, all at once
         dx = np.zeros((self.steps + 1, self.states))
         x = dx[0]
         for i in range(self.steps):
-            x = A[i] @ x + B[i] @ du[i]
-            dx[i + 1] = x
+            x = dx[i + 1] = A[i].dot(x) + b[i]
         return dx
 
     def apply(self, du: np.ndarray) -> np.ndarray:
@@ -241,15 +92,9 @@ class TrialModel:
 
     def adjoint(self, w: np.ndarray) -> np.ndarray:
         """G^T w for w (N, dof) on samples 1..N: the change of feedforward direction, (N, dof)."""
-        w = np.asarray(w, float).reshape(self.steps, self.dof)
-        A, B, n = self.A, self.B, self.dof
-        out = np.empty((self.steps, n))
-        lam = np.zeros(self.states)
-        for i in range(self.steps - 1, -1, -1):
-            lam[:n] += w[i]  # C^T w_{i+1}
-            out[i] = B[i].T @ lam
-            lam = A[i].T @ lam
-        return out
+        wx = np.zeros((self.steps + 1, self.states))
+        wx[1:, : self.dof] = np.asarray(w, float).reshape(self.steps, self.dof)  # C^T w
+        return self.state_adjoint(wx)
 
     def state_adjoint(self, wx: np.ndarray) -> np.ndarray:
         """The gradient over du of sum_i wx_i . dx_i, for weights wx (N + 1, ns) on the states.
@@ -258,13 +103,13 @@ class TrialModel:
         the link positions only.
         """
         wx = np.asarray(wx, float).reshape(self.steps + 1, self.states)
-        A, B = self.A, self.B
-        out = np.empty((self.steps, self.dof))
+        A = self.A
+        lams = np.empty((self.steps, self.states))  # lambda_{i+1}, the costate after sample i
         lam = wx[-1].copy()
         for i in range(self.steps - 1, -1, -1):
-            out[i] = B[i].T @ lam
-            lam = A[i].T @ lam + wx[i]
-        return out
+            lams[i] = lam
+            lam = A[i].T.dot(lam) + wx[i]
+        return (self.B.transpose(0, 2, 1) @ lams[..., None])[..., 0]
 
     def feedback_change(self, du: np.ndarray) -> np.ndarray:
         """The change of the PD feedback at samples 0..N-1 that du causes, -K dx_i, (N, dof)."""
@@ -408,20 +253,63 @@ def linearise(
     K: np.ndarray,
     dt: float,
     method: str = "rk4",
+    midpoint: bool = False,
 ) -> TrialModel:
     """The trial model around the reference (states (N + 1, ns), commands (N, dof)).
 
-    K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`).
+    K: the law's state feedback, fb = -K dx (:func:`feedback_matrix`). ``midpoint``: on a
+    rigid robot (:class:`RigidPlant` itself) with RK4, the Jacobians taken once per step
+    (:func:`~replearn.analysis.jacobians.midpoint_step_jacobians`), a quarter of the
+    Pinocchio calls; elsewhere it changes nothing.
     """
     N = commands.shape[0]
-    ns = states.shape[1]
-    A = np.empty((N, ns, ns))
-    B = np.empty((N, ns, commands.shape[1]))
-    for i in range(N):
-        Ai, Bi = step_jacobian(plant, states[i], commands[i], dt, method)
-        A[i] = Ai - Bi @ K
-        B[i] = Bi
+    if midpoint and method == "rk4" and type(plant) is RigidPlant:
+        A, B = midpoint_step_jacobians(plant, states[: N + 1], commands, dt)
+    else:
+        A, B = step_jacobians(plant, states[:N], commands, dt, method)
+    A -= B @ K
     return TrialModel(A, B, K, dt)
+
+
+#: a trial model is kept for a new trajectory where its Jacobians there are within this
+#: fraction of the new ones (:func:`reusable`).
+REUSE_TOLERANCE = 1e-3
+#: how many samples :func:`reusable` judges by: spread over the trial, and where it moved most.
+REUSE_SAMPLES = 16
+
+
+def reusable(
+    G: TrialModel,
+    plant: Plant,
+    states: np.ndarray,
+    commands: np.ndarray,
+    old_states: np.ndarray,
+    old_commands: np.ndarray,
+    tolerance: float | None = None,
+) -> bool:
+    """Whether G, linearised along (old_states, old_commands), is ``plant``'s along the new ones.
+
+    The Jacobians of ``plant`` (states (N + 1, ns), commands (N, dof)) are computed at
+    :data:`REUSE_SAMPLES` samples spread over the trial and as many where the states and
+    commands moved most, and compared with G's there: the largest change of A - I and of B,
+    relative to their largest entry, within ``tolerance`` (None: :data:`REUSE_TOLERANCE`).
+    """
+    tolerance = REUSE_TOLERANCE if tolerance is None else tolerance
+    N = G.steps
+    if states.shape != old_states.shape or commands.shape != (N, G.dof):
+        return False
+    moved = np.abs(states[:N] - old_states[:N]).max(axis=1)
+    moved += np.abs(commands - old_commands).max(axis=1)
+    rows = np.unique(np.concatenate([
+        np.linspace(0, N - 1, REUSE_SAMPLES).astype(int),
+        np.argsort(moved)[-REUSE_SAMPLES:],
+    ]))  # fmt: skip
+    A, B = step_jacobians(plant, states[rows], commands[rows], G.dt)
+    A -= B @ G.K
+    eye = np.eye(G.states)
+    change_A = np.abs(A - G.A[rows]).max() / max(np.abs(G.A[rows] - eye).max(), 1e-300)
+    change_B = np.abs(B - G.B[rows]).max() / max(np.abs(G.B[rows]).max(), 1e-300)
+    return max(change_A, change_B) <= tolerance
 
 
 def trial_states(plant: Plant, trial: Trial) -> np.ndarray:

@@ -133,6 +133,18 @@ class Robot:
         out[self._cont_q + 1] = np.sin(angles)
         return out
 
+    def configurations(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`configuration` of each row of ``q`` (samples, dof): (samples, nq)."""
+        q = np.asarray(q, dtype=float).reshape(-1, self.dof)
+        if not self._continuous:
+            return q
+        out = np.empty((q.shape[0], self.model.nq))
+        out[:, self._plain_q] = q[:, self._plain_v]
+        angles = q[:, self._cont_v]
+        out[:, self._cont_q] = np.cos(angles)
+        out[:, self._cont_q + 1] = np.sin(angles)
+        return out
+
     # -- dynamics (4.1) ------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia M(q) by the composite rigid body algorithm, (dof, dof)."""
@@ -171,6 +183,18 @@ class Robot:
         Y = pin.computeJointTorqueRegressor(self.model, self.data, self.configuration(q), v, a)
         # Pinocchio hands a one-row matrix back as a vector (one-dof robots): keep it 2-D.
         return np.array(Y).reshape(self.dof, -1)
+
+    def regressors(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """:meth:`regressor` at each row of q, v, a (S, dof), stacked: (S dof, 10 bodies)."""
+        q = self.configurations(q)
+        S, n = v.shape
+        Y = np.empty((S, n, 10 * (self.model.njoints - 1)))
+        regressor = pin.computeJointTorqueRegressor
+        model, data = self.model, self.data
+        v, a = np.ascontiguousarray(v, float), np.ascontiguousarray(a, float)
+        for i in range(S):
+            Y[i] = regressor(model, data, q[i], v[i], a[i])
+        return Y.reshape(S * n, -1)
 
     @property
     def prismatic(self) -> tuple[bool, ...]:
