@@ -126,6 +126,7 @@ class ModelILC(Controller):
     def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
         """Every run's loop feedback and clipped feedforward at once (stacked for the trial)."""
         return ModelILCBatch(laws)
+
     def table_command(self) -> TableCommand | None:
         """The loop's PD (a rigid one) and the table u_k, clipped as :meth:`command` does.
 
