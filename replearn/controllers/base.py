@@ -97,6 +97,15 @@ class Controller(ABC):
     def learn(self, trial: Trial) -> None:
         """Update the memory from a finished trial (between trials)."""
 
+    @property
+    def teaching(self) -> bool:
+        """Whether the trial under way (or just ended) is a teacher's, not the law's memory's.
+
+        The neural laws' first trial (before their network is trained) is; the trial loop's
+        supervisor compares only the law's own trials with each other. False by default.
+        """
+        return False
+
     def back_off(self, factor: float) -> bool:
         """Multiply the law's learning gain by ``factor`` (in (0, 1)) from now on.
 

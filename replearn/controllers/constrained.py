@@ -112,7 +112,8 @@ class ConstrainedLearning(Controller):
     """
 
     name = "constrained"
-    memory_fields = ("memory",)  # the parameter table theta(t) of the last trial
+    # the parameter table theta(t) and the force memory m(t) of the last trial
+    memory_fields = ("memory", "force_memory")
     summary = (
         "motion and force on a constraint, McClamroch-Wang reduced form, parameters "
         "learned across trials (5.29)-(5.38)"
@@ -186,6 +187,7 @@ class ConstrainedLearning(Controller):
         else:
             self.kl = per_joint(o.kl, p, "kl", allow_zero=True)
         self.force_memory = np.zeros((N, m))
+        self.rate = 1.0  # the share of each trial's change that is kept (back_off lowers it)
         self.theta0 = model.parameters.copy()
         self.memory = np.tile(self.theta0, (N, 1))
 
@@ -280,10 +282,24 @@ class ConstrainedLearning(Controller):
         is what (5.37) cannot learn at the start of the motion, where r = 0: the force error
         of the first samples, the same in every trial, answers the model's error along J^T.
         """
-        self.memory = self.theta.copy()
+        if self.rate == 1.0:
+            self.memory = self.theta.copy()
+        else:
+            self.memory = self.memory + self.rate * (self.theta - self.memory)
         if trial.force is not None and self.options.force_learning:
             error = self.force_desired[1:] - trial.force[1:, : self.force_desired.shape[1]]
-            self.force_memory = self.force_memory + self.options.force_learning * error
+            beta_f = self.options.force_learning * self.rate
+            self.force_memory = self.force_memory + beta_f * error
+
+    def back_off(self, factor: float) -> bool:
+        """Keep ``factor`` times as much of each later trial's change: theta_hat and beta_f.
+
+        The memory of theta_hat becomes theta_hat_{k-1} + rate (theta_hat_k - theta_hat_{k-1})
+        (5.37), the force memory's gain rate beta_f; the change -K_L Y^T r still acts within
+        the trial whole (its feedback, and so the trial's own loop, are unchanged).
+        """
+        self.rate *= factor
+        return True
 
     def record(self) -> ConstrainedRecord:
         """Errors along the surface (free coordinates) and the constraint violation.

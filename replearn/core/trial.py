@@ -141,8 +141,9 @@ class TrialSummary:
         rms_feedback, rms_feedforward: RMS of the two parts of the command (figs. 8.21-8.22);
             not in the JSON entry (its feedback share says how they compare), so None in a
             summary read back from one.
-        mean_abs_force_error, max_abs_force_error: |f - f_d| where there is a force (over
-            the law's :attr:`LawRecord.force_mask`), else None.
+        mean_abs_force_error, max_abs_force_error, rms_force_error: |f - f_d| (its mean,
+            its max, its RMS) where there is a force (over the law's
+            :attr:`LawRecord.force_mask`), else None.
         figures: further figures by name: the law's own (:attr:`LawRecord.figures`) and
             the run's or a caller's (:attr:`Trial.figures`); free-form.
     """
@@ -160,6 +161,7 @@ class TrialSummary:
     rms_feedforward: float | None = None
     mean_abs_force_error: float | None = None
     max_abs_force_error: float | None = None
+    rms_force_error: float | None = None
     figures: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -176,6 +178,7 @@ class TrialSummary:
             force_errors = {
                 "mean_abs_force_error": float(np.mean(np.abs(ef))),
                 "max_abs_force_error": float(np.max(np.abs(ef))),
+                "rms_force_error": rms(ef),
             }
         return cls(
             trial=trial.index,
@@ -199,6 +202,8 @@ class TrialSummary:
         if self.mean_abs_force_error is not None:
             out["mean_abs_force_error"] = self.mean_abs_force_error
             out["max_abs_force_error"] = self.max_abs_force_error
+        if self.rms_force_error is not None:
+            out["rms_force_error"] = self.rms_force_error
         return out
 
     def to_dict(self) -> dict[str, Any]:

@@ -7,11 +7,15 @@ trial *rose* when
 
 - its RMS error's level is above the lowest so far by more than the margin m:
   e_k > e_low (1 + m) + 1e-7 rad;
-- on a surface or a wall, its mean force error's level is above the lowest so far by more
-  than the margin: f_k > f_low (1 + m) + 1e-3 N;
+- on a surface or a wall, its RMS force error's level is above the lowest so far by more
+  than the margin: f_k > f_low (1 + m) + 1e-3 N (the mean |f - f_d| of a summary that has
+  no RMS, one read back from an older JSON);
 - its clipped steps' level is above the least so far by more than the margin plus 1 % of
   the trial's steps: c_k > c_low (1 + m) + 0.01 steps;
 - or a measurement or a command of it is NaN or inf.
+
+The trials a teacher drives (``Controller.teaching``: trial 1 of the neural laws) are
+not compared: the best is the best of the law's own trials, from the one after them.
 
 The margin m is :data:`BASE_MARGIN` (10 %), at least :data:`NOISE_MARGIN` (50 %) when the
 trials scatter by themselves, widened to :data:`SCATTER_WIDTH` times the scatter the run
@@ -72,7 +76,7 @@ FACTOR = 0.5
 MAX_BACK_OFFS = 8
 #: a rise of the RMS error must also exceed this, rad (far below any encoder's resolution).
 RMS_FLOOR = 1e-7
-#: a rise of the mean force error must also exceed this, N.
+#: a rise of the RMS force error must also exceed this, N.
 FORCE_FLOOR = 1e-3
 #: clipped steps rise when they exceed the least so far by the margin and this share of steps.
 CLIPPED_SHARE = 0.01
@@ -196,6 +200,7 @@ class Supervisor:
         smooth = SMOOTH if noise else 1
         self._rms, self._force, self._clipped = _Figure(smooth), _Figure(smooth), _Figure(smooth)
         self._steps = 0
+        self._force_name = "RMS force error"
         self._info: dict[str, Any] | None = None
 
     # -- the loop's calls ------------------------------------------------------------------
@@ -216,13 +221,19 @@ class Supervisor:
         return self.learns_last
 
     def _review(self, trial: Trial, m: dict[str, float]) -> bool:
-        rms, force = float(m["rms_error"]), m.get("mean_abs_force_error")
+        rms, force = float(m["rms_error"]), m.get("rms_force_error")
+        self._force_name = "RMS force error"
+        if force is None:
+            force, self._force_name = m.get("mean_abs_force_error"), "mean force error"
         clipped = float(m["saturated_steps"])
         acting = self.act and self.learning
         if not _finite_trial(trial):
             if acting:
                 return self._rise(trial.index, "a measurement or command is NaN or inf")
             return self.learning
+        assert self.controller is not None
+        if self.controller.teaching:
+            return self.learning  # a teacher's trial: the law's own are compared from the next
         risen = self._risen(rms, force, clipped)
         if risen is not None and acting:
             return self._rise(trial.index, risen)
@@ -310,7 +321,7 @@ class Supervisor:
             level = self._force.level(float(force))
             if level > lowest * (1 + mf) + FORCE_FLOOR:
                 return (
-                    f"{of}mean force error {level:.4g} N is {level / lowest:.3g} x the lowest "
+                    f"{of}{self._force_name} {level:.4g} N is {level / lowest:.3g} x the lowest "
                     f"so far ({lowest:.4g} N; margin {mf:.0%})"
                 )
         lowest = self._clipped.best

@@ -137,6 +137,11 @@ class OverPlant(Controller):
         if type(self).memory_fields:
             super().load_memory(state)
 
+    @property
+    def teaching(self) -> bool:
+        """The inner law's."""
+        return self.inner.teaching
+
     def back_off(self, factor: float) -> bool:
         """The inner law's learning gain and the adapter's own (:meth:`back_off_outer`)."""
         inner = self.inner.back_off(factor)

@@ -148,6 +148,27 @@ class OverConstraint(_ForceAdapter):
         self.memory_force = np.zeros((task.trajectory.steps, self.constraint.m))
         self.commanded = np.zeros((task.trajectory.steps, self.constraint.m))
 
+    def learn_outer(self, trial: Trial) -> None:
+        """m_{k+1}(t) = m_k(t) + beta_f c_k(t + dt): the feedback one sample later.
+
+        On a rigid constraint the force read at t_{i+1} answers the command held from t_i,
+        so the feedback at t_{i+1} (c_k = k_p e + the integral) is the first to answer the
+        memory at t_i; the feedback at t_N, after the last command, is made from the last
+        force read. Learning c_k(t) at t itself would never learn the command at t_0 and
+        would sum the force error at t_1, which no memory at t_1 changes (docs/readings.md).
+        """
+        if trial.force is None:
+            raise ReplearnError(
+                f"trial {trial.index} measured no force: '{self.name}' needs it on a constraint."
+            )
+        m = self.force_desired.shape[1]
+        e_end = self.force_desired[-1] - trial.force[-1, :m]
+        last = self.kp * e_end + self.integral + self.ki * self.task.dt * e_end
+        later = np.vstack([self.correction[1:], last[None, :]])
+        self.memory_force = self.memory_force + (
+            self.options.force_learning * self.force_rate * later
+        )
+
     def model_force(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, Any]:
         """(lambda the model predicts under u, J) at (q, q')."""
         model = self.task.model
