@@ -43,13 +43,13 @@ void ref_trial(void* handle, int n, long N, double dt, const double* x, const do
       u[j] = std::min(std::max(fb + table[i * n + j], -effort[j]), effort[j]);
       U[i * n + j] = u[j];
     }
-    const Vec a1 = pinocchio::aba(r.model, r.data, q, v, u, pinocchio::Convention::WORLD);
+    const Vec a1 = pinocchio::aba(r.model, r.data, q, v, u);
     const Vec q2 = q + h * v, v2 = v + h * a1;
-    const Vec a2 = pinocchio::aba(r.model, r.data, q2, v2, u, pinocchio::Convention::WORLD);
+    const Vec a2 = pinocchio::aba(r.model, r.data, q2, v2, u);
     const Vec q3 = q + h * v2, v3 = v + h * a2;
-    const Vec a3 = pinocchio::aba(r.model, r.data, q3, v3, u, pinocchio::Convention::WORLD);
+    const Vec a3 = pinocchio::aba(r.model, r.data, q3, v3, u);
     const Vec q4 = q + dt * v3, v4 = v + dt * a3;
-    const Vec a4 = pinocchio::aba(r.model, r.data, q4, v4, u, pinocchio::Convention::WORLD);
+    const Vec a4 = pinocchio::aba(r.model, r.data, q4, v4, u);
     q += (dt / 6.0) * (v + 2.0 * (v2 + v3) + v4);
     v += (dt / 6.0) * (a1 + 2.0 * (a2 + a3) + a4);
   }

@@ -61,7 +61,7 @@ def test_a_batch_equals_the_runs_one_at_a_time(robot):
     configs = runs(robot)
     assert can_batch(configs)
     alone = [replearn.run(c) for c in configs]
-    for dynamics, tolerance in (("parallel", 0.0), ("loop", 0.0)):
+    for dynamics, tolerance in (("parallel", 1e-9), ("loop", 0.0)):
         batched = run_batch(configs, dynamics=dynamics)
         for b, a, c in zip(batched, alone, configs, strict=True):
             assert difference(b, a) <= tolerance, dynamics
@@ -253,8 +253,8 @@ def test_mixed_laws_in_one_batch_and_the_fast_dynamics():
     check_batch(configs)
     fast = run_batch(configs, dynamics="parallel")
     alone = [replearn.run(c) for c in configs]
-    for f, a in zip(fast, alone, strict=True):  # abaInParallel is the plant's WORLD ABA
-        same_to_the_bit(f, a)
+    for f, a in zip(fast, alone, strict=True):  # abaInParallel: WORLD, the plant LOCAL
+        assert difference(f, a) <= 1e-9
 
 
 def test_a_run_from_a_memory_batches(tmp_path):

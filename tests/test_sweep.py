@@ -310,7 +310,7 @@ FIGURES = (
 
 
 def test_batch_and_fast_dynamics_options(cluster, tmp_path, capsys, monkeypatch):
-    """--batch 1, --fast-dynamics and --no-fast-dynamics all give the default's rows exactly."""
+    """--batch 1 gives the default's rows exactly; --fast-dynamics equal within 1e-9."""
     import replearn.sweep.runner as runner
 
     c, _ = cluster
@@ -333,20 +333,20 @@ def test_batch_and_fast_dynamics_options(cluster, tmp_path, capsys, monkeypatch)
 
     default = sweep("default.parquet")
     single = sweep("single.parquet", "--batch", "1")
-    fast = sweep("fast.parquet", "--no-fast-dynamics")
+    fast = sweep("fast.parquet", "--fast-dynamics")
     assert sizes == [runner.DEFAULT_BATCH, 1, runner.DEFAULT_BATCH]
     assert single == default, "one run per task: the same rows, bit for bit"
     assert all(r["status"] == "complete" for r in default)
     alone = replearn.run(RunConfig.from_dict(json.loads(default[0]["config"])))
     assert default[0]["rms_error"] == alone.series("rms_error"), "the default is exact"
-    # the rigid plant's ABA is Pinocchio's WORLD one, which abaInParallel computes
-    assert close(fast, default) == 0.0 and fast == default, "the pin.aba loop: the same bytes"
+    assert close(fast, default) <= 1e-9
+    assert fast != default, "abaInParallel ran (it differs by rounding)"
 
     # The spec's [sweep] table: its batch and fast_dynamics, the flags over them.
-    tuned = write(tmp_path, SPEC_BATCH + "\n[sweep]\nbatch = 2\nfast_dynamics = false\n", "t.toml")
+    tuned = write(tmp_path, SPEC_BATCH + "\n[sweep]\nbatch = 2\nfast_dynamics = true\n", "t.toml")
     from_table = sweep("tuned.parquet", spec=tuned)
-    assert sizes[-1] == 2 and from_table == default
-    flagged = sweep("flagged.parquet", "--batch", "3", "--fast-dynamics", spec=tuned)
+    assert sizes[-1] == 2 and from_table != default and close(from_table, default) <= 1e-9
+    flagged = sweep("flagged.parquet", "--batch", "3", "--no-fast-dynamics", spec=tuned)
     assert sizes[-1] == 3 and flagged == default
 
 

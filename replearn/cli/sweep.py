@@ -59,9 +59,9 @@ def add_sweep_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         "--fast-dynamics",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="a rigid batch's dynamics by Pinocchio's abaInParallel (on) or a pin.aba loop "
-        "(off, slower); rows bit for bit `replearn run`'s either way (default: the spec's "
-        "[sweep] fast_dynamics, else on)",
+        help="a rigid batch's dynamics by Pinocchio's abaInParallel: faster, but its rows "
+        "differ from `replearn run`'s by rounding (~1e-12); the default is the exact pin.aba "
+        "loop, bit for bit (default: the spec's [sweep] fast_dynamics, else off)",
     )
     p.add_argument(
         "--max-runs",

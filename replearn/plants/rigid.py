@@ -9,10 +9,12 @@ from replearn.model.robot import Robot
 from replearn.options import expand
 from replearn.plants.base import Measurement, Plant
 
-#: the frame convention of the plant's ABA: WORLD is what pin.abaInParallel computes (to the
-#: bit), so a batch of rigid runs (replearn.runs.lockstep) is bit for bit its single runs;
-#: it is also the faster of the two (docs/readings.md, replearn.runs.batch).
-CONVENTION = pin.Convention.WORLD
+#: the frame convention of the plant's ABA: Pinocchio's default, LOCAL, with which every
+#: reproduced figure was measured. pin.abaInParallel computes the WORLD one, equal within
+#: rounding (~1e-11 rad/s^2), which the thesis's neural case (ch. 8) amplifies into other
+#: printed figures; so a batch is bit for bit its single runs with the pin.aba loop, and
+#: abaInParallel is --fast-dynamics (docs/readings.md, replearn.runs.batch).
+CONVENTION = pin.Convention.LOCAL
 
 
 class RigidPlant(Plant):

@@ -116,7 +116,7 @@ long rl_trial(void* plant_p, void* model_p, int n, long N, double dt, int integr
       out[j] = s[n + j];
     }
     const Vec& a = pinocchio::aba(plant.robot.model, plant.data, Ref(plant.cfg), Ref(vv), Ref(vu),
-                                  pinocchio::Convention::WORLD);  // RigidPlant.CONVENTION
+                                  pinocchio::Convention::LOCAL);  // RigidPlant.CONVENTION
     for (int j = 0; j < n; ++j) out[n + j] = a[j];
   };
 

@@ -134,10 +134,10 @@ def run_sweep(
             any law) go in tasks of up to this many, simulated in lockstep; the
             rows of a task are written when it finishes. 1: one task per run. None: the
             spec's ``[sweep] batch``, else :data:`DEFAULT_BATCH`.
-        batch_dynamics: the batch's ABA (:func:`replearn.runs.batch.run_batch`): 'loop'
-            (pin.aba per run) or 'parallel' (abaInParallel, faster); both give rows bit for
-            bit those of single runs. None: 'loop' if the spec's ``[sweep] fast_dynamics``
-            is false, else 'parallel'.
+        batch_dynamics: the batch's ABA (:func:`replearn.runs.batch.run_batch`): 'loop' (rows
+            bit for bit those of single runs) or 'parallel' (abaInParallel, faster, equal to
+            rounding, ~1e-12). None: 'parallel' if the spec's ``[sweep] fast_dynamics`` is
+            true, else 'loop'.
 
     Returns:
         The SweepResult (``.table()``, ``.summary()``, ``.plot(path)``).
@@ -346,7 +346,7 @@ def _batching(spec: SweepSpec, batch: Any, dynamics: Any) -> tuple[int, str]:
     if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
         raise ReplearnError(f"--batch is a whole number >= 1 (1: no batching); got {batch!r}.")
     if dynamics is None:
-        dynamics = "loop" if spec.fast_dynamics is False else "parallel"
+        dynamics = "parallel" if spec.fast_dynamics else "loop"
     if dynamics not in ("loop", "parallel"):
         raise ReplearnError(
             f"batch_dynamics is 'loop' or 'parallel' (--fast-dynamics); got {dynamics!r}."

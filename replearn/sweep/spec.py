@@ -19,7 +19,7 @@ The TOML form::
 
     [sweep]                     # how the runs are made (not what they are): optional
     batch = 64                  # most runs per lockstep task (1: no batching)
-    fast_dynamics = true        # abaInParallel in a batch (the default; the same bytes)
+    fast_dynamics = false       # abaInParallel in a batch: equal to rounding (~1e-12)
     max_runs = 100000           # the cap on grid points x draws (the default)
 
 An axis is a field of :class:`~replearn.runs.config.RunConfig` (``robot``, ``trials``,
