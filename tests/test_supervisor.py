@@ -394,3 +394,20 @@ def test_an_adapter_keeps_the_inner_laws_memory_and_its_own(panda):
     np.testing.assert_array_equal(law.inner.H, state["inner/H"])
     np.testing.assert_array_equal(law.memory_force, state["memory_force"])
     assert law.back_off(0.5) and law.inner.beta == 0.45 and law.force_rate == 0.5
+
+
+@pytest.mark.slow  # ten 2 s Panda trials (5 s)
+def test_norm_optimal_refuses_a_step_its_unstable_model_predicts():
+    """Every realistic difference at once (delays among them): norm-optimal's trial model
+    along the trial is unstable; its step predicted an RMS error of many rad and, played,
+    clipped every step of two trials (8.8 and 16.4 rad). Refused, no trial is above trial 1."""
+    fields = dict(remove_tool="panda_hand", perturb=0.3, joint_friction="panda", armature=0.05,
+                  measure_delay=1, command_delay=1, encoder_resolution=2 * np.pi / 2**20)  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        history = replearn.run("panda", controller="norm-optimal", trials=10, model_error=0,
+                               **fields)  # fmt: skip
+    lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
+    assert any("its update failed (FloatingPointError" in line for line in lines), lines
+    rms = _rms(history)
+    assert rms.max() <= rms[0] and sum(history.series("saturated_steps")) == 0

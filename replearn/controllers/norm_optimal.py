@@ -65,6 +65,10 @@ from replearn.plants.rigid import RigidPlant
 #: this fraction (estimated from the last one taken: that change grows as |du|^2).
 REFINE_TOLERANCE = 1e-3
 
+#: a step whose predicted RMS error is above this many times the last trial's is refused: a
+#: norm-optimal step lowers the error on its model, so such a prediction is a broken model.
+UNSTABLE = 10.0
+
 
 class ModelILC(Controller):
     """A feedforward learned on the trial model of the nominal robot, plus a current PD.
@@ -196,8 +200,16 @@ class ModelILC(Controller):
         return lq
 
     def learn(self, trial: Trial) -> None:
-        """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied."""
-        with one_blas_thread():
+        """U_{k+1} = u_k + Q(du) - gamma (u_k - u_1), u_k what the trial applied.
+
+        Raises:
+            FloatingPointError: the step is not finite, or the trial model predicts an RMS
+                error above :data:`UNSTABLE` times this trial's (a trial model that is
+                unstable along the trial, as with a robot whose readings arrive late): the
+                step is not one to play (the run loop's supervisor goes back to the best
+                memory).
+        """
+        with one_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
             self._learn(trial)
 
     def _learn(self, trial: Trial) -> None:
@@ -213,6 +225,14 @@ class ModelILC(Controller):
         self.u = u_k + du
         # the model's own prediction where a step refined it (and nothing changed it since)
         predicted = self._prediction if exact and self._prediction is not None else e + G.apply(du)
+        rms_next, rms_this = float(np.sqrt(np.mean(predicted**2))), float(np.sqrt(np.mean(e**2)))
+        finite = bool(np.all(np.isfinite(du))) and np.isfinite(rms_next)
+        if not finite or rms_next > UNSTABLE * rms_this:
+            raise FloatingPointError(
+                f"{self.name}'s step after trial {trial.index} predicts an RMS error of "
+                f"{rms_next:.3g} rad against this trial's {rms_this:.3g}: the trial model along "
+                "the trial is unstable (the robot is not the model: delays, friction?)"
+            )
         fit = None
         if self.fit is not None:
             fit = FitFigures(
@@ -230,8 +250,8 @@ class ModelILC(Controller):
         )
         self._record = NormOptimalRecord(
             figures=figures,
-            predicted_rms_next=float(np.sqrt(np.mean(predicted**2))),
-            rms_this=float(np.sqrt(np.mean(e**2))),
+            predicted_rms_next=rms_next,
+            rms_this=rms_this,
             model_fit=fit,
         )
 
