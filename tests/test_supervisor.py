@@ -401,8 +401,10 @@ def test_norm_optimal_refuses_a_step_its_unstable_model_predicts():
     """Every realistic difference at once (delays among them): norm-optimal's trial model
     along the trial is unstable; its step predicted an RMS error of many rad and, played,
     clipped every step of two trials (8.8 and 16.4 rad). Refused, no trial is above trial 1."""
-    fields = dict(remove_tool="panda_hand", perturb=0.3, joint_friction="panda", armature=0.05,
-                  measure_delay=1, command_delay=1, encoder_resolution=2 * np.pi / 2**20)  # fmt: skip
+    fields = dict(
+        remove_tool="panda_hand", perturb=0.3, joint_friction="panda", armature=0.05,
+        measure_delay=1, command_delay=1, encoder_resolution=2 * np.pi / 2**20,
+    )  # fmt: skip
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         history = replearn.run("panda", controller="norm-optimal", trials=10, model_error=0,
