@@ -204,5 +204,6 @@ def test_the_check_lines_shown_are_what_run_prints(capsys):
         main([*argv, *extra, "--quiet"])
         assert capsys.readouterr().out.splitlines()[0] == shown
     # the robust line of `replearn check`, as the guide names it
-    assert main(["check", "two_link_ch4", "--controller", "arimoto-pd"]) == 0
+    argv = ["check", "two_link_ch4", "--controller", "arimoto-pd", "--gain", "gamma=1"]
+    assert main(argv) == 0
     assert capsys.readouterr().out.splitlines()[-1] == robust.strip()

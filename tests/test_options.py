@@ -173,7 +173,8 @@ def test_shared_options_are_inherited_not_repeated():
 #: the defaults the laws had as keyword arguments before the Options dataclasses.
 DEFAULTS = {
     "pd-feedforward": {"beta": 0.9, "bandwidth": 10.0, "start": "zero", "kp": None},
-    "arimoto-d": {"gamma": 1.0, "operator": "model", "start": "model", "feedback": True},
+    # gamma: was 1.0, now 0.8 for a margin over a 0.5x-2x inertia band (issue 21)
+    "arimoto-d": {"gamma": 0.8, "operator": "model", "start": "model", "feedback": True},
     "arimoto-p": {"phi": 5.0, "operator": "model", "start": "model", "feedback": True},
     "newton": {"step": "trial", "gain": 1.0, "start": "model", "feedback": True},
     "discrete-time": {"gamma": 0.5, "l": None, "bandwidth": 10.0},

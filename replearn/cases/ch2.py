@@ -33,6 +33,14 @@ TRIALS = 10
 BAR = 0.10
 
 
+#: options whose default changed since this case was measured, as it was measured (the D
+#: gain: 1 then, 0.8 now for a margin over a 0.5x-2x inertia band; docs/readings.md).
+MEASURED_WITH: dict[str, dict[str, float]] = {
+    "arimoto-d": {"gamma": 1.0},
+    "arimoto-pd": {"gamma": 1.0},
+}
+
+
 def reproduce(
     robot: str | None = None, trials: int | None = None, progress: Progress | None = None
 ) -> CaseResult:
@@ -55,7 +63,7 @@ def reproduce(
             trials=n,
             model_error=MODEL_ERROR,
             supervise=False,  # the laws as printed
-            gains=as_printed(law),
+            gains=as_printed(law, MEASURED_WITH.get(law)),
             progress=progress,
         )
         for law in SURVEY_LAWS

@@ -25,6 +25,11 @@ from replearn.core.trial import Trial
 from replearn.model.gains import per_joint
 from replearn.options import Gain, expand, joints, word
 
+#: the default D gain: the gamma that minimises max |1 - gamma r| over r = M~/M in [1/2, 2]
+#: (a true inertia 0.5x to 2x the model's), 2 / (1/2 + 2) = 0.8, where the condition (2.3)
+#: is 0.6 at both ends (docs/readings.md, replearn.runs.check, the robust margin).
+GAMMA = 2.0 / (0.5 + 2.0)
+
 
 @dataclass(frozen=True)
 class ArimotoOptions(FeedforwardILCOptions):
@@ -47,10 +52,11 @@ class ArimotoDOptions(ArimotoOptions):
     owner = "controller 'arimoto-d'"
 
     gamma: Gain = joints(
-        1.0,
+        GAMMA,
         unit="1",
-        help="D gain Gamma relative to the nominal inertia; 1 corrects the whole "
-        "acceleration error of a sample in one trial on the nominal model",
+        help="D gain Gamma relative to the nominal inertia; 0.8 keeps |1 - gamma M~/M| <= 0.6 "
+        "for a true inertia 0.5x to 2x the model's; 1 corrects a sample's whole acceleration "
+        "error in one trial on the nominal model",
         equation="(2.3)",
     )
 
