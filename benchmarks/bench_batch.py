@@ -145,6 +145,8 @@ def bench_sweep(args: argparse.Namespace) -> dict[int, float]:
                 command = [sys.executable, "-m", "replearn", "sweep", str(spec), "--out",
                            str(out), "--workers", "1", "--batch", str(batch),
                            "--quiet"]  # fmt: skip
+                if args.fast_dynamics:
+                    command.append("--fast-dynamics")
                 t0 = time.perf_counter()
                 subprocess.run(command, check=True, env=env, capture_output=True)
                 times[batch] = min(times[batch], time.perf_counter() - t0)
@@ -163,6 +165,9 @@ def main() -> None:
     parser.add_argument("--laws", default="", help="comma-separated (default: every rigid law)")
     parser.add_argument("--sweep", action="store_true", help="also the 16-run two-mode sweep")
     parser.add_argument("--no-laws", action="store_true", help="only the sweep")
+    parser.add_argument(
+        "--fast-dynamics", action="store_true", help="the sweep's batches on abaInParallel"
+    )
     args = parser.parse_args()
     laws = [s for s in args.laws.split(",") if s] or rigid_laws()
     print(
