@@ -53,6 +53,16 @@ def build_reference(out: Path) -> float:
     return time.perf_counter() - t0
 
 
+def load_reference(so: Path) -> ctypes.CDLL:
+    """The built C++ loop's library, its two functions typed."""
+    ref = ctypes.CDLL(str(so))
+    ref.ref_new.restype = ctypes.c_void_p
+    ref.ref_new.argtypes = [ctypes.c_char_p]
+    ref.ref_trial.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double]
+    ref.ref_trial.argtypes += [_d] * 11
+    return ref
+
+
 def reference_call(lib, plant, law, traj):
     """A call that runs the C++ loop's trial once (the model loaded once, outside)."""
     handle = ctypes.c_void_p(lib.ref_new(plant.robot.model.saveToString().encode()))
@@ -95,11 +105,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / "reference_trial.so"
         seconds = build_reference(so)
-        ref = ctypes.CDLL(str(so))
-        ref.ref_new.restype = ctypes.c_void_p
-        ref.ref_new.argtypes = [ctypes.c_char_p]
-        ref.ref_trial.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double]
-        ref.ref_trial.argtypes += [_d] * 11
+        ref = load_reference(so)
         print(f"C++ loop built in {seconds:.0f} s; compiled trial: {lib.path.name}")
         print(f"one 2 s trial, dt 1 ms, RK4, pd-feedforward after 1 step; median of {args.repeat}")
         head = f"{'robot':<14}{'Python ms':>10}{'compiled ms':>12}{'C++ loop ms':>12}"

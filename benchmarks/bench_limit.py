@@ -26,7 +26,6 @@ issue are ratios too: compiled / C++ <= 1.2 (Panda), norm-optimal / pd-feedforwa
 from __future__ import annotations
 
 import argparse
-import ctypes
 import re
 import sys
 import tempfile
@@ -44,7 +43,7 @@ from replearn.runs.batch import run_batch
 from replearn.runs.simulate import TrialSettings, run_trial
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_compiled_trial import _d, build_reference, reference_call  # noqa: E402
+from bench_compiled_trial import build_reference, load_reference, reference_call  # noqa: E402
 from bench_trial import bare_trial, prepare  # noqa: E402
 
 ROBOTS = ("two_link_ch4", "panda")
@@ -144,11 +143,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         so = Path(tmp) / "reference_trial.so"
         built = build_reference(so)
-        ref = ctypes.CDLL(str(so))
-        ref.ref_new.restype = ctypes.c_void_p
-        ref.ref_new.argtypes = [ctypes.c_char_p]
-        ref.ref_trial.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_long, ctypes.c_double]
-        ref.ref_trial.argtypes += [_d] * 11
+        ref = load_reference(so)
         for name in ROBOTS:
             plant, law, traj, _ = prepare(name)
             python, native = TrialSettings(compiled="off"), TrialSettings(compiled="on")

@@ -101,6 +101,56 @@ class TableCommand:
     exact: bool = True
 
 
+class PDTable(BatchCommand):
+    """Batched u_fb = -kp (q - q_d(t_i)) - kd (q' - q_d'(t_i)) (2.16), u_ff = a table's row i.
+
+    The batch of every law that declares its command as a plain :class:`TableCommand` (pd,
+    pd-feedforward, the feedforward ILC laws, neural after its first trial): gains (B, dof),
+    desired motions and tables (N, dof) per run, stacked once per trial.
+    """
+
+    @classmethod
+    def of(cls, laws: Sequence[Controller], commands: Sequence[TableCommand]) -> PDTable:
+        """The batch of ``laws`` from their declarations (one each, PD plus a table)."""
+        return cls(
+            laws,
+            np.stack([c.kp for c in commands]),
+            np.stack([c.kd for c in commands]),
+            [c.q_ref for c in commands],
+            [c.v_ref for c in commands],
+            [c.table for c in commands],
+            feedback=np.array([c.feedback for c in commands]),
+        )
+
+    def __init__(
+        self,
+        laws: Sequence[Controller],
+        kp: np.ndarray,
+        kd: np.ndarray,
+        q: Sequence[np.ndarray],
+        v: Sequence[np.ndarray],
+        table: Sequence[np.ndarray] | None,
+        feedback: np.ndarray | None = None,
+    ) -> None:
+        """``table`` None: no feedforward; ``feedback``: (B,) False where a run has no PD."""
+        super().__init__(laws)
+        self.kp, self.kd = kp, kd
+        self.q, self.v = stacked(q), stacked(v)
+        self.table = None if table is None else stacked(table)
+        self.zeros = np.zeros(kp.shape)
+        self.off = None if feedback is None or feedback.all() else ~feedback
+
+    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """(feedback, feedforward), (B, dof) each."""
+        fb = -self.kp * (y.q - self.q[i]) - self.kd * (y.v - self.v[i])
+        if self.off is not None:
+            fb[self.off] = 0.0
+        if self.table is None:
+            return fb, self.zeros
+        ff = self.table[i]
+        return fb, ff if ff.shape == fb.shape else np.broadcast_to(ff, fb.shape)
+
+
 class Controller(ABC):
     """A learning controller: feedback now, memory from the last trial.
 
@@ -181,8 +231,15 @@ class Controller(ABC):
         :class:`BatchCommand`, asks each law's :meth:`command`; a law overrides it with the
         same arithmetic over (B, dof) arrays (gains and tables stacked once per trial), which
         must give its single run's numbers to the bit, and whatever the law writes in
-        :meth:`command` must be written for every law as there.
+        :meth:`command` must be written for every law as there. Laws whose declaration
+        (:meth:`table_command`) is an exact PD plus a table batch it as :class:`PDTable`.
         """
+        commands = [law.table_command() for law in laws]
+        plain = [c for c in commands if c is not None and c.exact]
+        if len(plain) == len(commands) and all(
+            c.model is None and c.feedforward_limit is None for c in plain
+        ):
+            return PDTable.of(laws, plain)
         return BatchCommand(laws)
 
     def learn(self, trial: Trial) -> None:

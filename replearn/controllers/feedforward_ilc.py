@@ -7,13 +7,12 @@ Shared by Arimoto's laws (2.3), the discrete-time law (2.24) and Newton's (2.30)
 from __future__ import annotations
 
 from abc import abstractmethod
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task
-from replearn.controllers.pd import PDOptions, PDTable, pd_gains
+from replearn.controllers.base import Controller, TableCommand, Task
+from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.core.trial import Trial
 from replearn.options import switch, word
@@ -90,19 +89,6 @@ class FeedforwardILC(Controller):
             fb = np.zeros(self.task.model.dof)
         return fb, self.u[i]
 
-    @classmethod
-    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
-        """Every run's optional PD and learned u_k(i) at once (stacked for the trial)."""
-        own: list[FeedforwardILC] = list(laws)  # type: ignore[arg-type]  # laws of this class
-        return PDTable(
-            own,
-            np.stack([law.kp for law in own]),
-            np.stack([law.kd for law in own]),
-            [law._q for law in own],
-            [law._v for law in own],
-            [law.u for law in own],
-            feedback=np.array([law.options.feedback for law in own]),
-        )
     def table_command(self) -> TableCommand:
         """The optional PD and the learned table u_k."""
         return TableCommand(self.kp, self.kd, self._q, self._v, self.u, self.options.feedback)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task, stacked
+from replearn.controllers.base import Controller, TableCommand, Task
 from replearn.model.gains import default_pd, per_joint
 from replearn.options import Gain, Options, expand, joints, number
 from replearn.plants.base import Measurement
@@ -58,56 +58,6 @@ class PD(Controller):
         """The PD and a zero table."""
         tr = self._traj
         return TableCommand(self.kp, self.kd, tr.q, tr.v, np.zeros((tr.steps, tr.q.shape[1])))
-
-    @classmethod
-    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
-        """Every run's PD at once, no feedforward."""
-        pds: list[PD] = list(laws)  # type: ignore[arg-type]  # laws of this class
-        return PDTable(
-            pds,
-            np.stack([law.kp for law in pds]),
-            np.stack([law.kd for law in pds]),
-            [law._traj.q for law in pds],
-            [law._traj.v for law in pds],
-            None,
-        )
-
-
-class PDTable(BatchCommand):
-    """Batched u_fb = -kp (q - q_d(t_i)) - kd (q' - q_d'(t_i)) (2.16), u_ff = a table's row i.
-
-    The form of every law whose command within a trial is a PD plus a learned table (pd,
-    pd-feedforward, the feedforward ILC laws): gains (B, dof), desired motions and tables
-    (N, dof) per run, stacked once per trial.
-    """
-
-    def __init__(
-        self,
-        laws: Sequence[Controller],
-        kp: np.ndarray,
-        kd: np.ndarray,
-        q: Sequence[np.ndarray],
-        v: Sequence[np.ndarray],
-        table: Sequence[np.ndarray] | None,
-        feedback: np.ndarray | None = None,
-    ) -> None:
-        """``table`` None: no feedforward; ``feedback``: (B,) False where a run has no PD."""
-        super().__init__(laws)
-        self.kp, self.kd = kp, kd
-        self.q, self.v = stacked(q), stacked(v)
-        self.table = None if table is None else stacked(table)
-        self.zeros = np.zeros(kp.shape)
-        self.off = None if feedback is None or feedback.all() else ~feedback
-
-    def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
-        """(feedback, feedforward), (B, dof) each."""
-        fb = -self.kp * (y.q - self.q[i]) - self.kd * (y.v - self.v[i])
-        if self.off is not None:
-            fb[self.off] = 0.0
-        if self.table is None:
-            return fb, self.zeros
-        ff = self.table[i]
-        return fb, ff if ff.shape == fb.shape else np.broadcast_to(ff, fb.shape)
 
 
 

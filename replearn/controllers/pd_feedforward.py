@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import BatchCommand, Controller, TableCommand, Task
-from replearn.controllers.pd import PDOptions, PDTable, pd_gains
+from replearn.controllers.base import Controller, TableCommand, Task
+from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
@@ -102,18 +101,6 @@ class PDFeedforward(Controller):
         """T_i (feedback) and H_i (feedforward)."""
         return -self.kp * (y.q - self._q[i]) - self.kd * (y.v - self._v[i]), self.H[i]
 
-    @classmethod
-    def batched(cls, laws: Sequence[Controller]) -> BatchCommand:
-        """Every run's T_i and H_i at once (gains and H stacked for the trial)."""
-        own: list[PDFeedforward] = list(laws)  # type: ignore[arg-type]  # laws of this class
-        return PDTable(
-            own,
-            np.stack([law.kp for law in own]),
-            np.stack([law.kd for law in own]),
-            [law._q for law in own],
-            [law._v for law in own],
-            [law.H for law in own],
-        )
     def table_command(self) -> TableCommand:
         """T_i and the table H (2.16)."""
         return TableCommand(self.kp, self.kd, self._q, self._v, self.H)
