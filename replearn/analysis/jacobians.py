@@ -102,26 +102,15 @@ def step_jacobian(
         return A, B
     if method != "rk4":
         raise ReplearnError(f"no trial model for the integrator '{method}' (rk4 or euler).")
-    h = dt
-    k1 = f(x, u)
-    F1, U1 = continuous_jacobian(plant, x, u)
-    dk1x, dk1u = F1, U1
-    x2 = x + 0.5 * h * k1
-    k2 = f(x2, u)
-    F2, U2 = continuous_jacobian(plant, x2, u)
-    dk2x = F2 @ (eye + 0.5 * h * dk1x)
-    dk2u = F2 @ (0.5 * h * dk1u) + U2
-    x3 = x + 0.5 * h * k2
-    F3, U3 = continuous_jacobian(plant, x3, u)
-    dk3x = F3 @ (eye + 0.5 * h * dk2x)
-    dk3u = F3 @ (0.5 * h * dk2u) + U3
-    x4 = x + h * f(x3, u)
-    F4, U4 = continuous_jacobian(plant, x4, u)
-    dk4x = F4 @ (eye + h * dk3x)
-    dk4u = F4 @ (h * dk3u) + U4
-    A = eye + (h / 6.0) * (dk1x + 2.0 * (dk2x + dk3x) + dk4x)
-    B = (h / 6.0) * (dk1u + 2.0 * (dk2u + dk3u) + dk4u)
-    return A, B
+    # the four RK4 stages' states, then the chain rule through them (:func:`_chain`)
+    x2 = x + 0.5 * dt * f(x, u)
+    x3 = x + 0.5 * dt * f(x2, u)
+    x4 = x + dt * f(x3, u)
+    stages = []
+    for s in (x, x2, x3, x4):
+        F, U = continuous_jacobian(plant, s, u)
+        stages.append((s, F, U))
+    return _chain(dt, stages)
 
 
 def fd_step_jacobian(
