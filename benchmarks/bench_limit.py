@@ -44,20 +44,9 @@ from replearn.runs.simulate import TrialSettings, run_trial
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_compiled_trial import build_reference, load_reference, reference_call  # noqa: E402
-from bench_trial import bare_trial, prepare  # noqa: E402
+from bench_trial import bare_trial, best_of, prepare  # noqa: E402
 
 ROBOTS = ("two_link_ch4", "panda")
-
-
-def best_cpu(repeat: int, calls: list[Callable[[], object]]) -> list[float]:
-    """Minimum thread-CPU seconds of each call, the calls interleaved round by round."""
-    best = [np.inf] * len(calls)
-    for _ in range(repeat):
-        for k, call in enumerate(calls):
-            t0 = time.thread_time()
-            call()
-            best[k] = min(best[k], time.thread_time() - t0)
-    return best
 
 
 def mujoco_calls(plant, law, traj) -> tuple[Callable[[], object], Callable[[], object]]:
@@ -158,7 +147,8 @@ def main() -> None:
                 "MuJoCo RK4, PD in a Python loop": mj_loop,
                 "mujoco.rollout replaying the torques": mj_replay,
             }  # fmt: skip
-            for label, t in zip(calls, best_cpu(args.repeat, list(calls.values())), strict=True):
+            times = best_of(args.repeat, *calls.values(), clock=time.thread_time)
+            for label, t in zip(calls, times, strict=True):
                 rows.setdefault(label, {})[name] = t
             for law_name in ("two-mode", "norm-optimal", "pd-feedforward"):
                 label = f"replearn.run(trials={args.trials}) {law_name}, per trial"

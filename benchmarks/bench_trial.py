@@ -82,18 +82,18 @@ def bare_trial(plant, law, traj) -> np.ndarray:
     return q_all
 
 
-def best_of(repeat: int, *calls):
+def best_of(repeat: int, *calls, clock=time.process_time):
     """Best CPU time of each call, the calls interleaved so that load hits both alike.
 
-    CPU time of this process (not wall time): on a machine shared with other jobs it counts
-    what the trial costs rather than how long the scheduler kept it waiting.
+    CPU time of this process (``clock``; not wall time): on a machine shared with other jobs
+    it counts what the trial costs rather than how long the scheduler kept it waiting.
     """
     best = [np.inf] * len(calls)
     for _ in range(repeat):
         for k, call in enumerate(calls):
-            t0 = time.process_time()
+            t0 = clock()
             call()
-            best[k] = min(best[k], time.process_time() - t0)
+            best[k] = min(best[k], clock() - t0)
     return best
 
 

@@ -90,18 +90,18 @@ def _closing(history: History, args: argparse.Namespace) -> str:
             f"learnt: RMS e trial {last.trial} / trial 1 = {ratio:.3g} ({first.rms_error:.3e} "
             f"-> {last.rms_error:.3e} {unit}); best: trial {best.trial} ({best.rms_error:.3e})"
         )
-    memory = (
-        f"the memory trial {history.memory_for} "
+    of = (
+        f" trial {history.memory_for} "
         + ("would start from" if args.save_last else "ran on")
         if history.memory_for is not None
-        else "the memory"
+        else ""
     )
     saved = [
         f"{path} ({what})"
         for path, what in (
             (args.json, "the trials"),
-            (args.save_memory, memory),
-            (args.export_feedforward, f"{memory.replace('the memory', 'the feedforward')}"),
+            (args.save_memory, f"the memory{of}"),
+            (args.export_feedforward, f"the feedforward{of}"),
             (args.plot, "the figures"),
             (args.html, "the trials to replay"),
         )
