@@ -142,6 +142,7 @@ def test_the_progress_bar_is_tqdms_on_stderr_and_quiet_turns_it_off(capsys):
     last = replearn.runs.api.run("two_link_ch8", trials=3, duration=0.5).series("rms_error")[-1]
     assert f"RMS e {last:.3e}" in err, "the last trial's RMS error beside it"
     assert err.endswith("\n") and "trial 3/3" not in out, "the bar ends its line, on stderr"
+    assert "\r" not in err and err.count("trial 3/3") == 1, "not a terminal: one line, not redrawn"
     assert len(table_rows(out)) == 3
     assert main(["run", *SHOWN, "--quiet"]) == 0
     assert capsys.readouterr().err == ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import io
 import sys
 from typing import Any
 
@@ -14,7 +15,8 @@ class ProgressBar:
     Called after each trial with (trial, trials, its figures); a case of several runs (``replearn
     reproduce``) gets a bar per run (``numbered``: "ch2, run 2"). Used as a context manager,
     so the bar is closed (its line ended) before a table, an error or ``replearn:
-    interrupted`` is printed. ``quiet``: no bar.
+    interrupted`` is printed. ``quiet``: no bar. Where stderr is not a terminal (a log file,
+    a pipe) the bar is not redrawn: each run's bar is written once, as one line, when it closes.
     """
 
     #: tqdm's default layout with "trial k/n" (what the tests and a reader look for).
@@ -27,6 +29,7 @@ class ProgressBar:
         self.label, self.quiet, self.numbered = label, quiet, numbered
         self.runs = 0
         self.bar: Any = None
+        self.live = True
 
     def __call__(self, k: int, n: int, metrics: dict[str, float]) -> None:
         """Trial ``k`` of ``n`` finished with these figures."""
@@ -41,13 +44,14 @@ class ProgressBar:
             desc = f"{self.label}, run {self.runs}" if self.numbered else self.label
             # Made after the first trial, which it counts as done before its clock starts
             # (tqdm's rate and time left are of the trials it saw).
+            self.live = sys.stderr.isatty()
             self.bar = tqdm(
                 total=n,
                 initial=k,
                 desc=desc,
                 unit="trial",
-                file=sys.stderr,
-                dynamic_ncols=True,
+                file=sys.stderr if self.live else io.StringIO(),
+                dynamic_ncols=self.live,
                 bar_format=self.FORMAT,
                 postfix=f"RMS e {metrics['rms_error']:.3e}",
             )
@@ -61,6 +65,8 @@ class ProgressBar:
         """End the bar's line (where it stands: a run stopped early keeps its count)."""
         if self.bar is not None:
             self.bar.close()
+            if not self.live:
+                print(str(self.bar), file=sys.stderr)  # its last state, on a line of its own
             self.bar = None
 
     def __enter__(self) -> ProgressBar:
