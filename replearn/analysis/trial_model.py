@@ -214,8 +214,20 @@ class Loop:
             return np.concatenate([y.q, y.motor_q, y.v, y.motor_v], axis=1)
         return np.concatenate([y.q, y.v], axis=1)
 
+    @property
+    def is_pd(self) -> bool:
+        """Whether fb = -K dx is the PD on the links alone (a rigid robot)."""
+        return self.kv is None and self.K.shape[1] == 2 * self.kp.size
+
     def feedback(self, i: int, y: Measurement) -> np.ndarray:
-        """Fb_i = -K (x_i - x_ref,i)."""
+        """Fb_i = -K (x_i - x_ref,i); on a rigid robot as the PD -kp e - kd e' (2.16).
+
+        The PD's elementwise form is the same quantity as the product by K (whose other
+        entries are zero) in the arithmetic a pd law and the compiled trial use.
+        """
+        if self.is_pd:
+            n, x = self.kp.size, self.x_ref[i]
+            return -self.kp * (y.q - x[:n]) - self.kd * (y.v - x[n:])
         return -self.K @ (self.state(y) - self.x_ref[i])
 
 

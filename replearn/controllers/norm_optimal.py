@@ -134,15 +134,15 @@ class ModelILC(Controller):
     def table_command(self) -> TableCommand | None:
         """The loop's PD (a rigid one) and the table u_k, clipped as :meth:`command` does.
 
-        fb = -K (x - x_ref) is a matrix product here: within rounding of the PD's form.
+        :meth:`Loop.feedback` computes the PD in the form the compiled trial does: exact.
         """
         loop = self.loop
         n = self.task.model.dof
-        if loop.kv is not None or loop.x_ref.shape[1] != 2 * n:
+        if not loop.is_pd:
             return None  # flexible joints: the feedback reads the motors too
         return TableCommand(
             loop.kp, loop.kd, loop.x_ref[:, :n], loop.x_ref[:, n:], self.u,
-            feedforward_limit=self.effort, exact=False,
+            feedforward_limit=self.effort,
         )  # fmt: skip
 
     def trial_model_of(self, trial: Trial) -> TrialModel:
@@ -380,6 +380,8 @@ class ModelILCBatch(BatchCommand):
         own: list[ModelILC] = list(laws)  # type: ignore[arg-type]  # laws of this class
         self.loop = own[0].loop
         self.minus_K = np.stack([-law.loop.K for law in own])
+        self.kp = np.stack([law.loop.kp for law in own])  # the PD's form where loop.is_pd
+        self.kd = np.stack([law.loop.kd for law in own])
         self.x_ref = stacked([law.loop.x_ref for law in own])
         self.u = stacked([law.u for law in own])
         limited = [law.effort is not None for law in own]
@@ -389,9 +391,14 @@ class ModelILCBatch(BatchCommand):
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """(feedback, feedforward), (B, dof) each."""
-        dx = self.loop.states(y) - self.x_ref[i]
-        # (-K) dx per run: the stacked matmul is the single run's -K @ dx, row by row
-        fb = np.matmul(self.minus_K, dx[:, :, None])[:, :, 0]
+        if self.loop.is_pd:  # Loop.feedback's PD, run by run (2.16)
+            n = self.kp.shape[1]
+            x = self.x_ref[i]
+            fb = -self.kp * (y.q - x[:, :n]) - self.kd * (y.v - x[:, n:])
+        else:
+            dx = self.loop.states(y) - self.x_ref[i]
+            # (-K) dx per run: the stacked matmul is the single run's -K @ dx, row by row
+            fb = np.matmul(self.minus_K, dx[:, :, None])[:, :, 0]
         ff = np.array(np.broadcast_to(self.u[i], fb.shape))
         if self.clip:
             c, effort = self.clip, self.effort[self.clip]
