@@ -72,6 +72,31 @@ def stacked(arrays: Sequence[np.ndarray]) -> np.ndarray:
         return first[:, None]
     return np.ascontiguousarray(np.stack(arrays, axis=1))
 @dataclasses.dataclass(frozen=True)
+class RFeedback:
+    """The two-mode laws' feedback on r, in place of the PD, and the table's update per sample.
+
+    e_i = q_i - q_ref,i and r_i = (q'_i - q'_ref,i) + lam e_i (4.12); fb_i = -gain r_i -
+    beta r_i (e_i . e_i) (4.25), e . e summed as numpy's ``e @ e`` (a compiled trial runs
+    it only where its library sums it so: ``_Library.dot_form`` in
+    :mod:`replearn.runs.compiled`); and learnt_i = table_i - learn r_i (4.27), which the
+    trial writes into ``learnt`` at every sample it takes.
+
+    Attributes:
+        lam: (dof,), 1/s.
+        gain: (dof,), N m s/rad: the feedback gain on r.
+        beta: (dof,), N m s/rad^3: the robust term's gain (0: none).
+        learn: (dof,), N m s/rad: the learning gain of the update.
+        learnt: (N, dof), N m: the law's own array the trial writes table_i - learn r_i into.
+    """
+
+    lam: np.ndarray
+    gain: np.ndarray
+    beta: np.ndarray
+    learn: np.ndarray
+    learnt: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
 class TableCommand:
     """A law's whole command within one trial, as data (what a compiled trial runs).
 
@@ -79,9 +104,11 @@ class TableCommand:
     ``feedback`` is False) and ff_i = table_i. With ``model``, computed torque on that
     robot (8.8): fb_i = M(q_i) pd_i and ff_i = M(q_i) table_i + C(q_i, q'_i) q'_i + g(q_i),
     pd_i the PD above. With ``feedforward_limit`` e: ff_i clipped to [-e - fb_i, e - fb_i].
+    With ``r_feedback``, its feedback on r in place of the PD (and its update written).
 
     Attributes:
-        kp, kd: PD gains per joint (dof,).
+        kp, kd: PD gains per joint (dof,) (with ``r_feedback``, its linear part's
+            gain lam and gain, not used by the trial).
         q_ref, v_ref: what the PD tracks, (N + 1, dof) (rad, rad/s).
         table: the per-sample term (N, dof): a torque (N m), or with ``model`` an
             acceleration (rad/s^2).
@@ -99,6 +126,7 @@ class TableCommand:
     model: Robot | None = None
     feedforward_limit: np.ndarray | None = None
     exact: bool = True
+    r_feedback: RFeedback | None = None
 
 
 class PDTable(BatchCommand):
@@ -237,7 +265,8 @@ class Controller(ABC):
         commands = [law.table_command() for law in laws]
         plain = [c for c in commands if c is not None and c.exact]
         if len(plain) == len(commands) and all(
-            c.model is None and c.feedforward_limit is None for c in plain
+            c.model is None and c.feedforward_limit is None and c.r_feedback is None
+            for c in plain
         ):
             return PDTable.of(laws, plain)
         return BatchCommand(laws)

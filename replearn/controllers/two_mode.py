@@ -30,7 +30,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import BatchCommand, Controller, Task, stacked
+from replearn.controllers.base import (
+    BatchCommand,
+    Controller,
+    RFeedback,
+    TableCommand,
+    Task,
+    stacked,
+)
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
@@ -262,9 +269,28 @@ class TwoMode(Controller):
         self._first: np.ndarray | None = None  # S_hat_0 as the first trial used it
 
     def start_trial(self, index: int) -> None:
-        """Trial ``index`` fills S_hat_index from S_hat_{index - 1}."""
-        self._used = np.zeros_like(self._used)
+        """Trial ``index`` fills S_hat_index from S_hat_{index - 1}.
+
+        Where S_hat_{index - 1} is a table (not the model estimate at the measured state), it
+        is what every sample will apply, so it is copied at once (a compiled trial does not
+        call :meth:`command`).
+        """
+        self._used = np.zeros_like(self._used) if self.memory is None else self.memory.copy()
         self._current = np.zeros_like(self._current)
+
+    def table_command(self) -> TableCommand | None:
+        """Once S_hat_{k-1} is a table: -(kp + K_L) r - beta r |e|^2 plus S_hat_{k-1}(t_i).
+
+        The trial writes S_hat_k(t_i) = S_hat_{k-1}(t_i) - K_L r (4.27) into this trial's
+        store, as :meth:`command` does. None while S_hat_0 is the model estimate at the
+        measured state (the first trial with ``start`` 'model', every trial of two-mode-single).
+        """
+        if self.memory is None:
+            return None
+        r = RFeedback(self.lam, self._gain, self.beta, self.kl, self._current)
+        return TableCommand(
+            self._gain * self.lam, self._gain, self._q, self._v, self.memory, r_feedback=r
+        )
 
     def model_estimate(self, q: np.ndarray, qdot: np.ndarray, i: int) -> np.ndarray:
         """(4.26) S = M~(q) v' + C~(q, q') v + g~(q) on the nominal model at sample i, N m."""

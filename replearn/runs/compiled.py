@@ -2,7 +2,8 @@
 
 A law that declares its within-trial command as data
 (:meth:`~replearn.controllers.base.Controller.table_command`: PD feedback plus a per-sample
-table, or computed torque on a model) on the rigid plant, without sensor noise, delays or
+table, or computed torque on a model, or two-mode's feedback on r plus its table with the
+update (4.27) stored) on the rigid plant, without sensor noise, delays or
 encoder rounding, runs its trial in ``compiled_trial.cpp`` beside this file: RK4 (or
 semi-implicit Euler) of Pinocchio's own ``aba`` from libpinocchio (the code ``pin.aba`` runs),
 the command, the clipping and the storing in one call. The robot goes over as its pin.Model's
@@ -153,11 +154,34 @@ class _Library:
         d, i = _double_p, ctypes.c_int
         lib.rl_trial.argtypes = [
             ctypes.c_void_p, ctypes.c_void_p, i, ctypes.c_long, ctypes.c_double, i,
-            d, d, d, d, d, i, d, d, d, ctypes.c_double, d, d, d, d, d,
+            d, d, d, d, d, i, d, d, d, ctypes.c_double, d, d, d, d, d, d, d, d, d, d, i,
         ]  # fmt: skip
+        lib.rl_dots.argtypes = [i, i, ctypes.c_long, d, d]
         self.lib = lib
         self.path = path
         self._robots: dict[str, int] = {}
+        self._forms: dict[int, int | None] = {}
+
+    def dot_form(self, n: int) -> int | None:
+        """The library's summation of e . e that is numpy's ``e @ e`` for n terms, or None.
+
+        0: a product then a sum per term, in order; 1: a fused multiply-add per term, in
+        order (what OpenBLAS's ddot does below 16 terms on a machine with FMA). Found once
+        per n by comparing both with numpy's on 256 fixed vectors of magnitudes 1e-8..10.
+        """
+        if n not in self._forms:
+            rng = np.random.default_rng(24)
+            E = rng.standard_normal((256, n)) * 10.0 ** rng.uniform(-8, 1, (256, n))
+            want = np.array([float(e.copy() @ e.copy()) for e in E])
+            got = np.empty(len(E))
+            found = None
+            for form in (0, 1):
+                self.lib.rl_dots(form, n, len(E), _p(E), _p(got))
+                if np.array_equal(got, want):
+                    found = form
+                    break
+            self._forms[n] = found
+        return self._forms[n]
 
     def robot(self, model: pin.Model) -> int:
         """The library's copy of ``model`` (made once per distinct model)."""
@@ -286,7 +310,8 @@ def compiled_trial(
     Trial of the arrays. ``settings.compiled``: 'auto' runs a law's exact declaration (the
     Python trial to the bit) where the library can be had, else says why once (a trial it
     does not cover, e.g. with noise, runs in Python without a word); 'on' runs any
-    declaration.
+    declaration. Two-mode's |e|^2 runs in 'auto' only where the library sums it as numpy's
+    ``e @ e`` does here (:meth:`_Library.dot_form`), else in Python.
 
     Raises:
         ReplearnError: with 'on', why the trial cannot run compiled.
@@ -314,6 +339,13 @@ def compiled_trial(
         return None
     n, N, dt = plant.dof, trajectory.steps, trajectory.dt
     _check(command, n, N)
+    rf = command.r_feedback
+    form = 1
+    if rf is not None:
+        found = lib.dot_form(n)
+        if found is None and mode == "auto":
+            return None  # numpy sums e @ e otherwise here: within rounding, as exact=False
+        form = 1 if found is None else found
     state = np.array(x, dtype=float)
     Q, V = np.empty((N + 1, n)), np.empty((N + 1, n))
     U, FB, FF = np.empty((N, n)), np.empty((N, n)), np.empty((N, n))
@@ -324,10 +356,17 @@ def compiled_trial(
     limit = command.feedforward_limit
     limit = None if limit is None else np.ascontiguousarray(limit, dtype=float)
     clip = None if effort is None else np.ascontiguousarray(effort, dtype=float)
+    r_gains: list[np.ndarray | None] = [None] * 4
+    if rf is not None:
+        r_gains = [np.ascontiguousarray(a, dtype=float) for a in (
+            rf.lam, rf.gain, rf.beta, rf.learn,
+        )]  # fmt: skip
+    learnt = None if rf is None else rf.learnt
     at = lib.lib.rl_trial(
         robot, model, n, N, dt, 0 if settings.integrator == "rk4" else 1, _p(state), _p(qr),
         _p(vr), _p(kp), _p(kd), int(command.feedback), _p(table), _p(clip), _p(limit),
         float(settings.divergence_limit), _p(Q), _p(V), _p(U), _p(FB), _p(FF),
+        *(_p(a) for a in r_gains), _p(learnt), form,
     )  # fmt: skip
     return Arrays(Q, V, U, FB, FF, None if at < 0 else int(at), state)
 
@@ -352,3 +391,19 @@ def _check(command: TableCommand, n: int, N: int) -> None:
         raise ReplearnError(f"table_command: the reference has fewer than {N} samples.")
     if command.model is not None and command.model.dof != n:
         raise ReplearnError("table_command: the model has another number of joints.")
+    rf = command.r_feedback
+    if rf is None:
+        return
+    for name in ("lam", "gain", "beta", "learn"):
+        if np.shape(getattr(rf, name)) != (n,):
+            raise ReplearnError(f"table_command: r_feedback.{name} is not ({n},).")
+    a = rf.learnt
+    if not (
+        a.shape == (N, n) and a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable
+    ):
+        raise ReplearnError(
+            f"table_command: r_feedback.learnt must be a writeable C-ordered ({N}, {n}) float "
+            "array (the trial writes into it)."
+        )
+    if command.model is not None or not command.feedback:
+        raise ReplearnError("table_command: r_feedback goes with neither a model nor no feedback.")

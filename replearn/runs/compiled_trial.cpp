@@ -50,6 +50,18 @@ struct Work {
   }
 };
 
+// e . e summed in order from 0: form 0 a product then a sum per term, form 1 a fused
+// multiply-add per term (OpenBLAS's ddot below 16 terms on a machine with FMA).
+double dot(int form, int n, const double* e) {
+  double s = 0.0;
+  if (form == 1) {
+    for (int j = 0; j < n; ++j) s = std::fma(e[j], e[j], s);
+  } else {
+    for (int j = 0; j < n; ++j) s += e[j] * e[j];
+  }
+  return s;
+}
+
 void say(char* err, int size, const std::string& what) {
   if (err && size > 0) {
     std::strncpy(err, what.c_str(), size - 1);
@@ -87,23 +99,32 @@ void* rl_robot_new(const char* archive, char* err, int size) {
 
 void rl_robot_free(void* robot) { delete static_cast<Robot*>(robot); }
 
-int rl_version() { return 1; }
+int rl_version() { return 2; }
+
+// e . e of each row of E (count, n) into out (count) in the summation ``form`` (dot above).
+void rl_dots(int form, int n, long count, const double* E, double* out) {
+  for (long k = 0; k < count; ++k) out[k] = dot(form, n, E + k * n);
+}
 
 // One trial. Arrays are C-ordered doubles: ref_q, ref_v (N + 1, n); table (N, n); outputs
 // Q, V (N + 1, n) and U, FB, FF (N, n); x (2n) holds the start and, on return, the last state.
 // feedback 0: fb = 0 (no PD). model: null for the PD form, else computed torque on that robot (fb = M(q) pd,
 // ff = M(q) table_i + h(q, v)). effort, ff_limit: null or (n). integrator: 0 RK4, 1 Euler.
+// lam: null for the PD, else the feedback on r of the two-mode laws (RFeedback, with the
+// PD form): e = q - ref_q, r = (v - ref_v) + lam e, fb = -rgain r - beta r (e . e) in the
+// summation dot_form, and learnt (N, n) = table - learn r.
 // Returns -1 when the trial ran to the end, else the sample i whose step diverged.
 long rl_trial(void* plant_p, void* model_p, int n, long N, double dt, int integrator,
               double* x, const double* ref_q, const double* ref_v, const double* kp,
               const double* kd, int feedback, const double* table, const double* effort,
               const double* ff_limit, double limit, double* Q, double* V, double* U,
-              double* FB, double* FF) {
+              double* FB, double* FF, const double* lam, const double* rgain,
+              const double* beta, const double* learn, double* learnt, int dot_form) {
   Work plant(*static_cast<const Robot*>(plant_p));
   std::unique_ptr<Work> model;
   if (model_p != nullptr) model = std::make_unique<Work>(*static_cast<const Robot*>(model_p));
   const int m = 2 * n;
-  std::vector<double> xs(x, x + m), k1(m), k2(m), k3(m), k4(m), tmp(m), u(n), pd(n);
+  std::vector<double> xs(x, x + m), k1(m), k2(m), k3(m), k4(m), tmp(m), u(n), pd(n), e(n), r(n);
   Vec vq(n), vv(n), vu(n);
   const double limit2 = limit * limit;
 
@@ -131,8 +152,21 @@ long rl_trial(void* plant_p, void* model_p, int n, long N, double dt, int integr
     const double* h = table + i * n;
     double* fb = FB + i * n;
     double* ff = FF + i * n;
-    for (int j = 0; j < n; ++j) {
-      pd[j] = feedback ? -kp[j] * (q[j] - qd[j]) - kd[j] * (v[j] - vd[j]) : 0.0;
+    if (lam != nullptr) {  // TwoMode.command: (4.12), (4.25), (4.27)
+      for (int j = 0; j < n; ++j) {
+        e[j] = q[j] - qd[j];
+        r[j] = (v[j] - vd[j]) + lam[j] * e[j];
+      }
+      const double ee = dot(dot_form, n, e.data());
+      double* store = learnt + i * n;
+      for (int j = 0; j < n; ++j) {
+        pd[j] = (-rgain[j]) * r[j] - (beta[j] * r[j]) * ee;
+        store[j] = h[j] - learn[j] * r[j];
+      }
+    } else {
+      for (int j = 0; j < n; ++j) {
+        pd[j] = feedback ? -kp[j] * (q[j] - qd[j]) - kd[j] * (v[j] - vd[j]) : 0.0;
+      }
     }
     if (model == nullptr) {
       for (int j = 0; j < n; ++j) {
