@@ -10,14 +10,16 @@ error 0) with some of replearn's realistic differences: bodies perturbed +-30 %
 making that no default was tuned on: a 4-link planar arm and the Unitree Z1), the Panda
 without its hand under the stock model (with and without the Panda's identified
 friction), a tool it does not know, armature, delays of 1-2 samples, encoder rounding, and
-all of them at once. Each case runs under two-mode, pd-feedforward and norm-optimal with
-default gains (the default supervisor on). Per case and law it records every trial's RMS
-error and clipped steps (one JSON line per run into ``--out``), and prints trial T /
-trial 1 RMS error (T = --trials), trial 5 / trial 1, the share of steps whose command was
-clipped at the effort limits over the trials after trial 4, and, with a measurement delay
-of k samples, trial T over the floor RMS(q_d' k dt) that no law ignoring the delay can go
-below. ``--cases`` keeps the cases whose name contains one of the words; ``--duration``
-shortens every motion (default: each motion's own). ``--table`` prints the table of saved
+all of them at once; each case with a measurement delay again with the law told of it
+(``known_delay``, the case's name + ", known"). Each case runs under two-mode,
+pd-feedforward and norm-optimal with default gains (the default supervisor on). Per case
+and law it records every trial's RMS error and clipped steps (one JSON line per run into
+``--out``), and prints trial T / trial 1 RMS error (T = --trials), trial 5 / trial 1, the
+share of steps whose command was clipped at the effort limits over the trials after trial
+4, and, with a measurement delay of k samples, trial T over the floor RMS(q_d' k dt) that
+no law ignoring the delay can go below (a law told of the delay can). ``--cases`` keeps the
+cases whose name contains one of the words; ``--duration`` shortens every motion (default:
+each motion's own). ``--table`` prints the table of saved
 lines (the last line of each case and law wins) with the bars of issue 21.
 """
 
@@ -93,6 +95,10 @@ def cases() -> dict[str, dict]:
         "measure_delay": 1,
         "command_delay": 2,
     }
+    # the same measure delays with the law told of them (known_delay): ", known"
+    for name, fields in list(out.items()):
+        if fields.get("measure_delay"):
+            out[f"{name}, known"] = {**fields, "known_delay": fields["measure_delay"]}
     return out
 
 

@@ -232,6 +232,8 @@ def test_every_law_batches_bit_for_bit(law):
         {"controller": "two-mode", "joint_friction": "coulomb:fc=0.5", "armature": 0.01},
         {"controller": "pd-feedforward", "simulator": "mujoco"},
         {"controller": "arimoto-pd", "measure_delay": 2, "command_delay": 1},
+        {"controller": "two-mode", "measure_delay": 1, "known_delay": 1},
+        {"controller": "norm-optimal", "known_delay": 2},
         {"controller": "norm-optimal", "encoder_resolution": 1e-4},
         {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8"},
     ],

@@ -397,3 +397,105 @@ def test_a_sweep_row_holds_the_per_joint_armature():
     rows = [layout.row(r, {"status": "ok"}) for r in runs]
     table = pa.Table.from_pylist(rows, schema=layout.schema)
     assert table.column("armature").to_pylist() == [[0.1], [0.1] * 7, None]
+
+
+# -- a delay the law is told (known_delay) ----------------------------------------------------
+
+
+def test_delayed_motion_reference_and_trial_shift_exactly(two_link):
+    from replearn.motion.reference import Reference
+
+    trial, _ = _trial(two_link, TrialSettings(saturate=False, measure_delay=1))
+    traj = trial.desired
+    force = np.linspace(0.0, 1.0, traj.t.size)[:, None]
+    assert traj.delayed(0) is traj and trial.as_told(0) is trial
+    for k in (1, 3):
+        late = traj.delayed(k)
+        assert np.array_equal(late.t, traj.t)
+        assert late.name == f"{traj.name}, {k} {'sample' if k == 1 else 'samples'} late"
+        for x, y in ((late.q, traj.q), (late.v, traj.v), (late.a, traj.a)):
+            assert np.array_equal(x[k:], y[:-k])
+            assert np.array_equal(x[:k], np.repeat(y[:1], k, axis=0))
+        ref = Reference(traj, force).delayed(k)
+        assert np.array_equal(ref.force[k:], force[:-k]) and np.all(ref.force[:k] == force[0])
+        told = trial.as_told(k)
+        assert np.array_equal(told.desired.q, late.q)
+        for f in ("q", "v", "q_measured", "v_measured", "u", "u_feedback", "u_feedforward"):
+            assert getattr(told, f) is getattr(trial, f)  # the same series, not copies
+    # the law told of a 1-sample delay sees its late reading against the late motion
+    told = trial.as_told(1)
+    assert np.array_equal(told.measured_error[1:], trial.error[:-1])
+
+
+def _floor(history, k):
+    """RMS(q_d' k dt): where a law that ignores a k-sample measure delay settles, rad."""
+    return float(np.sqrt(np.mean(np.square(history.trials[0].desired.v * k * history.dt))))
+
+
+@pytest.mark.parametrize("law", ["two-mode", "norm-optimal"])
+def test_a_known_measure_delay_is_learnt_away(law):
+    """measure_delay 1: told, the true error falls far below RMS(q_d' dt); not told, it stalls."""
+    runs = {
+        told: replearn.run("two_link_ch4", controller=law, trials=6, duration=0.6,
+                           model_error=0.0, measure_delay=1, known_delay=told)  # fmt: skip
+        for told in (0, 1)
+    }
+    floor = _floor(runs[0], 1)
+    blind, known = (runs[t].summaries[-1].rms_error for t in (0, 1))
+    assert blind > 0.8 * floor  # stalls at its floor
+    assert known < 0.05 * floor and known < 0.05 * runs[1].summaries[0].rms_error
+    # what the History records: the true desired motion and state, the late readings
+    h = runs[1]
+    trial = h.trials[-1]
+    assert np.array_equal(trial.desired.q, build(h.config).trajectory.q)
+    assert np.array_equal(trial.q_measured[1:], trial.q[:-1])
+    assert h.summaries[-1].rms_error == float(np.sqrt(np.mean((trial.q - trial.desired.q) ** 2)))
+
+
+def test_known_delay_refusals_and_flags():
+    from replearn.cli.parser import build_parser, config_from_args
+    from replearn.runs.loop import learn
+
+    for bad in (-1, 1001, 0.5):
+        with pytest.raises(ReplearnError, match="known_delay") as exc:
+            replearn.runs.api.config_of("two_link_ch4", known_delay=bad)
+        assert "\n" not in str(exc.value)
+    built = build(RunConfig())
+    with pytest.raises(ReplearnError, match="known_delay is a whole number of samples >= 0"):
+        learn(built.plant, built.law, built.reference, built.nominal, known_delay=-1)
+    args = build_parser().parse_args(["run", "--known-delay", "2", "--measure-delay", "2"])
+    config = config_from_args(args)
+    assert (config.known_delay, config.measure_delay) == (2, 2)
+    assert RunConfig.from_dict(config.to_dict()) == config
+    assert RunConfig().known_delay == 0 and build(config).told.trajectory.name.endswith("late")
+
+
+def test_offline_learn_with_a_known_delay_is_the_simulated_learn(tmp_path):
+    """A robot's late readings logged and learnt with --known-delay give the run's memory."""
+    from replearn.cli import main
+    from replearn.controllers.memory import read_memory
+
+    h = replearn.run("two_link_ch4", controller="two-mode", trials=2, duration=0.4,
+                     measure_delay=1, known_delay=1, save_memory=tmp_path / "sim.npz",
+                     save_last=True)  # fmt: skip
+    cfg = tmp_path / "run.json"
+    cfg.write_text(h.config.with_changes(trials=1, known_delay=0, measure_delay=0).to_json())
+    base = ["learn", "--config", str(cfg), "--known-delay", "1"]
+    assert main([*base, "--save-memory", str(tmp_path / "m0.npz")]) == 0
+    names = h.true_robot.joint_names
+    for k, trial in enumerate(h.trials, start=1):
+        u = np.vstack([trial.u, np.zeros((1, len(names)))])
+        rows = np.column_stack([trial.t, trial.q_measured, trial.v_measured, u])  # as read
+        head = ",".join(["t"] + [f"{p}_{n}" for p in ("q", "dq", "u") for n in names])
+        log = tmp_path / f"log{k}.csv"
+        np.savetxt(log, rows, delimiter=",", header=head, comments="", fmt="%.17g")
+        args = [*base, "--trial", str(log), "--memory", str(tmp_path / f"m{k - 1}.npz"),
+                "--save-memory", str(tmp_path / f"m{k}.npz")]  # fmt: skip
+        assert main(args) == 0
+    simulated, _, _ = read_memory(tmp_path / "sim.npz")
+    offline, meta, _ = read_memory(tmp_path / "m2.npz")
+    assert meta["trials"] == 2 and meta["motion"].endswith("1 sample late")
+    assert np.max(np.abs(simulated["memory"] - offline["memory"])) <= 1e-12
+    # a memory learnt on the late motion is not loaded into a run told of no delay
+    with pytest.raises(ReplearnError, match="1 sample late"):
+        replearn.run(h.config.with_changes(known_delay=0, memory=str(tmp_path / "sim.npz")))

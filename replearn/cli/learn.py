@@ -29,6 +29,13 @@ def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         help=f"the JointState topic of a bag (default {DEFAULT_TOPIC}); effort is the command",
     )
     p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
+    p.add_argument(
+        "--known-delay",
+        type=int,
+        metavar="K",
+        help="the logged readings are K samples late (the config's known_delay): the law is "
+        "given the motion K samples late, so the true motion follows it",
+    )
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
     p.add_argument("--save-memory", metavar="MEM2.npz", help="the memory after this trial")
     return p
@@ -43,6 +50,8 @@ def run_learn(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     if args.memory is not None:
         config = config.with_changes(memory=args.memory)
+    if args.known_delay is not None:
+        config = config.with_changes(known_delay=args.known_delay)
     outputs = {"--out": args.out, "--save-memory": args.save_memory}
     inputs = {"--config": args.config, "--trial": args.trial, **config.input_files()}
     refuse_clashes(outputs, inputs)

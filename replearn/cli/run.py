@@ -198,7 +198,7 @@ def check_command(args: argparse.Namespace) -> int:
     from replearn.runs.check import CheckOptions, check, robust_check
 
     built = build(config_from_args(args))
-    result = check(built.plant, built.law, built.trajectory, built.nominal, exact=args.exact)
+    result = check(built.plant, built.law, built.told.trajectory, built.nominal, exact=args.exact)
     if not result.checkable:
         print(f"verdict: not checkable because {result.reason}")
         return 0
@@ -209,7 +209,7 @@ def check_command(args: argparse.Namespace) -> int:
     options = CheckOptions(band=args.band, corners=args.corners)
     if options.band_limits != (1.0, 1.0):
         band = robust_check(
-            built.plant, built.law, built.trajectory, built.nominal, options, exact=args.exact
+            built.plant, built.law, built.told.trajectory, built.nominal, options, exact=args.exact
         )
         print(band.report())
     return 0

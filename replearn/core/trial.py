@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -96,6 +96,20 @@ class Trial:
     def measured_velocity_error(self) -> np.ndarray:
         """Velocity error as the sensors saw it, (N + 1, dof)."""
         return self.v_measured - self.desired.v
+
+    def as_told(self, known_delay: int) -> Trial:
+        """This trial as a law told that its readings arrive ``known_delay`` samples late sees it.
+
+        The same series (no copies); the desired motion and force are ``known_delay`` samples
+        late (:meth:`~replearn.motion.trajectory.Trajectory.delayed`), the motion that law was
+        given, so its ``measured_error`` is the late reading against the late motion. 0: this
+        trial itself.
+        """
+        if known_delay == 0:
+            return self
+        late = np.maximum(np.arange(self.desired.t.size) - known_delay, 0)
+        force = None if self.force_desired is None else self.force_desired[late]
+        return replace(self, desired=self.desired.delayed(known_delay), force_desired=force)
 
     def summary(self) -> TrialSummary:
         """The figures of this trial (:class:`TrialSummary`), the law's and the run's included."""

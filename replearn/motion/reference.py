@@ -46,3 +46,17 @@ class Reference:
     def dt(self) -> float:
         """Sample time, s."""
         return self.trajectory.dt
+
+    def delayed(self, k: int) -> Reference:
+        """This reference k samples late, the first sample held for the first k.
+
+        The motion as :meth:`Trajectory.delayed`, the force (and per-sample force axes) alike.
+        """
+        if k == 0:
+            return self
+        late = np.maximum(np.arange(self.trajectory.t.size) - k, 0)
+        axes = self.force_axes
+        if axes is not None and axes.ndim == 3:
+            axes = axes[late]
+        force = None if self.force is None else self.force[late]
+        return Reference(self.trajectory.delayed(k), force, axes)

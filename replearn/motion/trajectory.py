@@ -103,6 +103,21 @@ class Trajectory:
         """Length in time, s."""
         return float(self.t[-1])
 
+    def delayed(self, k: int) -> Trajectory:
+        """This motion k samples late on the same grid: sample i is sample max(i - k, 0).
+
+        The start (position, velocity and acceleration) is held for the first k samples; k = 0
+        is this motion itself. Named '<name>, k samples late' (a memory learnt on it is told
+        apart from one learnt on the motion itself).
+        """
+        if k == 0:
+            return self
+        late = np.maximum(np.arange(self.t.size) - k, 0)
+        word = "sample" if k == 1 else "samples"
+        return Trajectory(
+            self.t, self.q[late], self.v[late], self.a[late], name=f"{self.name}, {k} {word} late"
+        )
+
     def check_fits(self, robot: Robot) -> None:
         """Raise a ReplearnError if this motion has the wrong size for ``robot``."""
         if self.dof != robot.dof:

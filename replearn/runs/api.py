@@ -153,11 +153,17 @@ class Built:
     nominal: Robot
     true_robot: Robot
     notes: str | None = None
+    known_delay: int = 0
 
     @property
     def trajectory(self) -> Trajectory:
         """The desired motion of the links."""
         return self.reference.trajectory
+
+    @property
+    def told(self) -> Reference:
+        """The reference the law is given: ``reference`` ``known_delay`` samples late."""
+        return self.reference.delayed(self.known_delay)
 
 
 def noise_defaults(law: type[Controller]) -> dict[str, Any]:
@@ -247,7 +253,7 @@ def build(
         for name, value in noise_defaults(controller_class(config.controller, setup.plant)).items():
             gains.setdefault(name, value)
     law = make_controller(config.controller, setup.plant, **gains)
-    return Built(plant, law, setup.reference, nominal, true_robot, notes)
+    return Built(plant, law, setup.reference, nominal, true_robot, notes, config.known_delay)
 
 
 def execute(
@@ -291,7 +297,7 @@ def execute(
         memory_path = config.memory
 
         def prepare(controller: Controller) -> None:
-            load_into(memory_path, controller, true_robot, reference.trajectory)
+            load_into(memory_path, controller, true_robot, built.told.trajectory)
 
     settings = TrialSettings(
         integrator=config.integrator,
@@ -318,6 +324,7 @@ def execute(
             law,
             reference,
             nominal,
+            known_delay=config.known_delay,
             trials=config.trials,
             stop_rms=config.stop_rms,
             settings=settings,
@@ -364,14 +371,14 @@ def _write_outputs(
     Raises:
         ReplearnError: a refusal of the writer (a table with NaN), with ``history`` attached.
     """
-    law, robot, reference = built.law, built.true_robot, built.reference
+    law, robot, reference = built.law, built.true_robot, built.told
     done = None if last else supervisor.restore_best()  # the memory the best trial ran on
     if done is None:  # the last (asked for, or a law that keeps no memory to go back to)
         done = history.trials[-1].index if len(history) else 0
         learner = supervisor.controller  # the law as the loop ran it (in its adapter)
         ready = supervisor.learning and supervisor.learns_last
         if history.status is RunStatus.COMPLETE and ready and learner is not None:
-            learner.learn(history.trials[-1])  # what the next trial starts from
+            learner.learn(history.trials[-1].as_told(built.known_delay))  # the next trial's
     history.memory_for = done + 1
     failed: list[str] = []
     try:
@@ -409,7 +416,7 @@ def _check_before(built: Built, on_check: Callable[[str], None], supervised: boo
     from replearn.runs.check import check
 
     try:
-        result = check(built.plant, built.law, built.trajectory, built.nominal)
+        result = check(built.plant, built.law, built.told.trajectory, built.nominal)
     except (ReplearnError, np.linalg.LinAlgError):
         # options the task refuses (the loop says so at once) or a plant the trial model
         # cannot linearise: no prediction, the run goes on

@@ -151,9 +151,9 @@ class _Run:
         reference = built.reference
         reference.trajectory.check_fits(plant.robot)
         self.lane = Lane(plant, law, reference, np.random.default_rng(config.seed), config.noise)
-        law.reset(Task(reference, built.nominal, plant.spec))
+        law.reset(Task(built.told, built.nominal, plant.spec))  # as learn(): known_delay
         if config.memory is not None:  # as execute's prepare
-            load_into(config.memory, law, built.true_robot, reference.trajectory)
+            load_into(config.memory, law, built.true_robot, built.told.trajectory)
         self.history = History(
             Resolved.of(plant, law.name, reference, built.nominal),
             keep=keep_of(config.keep),
@@ -252,5 +252,5 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
                 history.end(RunStatus.COMPLETE)
                 run.done = True
             elif learns:
-                run.law.learn(trial)
+                run.law.learn(trial.as_told(run.config.known_delay))
                 run.supervisor.learnt(trial)

@@ -275,6 +275,14 @@ class RunConfig(Options):
         0.0, unit="rad", help="measured positions rounded to a multiple of this (0: exact)", low=0.0
     )
     # -- end of the true robot's differences --------------------------------------------------
+    known_delay: int = integer(
+        0,
+        unit="samples",
+        help="the law is told its readings arrive this late: it is given the desired motion "
+        "this late, so the true motion follows it (the robot's measure delay; 0: none)",
+        low=0,
+        high=1000,
+    )
     simulator: str = word(
         "pinocchio",
         ("pinocchio", "mujoco"),
@@ -367,16 +375,8 @@ class RunConfig(Options):
                 "run: a flexible plant has its motors' inertia already (--flexible K,J); drop "
                 "--armature."
             )
-        bodies = [
-            name
-            for name, on in (
-                ("perturb", self.perturb),
-                ("tool", self.tool),
-                ("remove_tool", self.remove_tool),
-                ("armature", self.armature),
-            )
-            if on
-        ]
+        changed = ("perturb", "tool", "remove_tool", "armature")
+        bodies = [name for name in changed if getattr(self, name)]
         if bodies and self.simulator != "pinocchio":
             raise ReplearnError(
                 f"run: MuJoCo simulates the URDF as it is; {', '.join(bodies)} are the "

@@ -30,6 +30,7 @@ def learn(
     model: Robot,
     *,
     knowledge: PlantSpec = None,
+    known_delay: int = 0,
     trials: int = 10,
     stop_rms: float | None = None,
     settings: TrialSettings | None = None,
@@ -52,6 +53,12 @@ def learn(
         model: the nominal robot the controller is given.
         knowledge: what the controller is told of the plant (``Task.plant``); None for the
             plant's own spec (its datasheet: ``plant.spec``).
+        known_delay: what the controller is told of its readings: they arrive this many
+            samples late (whole samples >= 0). It is given the desired motion (and force) that
+            late (:meth:`~replearn.motion.reference.Reference.delayed`) and learns from each
+            trial as :meth:`~replearn.core.trial.Trial.as_told` shows it, so that its late
+            reading follows the late motion and the true motion follows the desired one; the
+            History's trials are the true ones (their errors are the true tracking errors).
         trials: how many trials at most (>= 1).
         stop_rms: stop early once a trial's RMS position error is below this (rad).
         settings: integrator, saturation, noise, initial-state error.
@@ -84,6 +91,10 @@ def learn(
     trajectory, force = reference.trajectory, reference.force
     if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:
         raise ReplearnError(f"trials must be >= 1 (a whole number); got {trials!r}.")
+    if isinstance(known_delay, bool) or not isinstance(known_delay, int | np.integer) or (
+        known_delay < 0
+    ):
+        raise ReplearnError(f"known_delay is a whole number of samples >= 0; got {known_delay!r}.")
     if not 0 <= payload_variation < 1:
         raise ReplearnError(
             f"payload_variation is a fraction in [0, 1) (0.1 for 10 %); got {payload_variation}."
@@ -96,7 +107,7 @@ def learn(
     rng = np.random.default_rng(seed)
     settings = settings or TrialSettings()
     spec = plant.spec if knowledge is None else knowledge
-    controller.reset(Task(reference, model, spec))
+    controller.reset(Task(reference.delayed(known_delay), model, spec))
     if prepare is not None:
         prepare(controller)
     history = History(
@@ -140,7 +151,7 @@ def learn(
                 on_trial(history)
             if k < trials and learns:
                 try:
-                    controller.learn(trial)
+                    controller.learn(trial.as_told(known_delay))
                 except (np.linalg.LinAlgError, ArithmeticError) as exc:
                     # a numerical failure of the update stops learning, not the robot
                     if supervisor is None or not supervisor.update_failed(exc, k):

@@ -13,6 +13,12 @@ simulated loop calls between trials. ``--out`` writes the next trial's feedforwa
 ``t`` plus a column per joint) and ``--save-memory`` the updated memory.
 
 Without ``--trial`` it writes the feedforward and memory of the first trial (round 0).
+
+With ``known_delay = k`` (the config's field, or ``--known-delay K``) the logged q and dq are
+the robot's readings, k samples late: the law is given the motion k samples late, as in a
+simulated run (:func:`replearn.runs.loop.learn`), so that the next feedforward makes the true
+motion follow the desired one; the trial's RMS error is then of the late readings against the
+late motion (the true error k samples late, the first k samples at the start).
 """
 
 from __future__ import annotations
@@ -34,14 +40,15 @@ def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
     """The law reset on the config's task, its memory loaded; the robot, reference, trials.
 
     Returns:
-        (law, robot, reference, the number of trials the loaded memory has learnt from).
+        (law, robot, the reference the law is given (``known_delay`` samples late), the
+        number of trials the loaded memory has learnt from).
     """
     from replearn.controllers.base import Task
     from replearn.controllers.memory import load_into
     from replearn.runs.api import build
 
     built = build(config)
-    law, robot, reference = built.law, built.true_robot, built.reference
+    law, robot, reference = built.law, built.true_robot, built.told
     law.reset(Task(reference, built.nominal, built.plant.spec))
     done = 0
     if config.memory is not None:

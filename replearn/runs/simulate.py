@@ -63,7 +63,8 @@ class TrialSettings:
             0 is the ILC reset x_k(0) = x_d(0).
         divergence_limit: a |state| above this (rad, rad/s) ends the trial with an error.
         measure_delay: the controller reads at sample i what the sensors read at sample
-            i - k (the first reading before that), whole samples.
+            i - k (the first reading before that), whole samples; a law told of it is given
+            the motion that late (``known_delay`` of :func:`replearn.runs.loop.learn`).
         command_delay: the command of sample i reaches the plant at sample i + k (the first
             command before that), whole samples; the trial records the commands as sent.
         resolution: measured positions rounded to a multiple of this (rad or m; 0: exact),
