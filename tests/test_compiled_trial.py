@@ -86,6 +86,19 @@ def test_default_run_is_unchanged_to_the_bit():
         assert all(np.array_equal(getattr(ta, f), getattr(tb, f)) for f in FIELDS)
 
 
+def test_a_known_delay_runs_compiled_to_the_bit():
+    """known_delay alone: the law declares its own (late) reference; 'on' is 'off' to the bit."""
+    _library_or_skip()
+    runs = [
+        replearn.run("two_link_ch4", controller="pd-feedforward", trials=3, duration=0.5,
+                     known_delay=1, compiled=mode, keep="all")  # fmt: skip
+        for mode in ("on", "off")
+    ]
+    for ta, tb in zip(*(h.trials for h in runs), strict=True):
+        assert all(np.array_equal(getattr(ta, f), getattr(tb, f)) for f in FIELDS)
+    assert runs[0].metrics() == runs[1].metrics()
+
+
 def test_divergence_says_what_the_python_loop_says():
     _library_or_skip()
     plant, law, traj = _law("two_link_ch4", "pd-feedforward")
