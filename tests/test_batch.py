@@ -234,6 +234,8 @@ def test_every_law_batches_bit_for_bit(law):
         {"controller": "arimoto-pd", "measure_delay": 2, "command_delay": 1},
         {"controller": "two-mode", "measure_delay": 1, "known_delay": 1},
         {"controller": "norm-optimal", "known_delay": 2},
+        {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8",
+         "known_delay": 1},  # fmt: skip
         {"controller": "norm-optimal", "encoder_resolution": 1e-4},
         {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8"},
     ],

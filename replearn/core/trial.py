@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 
 
@@ -101,15 +102,14 @@ class Trial:
         """This trial as a law told that its readings arrive ``known_delay`` samples late sees it.
 
         The same series (no copies); the desired motion and force are ``known_delay`` samples
-        late (:meth:`~replearn.motion.trajectory.Trajectory.delayed`), the motion that law was
+        late (:meth:`~replearn.motion.reference.Reference.delayed`), the motion that law was
         given, so its ``measured_error`` is the late reading against the late motion. 0: this
         trial itself.
         """
         if known_delay == 0:
             return self
-        late = np.maximum(np.arange(self.desired.t.size) - known_delay, 0)
-        force = None if self.force_desired is None else self.force_desired[late]
-        return replace(self, desired=self.desired.delayed(known_delay), force_desired=force)
+        told = Reference(self.desired, self.force_desired).delayed(known_delay)
+        return replace(self, desired=told.trajectory, force_desired=told.force)
 
     def summary(self) -> TrialSummary:
         """The figures of this trial (:class:`TrialSummary`), the law's and the run's included."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from replearn.errors import ReplearnError
-from replearn.motion.trajectory import Trajectory
+from replearn.motion.trajectory import Trajectory, late_samples
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class Reference:
         """
         if k == 0:
             return self
-        late = np.maximum(np.arange(self.trajectory.t.size) - k, 0)
+        late = late_samples(self.trajectory.t.size, k)
         axes = self.force_axes
         if axes is not None and axes.ndim == 3:
             axes = axes[late]

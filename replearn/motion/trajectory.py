@@ -112,7 +112,7 @@ class Trajectory:
         """
         if k == 0:
             return self
-        late = np.maximum(np.arange(self.t.size) - k, 0)
+        late = late_samples(self.t.size, k)
         word = "sample" if k == 1 else "samples"
         return Trajectory(
             self.t, self.q[late], self.v[late], self.a[late], name=f"{self.name}, {k} {word} late"
@@ -126,6 +126,11 @@ class Trajectory:
                 f"{robot.dof}; pick a trajectory for {robot.dof} joints (the default motion "
                 "fits any robot)."
             )
+
+
+def late_samples(samples: int, k: int) -> np.ndarray:
+    """The index of each of ``samples`` samples k samples late: max(i - k, 0), (samples,)."""
+    return np.maximum(np.arange(samples) - k, 0)
 
 
 def time_grid(duration: float, dt: float) -> np.ndarray:

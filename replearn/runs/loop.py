@@ -91,9 +91,8 @@ def learn(
     trajectory, force = reference.trajectory, reference.force
     if isinstance(trials, bool) or not isinstance(trials, int | np.integer) or trials < 1:
         raise ReplearnError(f"trials must be >= 1 (a whole number); got {trials!r}.")
-    if isinstance(known_delay, bool) or not isinstance(known_delay, int | np.integer) or (
-        known_delay < 0
-    ):
+    whole = isinstance(known_delay, int | np.integer) and not isinstance(known_delay, bool)
+    if not whole or known_delay < 0:
         raise ReplearnError(f"known_delay is a whole number of samples >= 0; got {known_delay!r}.")
     if not 0 <= payload_variation < 1:
         raise ReplearnError(
