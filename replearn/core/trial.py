@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
+from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 
 
@@ -96,6 +97,19 @@ class Trial:
     def measured_velocity_error(self) -> np.ndarray:
         """Velocity error as the sensors saw it, (N + 1, dof)."""
         return self.v_measured - self.desired.v
+
+    def as_told(self, known_delay: int) -> Trial:
+        """This trial as a law told that its readings arrive ``known_delay`` samples late sees it.
+
+        The same series (no copies); the desired motion and force are ``known_delay`` samples
+        late (:meth:`~replearn.motion.reference.Reference.delayed`), the motion that law was
+        given, so its ``measured_error`` is the late reading against the late motion. 0: this
+        trial itself.
+        """
+        if known_delay == 0:
+            return self
+        told = Reference(self.desired, self.force_desired).delayed(known_delay)
+        return replace(self, desired=told.trajectory, force_desired=told.force)
 
     def summary(self) -> TrialSummary:
         """The figures of this trial (:class:`TrialSummary`), the law's and the run's included."""
