@@ -361,6 +361,22 @@ def test_the_force_error_and_the_clipped_steps_rise_too(built):
     assert sup.gain_scale == FACTOR**2
 
 
+def test_the_warning_says_a_ratio_above_the_margin(built):
+    """A rise just past the margin is not printed as the margin itself (1.105, not 1.1)."""
+    import re
+
+    sup, info = _watch(built)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert sup.review(_fake(1), _figures(1e-2))
+        rms = 1e-2 * (1 + BASE_MARGIN) * 1.0043  # 1.1047 x the best, beyond the floor
+        assert not sup.review(_fake(2), _figures(rms))
+    what = info["supervisor"][-1]["what"]
+    ratio = float(re.search(r"is ([0-9.]+) x the best", what).group(1))
+    assert ratio > 1 + BASE_MARGIN, what
+    assert abs(ratio - rms / 1e-2) < 1e-3
+
+
 def test_noise_and_scatter_widen_the_margin(built):
     quiet, _ = _watch(built)
     noisy, _ = _watch(built, noise=True)

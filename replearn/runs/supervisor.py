@@ -318,12 +318,12 @@ class Supervisor:
         if lowest is not None and level > lowest * (1 + m) + RMS_FLOOR:
             if not self.noise:
                 return (
-                    f"RMS error {level:.4g} rad is {level / lowest:.3g} x the best "
+                    f"RMS error {level:.4g} rad is {level / lowest:.4g} x the best "
                     f"({lowest:.4g} rad, trial {best.trial}; margin {m:.0%})"
                 )
             return (
                 f"the median RMS error of the last {SMOOTH} trials, {level:.4g} rad, is "
-                f"{level / lowest:.3g} x the lowest so far ({lowest:.4g} rad; best trial "
+                f"{level / lowest:.4g} x the lowest so far ({lowest:.4g} rad; best trial "
                 f"{best.trial}; margin {m:.0%})"
             )
         of = f"the median of the last {SMOOTH} trials' " if self.noise else ""
@@ -333,7 +333,7 @@ class Supervisor:
             level = self._force.level(float(force))
             if level > lowest * (1 + mf) + FORCE_FLOOR:
                 return (
-                    f"{of}{self._force_name} {level:.4g} N is {level / lowest:.3g} x the lowest "
+                    f"{of}{self._force_name} {level:.4g} N is {level / lowest:.4g} x the lowest "
                     f"so far ({lowest:.4g} N; margin {mf:.0%})"
                 )
         lowest = self._clipped.best
