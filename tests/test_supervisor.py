@@ -281,6 +281,22 @@ def test_learn_refuses_a_non_finite_log(offline, capsys, bad):
     assert "row 18" in err
 
 
+def test_learn_names_the_sample_whose_time_is_off(offline, capsys):
+    """Times off the motion's grid: the message says which sample and by how much."""
+    from replearn.cli import main
+
+    rows = offline["rows"].copy()
+    rows[100, 0] += 4e-4
+    log = offline["log"].parent / "jitter.csv"
+    np.savetxt(log, rows, delimiter=",", header=offline["head"], comments="", fmt="%.17g")
+    args = list(offline["args"])
+    args[args.index(str(offline["log"]))] = str(log)
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sample 100" in err and "off by 0.0004 s" in err
+
+
 @pytest.mark.parametrize("bad", [np.nan, -np.inf])
 def test_learn_refuses_a_non_finite_memory(offline, capsys, bad):
     with np.load(offline["m0"]) as z:

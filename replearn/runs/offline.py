@@ -74,10 +74,18 @@ def read_trial(
     log = read_log(p, robot.joint_names, need=("dq", "u"), topic=topic, flag="--trial")
     tr = reference.trajectory
     t = log.t
-    if t.size != tr.t.size or np.max(np.abs(t - tr.t)) > 1e-6 * tr.dt:
+    if t.size != tr.t.size:
         raise ReplearnError(
             f"{where}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
             f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
+        )
+    off = np.abs(t - tr.t)
+    if np.max(off) > 1e-6 * tr.dt:
+        k = int(np.argmax(off > 1e-6 * tr.dt))
+        raise ReplearnError(
+            f"{where}: sample {k} is at t = {t[k]:.9g} s, the motion's at {tr.t[k]:.9g} s "
+            f"(off by {off[k]:.3g} s, up to {np.max(off):.3g} s in the log); the times must "
+            f"be the motion's, t_i = i dt at dt {tr.dt:g} s, to 1e-6 dt."
         )
     assert log.dq is not None and log.u is not None  # read_log's need
     q, v, u_log, force = log.q, log.dq, log.u[:-1], log.force
