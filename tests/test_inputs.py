@@ -372,6 +372,7 @@ LOG = "t,q_joint1,q_joint2,dq_joint1,dq_joint2,u_joint1,u_joint2"
     [
         (LOG + ",q_joint1\n", "the column 'q_joint1' is named twice"),
         (LOG.replace("dq_joint2", "dq_joitn2") + "\n0,0,0,0,0,0,0\n", "Did you mean 'dq_joint2'"),
+        (LOG.replace("joint2", "elbow") + "\n0,0,0,0,0,0,0\n", "joints are joint1, joint2."),
         (LOG + "\n0,0,0,0,0,0\n", "line 2: 6 values for the 7 columns"),
         (LOG + "\n0,0,0,0,nan,0,0\n", "line 2 (row 1), column 'dq_joint2'"),
         (LOG + "\n0,0,0,0,0,0,0\n", "the sample times must increase"),

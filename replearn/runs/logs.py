@@ -120,7 +120,8 @@ def _read_csv(p: Path, names: list[str], need: tuple[str, ...], flag: str) -> Jo
             raise ReplearnError(
                 f"{flag} {p}: the column '{h}' is not part of a log.{did_you_mean(h, known)} A "
                 "log has t and, per joint, q_NAME (rad), dq_NAME (rad/s), u_NAME (applied "
-                "command, N m), and force_0, ... where a force is measured."
+                "command, N m), and force_0, ... where a force is measured; this robot's "
+                f"joints are {', '.join(names)}."
             )
     missing = [c for c in wanted if c not in header]
     if missing:
