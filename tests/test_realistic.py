@@ -283,6 +283,14 @@ def test_command_delay_applies_the_command_k_samples_late(two_link):
         assert not np.allclose(late.q, base.q)
 
 
+def test_a_delay_as_long_as_the_trial_is_refused(two_link):
+    """A delay of the whole trial would run it on the first reading (or command) alone."""
+    steps = _trial(two_link, TrialSettings(saturate=False, measure_delay=2))[0].u.shape[0]
+    for name in ("measure_delay", "command_delay"):
+        with pytest.raises(ReplearnError, match=f"{name} {steps} samples is not shorter"):
+            _trial(two_link, TrialSettings(saturate=False, **{name: steps}))
+
+
 def test_encoder_rounding(two_link):
     res = 1e-4
     trial, _ = _trial(two_link, TrialSettings(saturate=False, resolution=res))

@@ -25,6 +25,7 @@ from replearn.runs.simulate import (
     TrialSettings,
     _diverged,
     clipped_steps,
+    delays,
 )
 
 Derivative = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -96,7 +97,7 @@ def lockstep_trial(
                 NQ[:, b] = sigma_q * z[:, 0]
                 NV[:, b] = sigma_v * z[:, 1]
     resolution = settings.resolution
-    late = settings.measure_delay, settings.command_delay
+    late = delays(settings, N, dt)
     readings: deque[Measurement] | None = deque(maxlen=late[0] + 1) if late[0] else None
     sent: deque[np.ndarray] | None = deque(maxlen=late[1] + 1) if late[1] else None
     sensed = NQ is not None or readings is not None or resolution > 0

@@ -98,6 +98,22 @@ class TrialSettings:
             raise ReplearnError(f"initial_error must be finite (rad); got {self.initial_error}.")
 
 
+def delays(settings: TrialSettings, steps: int, dt: float) -> tuple[int, int]:
+    """(measure_delay, command_delay) in samples, each checked shorter than the trial.
+
+    Raises:
+        ReplearnError: a delay of ``steps`` samples or more (the signal would never arrive).
+    """
+    late = settings.measure_delay, settings.command_delay
+    for name, k in zip(("measure_delay", "command_delay"), late, strict=True):
+        if k >= steps:
+            raise ReplearnError(
+                f"{name} {k} samples is not shorter than the trial ({steps} steps of {dt:g} s):"
+                " the delayed signal would never arrive; give a few samples or a longer trial."
+            )
+    return late
+
+
 def run_trial(
     plant: Plant,
     controller: Controller,
@@ -143,7 +159,7 @@ def run_trial(
 
     resolution = settings.resolution
     # The sensors' readings k samples late, the commands k samples late: queues of k + 1.
-    late = settings.measure_delay, settings.command_delay
+    late = delays(settings, N, dt)
     readings: deque[Measurement] | None = deque(maxlen=late[0] + 1) if late[0] else None
     sent: deque[np.ndarray] | None = deque(maxlen=late[1] + 1) if late[1] else None
     sensed = noise is not None or readings is not None or resolution > 0
