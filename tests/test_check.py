@@ -79,6 +79,17 @@ def test_cli_check_prints_a_line_per_figure(capsys):
     assert "not checkable" in capsys.readouterr().out
 
 
+def test_cli_check_says_which_differences_it_leaves_out(capsys):
+    """A delay can make a law diverge that the check calls convergent: the check says so."""
+    base = ["check", "two_link_ch4", "--controller", "arimoto-pd", "--duration", "0.3",
+            "--band", "1:1"]  # fmt: skip
+    assert main(base) == 0
+    assert "not in this prediction" not in capsys.readouterr().out
+    assert main([*base, "--measure-delay", "20", "--perturb", "0.3"]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert last.startswith("not in this prediction: --perturb 0.3, --measure-delay 20 ")
+
+
 @pytest.mark.parametrize("name", ["two_link_ch4", "panda"])
 def test_beta_auto_keeps_its_margin(name):
     """Beta=auto: the largest beta with the margin; on these arms no beta is monotone in

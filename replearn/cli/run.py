@@ -11,6 +11,7 @@ from pathlib import Path
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.runs.config import RunConfig
 from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted
 from replearn.runs.outputs import (
     OutputError,
@@ -197,7 +198,8 @@ def check_command(args: argparse.Namespace) -> int:
     from replearn.runs.api import build
     from replearn.runs.check import CheckOptions, check, robust_check
 
-    built = build(config_from_args(args))
+    config = config_from_args(args)
+    built = build(config)
     result = check(built.plant, built.law, built.trajectory, built.nominal, exact=args.exact)
     if not result.checkable:
         print(f"verdict: not checkable because {result.reason}")
@@ -206,6 +208,12 @@ def check_command(args: argparse.Namespace) -> int:
     print(f"spectral radius rho(I - LG): {result.radius:.6g}")
     print(f"verdict: {result.verdict}")
     print(result.report())
+    unseen = _unseen_by_the_check(config)
+    if unseen:
+        print(
+            f"not in this prediction: {', '.join(unseen)} (the check sees the nominal model, "
+            "no loop delay, no friction); a few trials of `replearn run` show them."
+        )
     options = CheckOptions(band=args.band, corners=args.corners)
     if options.band_limits != (1.0, 1.0):
         band = robust_check(
@@ -213,3 +221,20 @@ def check_command(args: argparse.Namespace) -> int:
         )
         print(band.report())
     return 0
+
+
+#: the true robot's and the loop's differences that the trial model of the check leaves out.
+_UNSEEN = ("perturb", "tool", "remove_tool", "joint_friction", "armature", "measure_delay",
+           "command_delay", "encoder_resolution", "payload", "payload_variation", "friction")  # fmt: skip
+
+
+def _unseen_by_the_check(config: RunConfig) -> list[str]:
+    """The flags of ``config`` (``--name value``) off their defaults that the check leaves out."""
+    default = RunConfig()
+    out = []
+    for name in _UNSEEN:
+        value = getattr(config, name)
+        if value != getattr(default, name):
+            flag = "--" + name.replace("_", "-")
+            out.append(flag if isinstance(value, bool) else f"{flag} {value}")
+    return out
