@@ -81,6 +81,8 @@ def test_supervise_is_a_flag(capsys):
     said = [line for line in err.splitlines() if "supervisor: trial" in line]
     assert said and all(line.startswith("replearn: warning: supervisor: trial") for line in said)
     assert "the run is supervised" in err  # the check's prediction says what will happen
+    lines = err.splitlines()
+    assert all(lines.count(line) == 1 for line in lines)  # the check's reset warns once, too
     assert main([*base, "--trials", "4", "--supervise", "off"]) == 0
     err = capsys.readouterr().err
     assert "supervisor: trial" not in err and "not supervised" in err

@@ -43,6 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version, or a bad flag (said in one line)
             return exc.code if isinstance(exc.code, int) else 2
         with warnings.catch_warnings():
+            _SHOWN.clear()
             warnings.showwarning = _show_warning
             return _dispatch(args.command, args)
     except BrokenPipeError:
@@ -59,12 +60,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+#: the ReplearnWarning lines shown by this command (the same advice is said once).
+_SHOWN: set[str] = set()
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    """A ReplearnWarning is advice to the user: one line, no source location."""
+    """A ReplearnWarning is advice to the user: one line, no source location, said once."""
     from tqdm import tqdm
 
     if issubclass(category, ReplearnWarning):
         text = f"replearn: warning: {' '.join(str(message).split())}"
+        if text in _SHOWN:
+            return
+        _SHOWN.add(text)
     else:
         text = warnings.formatwarning(message, category, filename, lineno, line)
     tqdm.write(text, file=sys.stderr)  # on a line of its own, above a progress bar
