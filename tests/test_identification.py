@@ -134,8 +134,11 @@ def test_bad_settings_are_refused():
     arm = load_robot("two_link_ch4")
     t = np.arange(0, 2, 1e-3)
     z = np.zeros((t.size, 2))
-    with pytest.raises(ReplearnError, match="quarter of the log's sampling rate"):
+    with pytest.raises(ReplearnError, match="sampling rate .1000 Hz.; give a lower --cutoff"):
         identify_log(arm, t, z, z, z, cutoff=400.0)
+    for bad in (0.0, -5.0, float("nan")):  # not "lower": the fix is a positive cutoff
+        with pytest.raises(ReplearnError, match="give a --cutoff above 0"):
+            identify_log(arm, t, z, z, z, cutoff=bad)
     with pytest.raises(ReplearnError, match="it needs at least"):
         identify_log(arm, t, z, z, z, cutoff=1.0)
     with pytest.raises(ReplearnError, match="--holdout"):

@@ -190,9 +190,10 @@ def smooth(
     t = np.asarray(t, float)
     h = float(np.mean(np.diff(t)))
     if not 0.0 < cutoff < 0.25 / h:
+        fix = "a lower --cutoff" if cutoff >= 0.25 / h else "a --cutoff above 0 (default 5)"
         raise ReplearnError(
             f"the cutoff {cutoff:g} Hz must be above 0 and below a quarter of the log's "
-            f"sampling rate ({1.0 / h:.4g} Hz); give a lower --cutoff."
+            f"sampling rate ({1.0 / h:.4g} Hz); give {fix}."
         )
     margin = 1.0 / cutoff
     if t[-1] - t[0] < 4.0 * margin:
