@@ -3,6 +3,7 @@
 import argparse
 import dataclasses
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -168,6 +169,33 @@ def test_an_interrupt_under_the_bar_keeps_the_table_and_says_so(capsys, monkeypa
     assert "trial 2/3" in err
     assert "replearn: warning: said while the bar is drawn" in err.splitlines()
     assert err.endswith("\nreplearn: interrupted; 2 finished trial(s) kept.\n"), err
+
+
+def test_an_interrupted_run_still_saves_the_best_memory(tmp_path, capsys, monkeypatch):
+    """Ctrl-C on a run left going: --save-memory and --export-feedforward are written, with
+    the best finished trial's memory (also under --save-last: the cut trial may be half-learnt)."""
+    from replearn.cli.progress import ProgressBar
+
+    shown = ProgressBar.__call__
+
+    def then_interrupt(self, k, n, metrics):
+        shown(self, k, n, metrics)
+        if k == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(ProgressBar, "__call__", then_interrupt)
+    mem, ff, out = tmp_path / "m.npz", tmp_path / "ff.csv", tmp_path / "run.json"
+    argv = ["run", *SHOWN, "--save-memory", str(mem), "--export-feedforward", str(ff),
+            "--json", str(out), "--save-last"]  # fmt: skip
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    rms = [t["rms_error"] for t in json.loads(out.read_text())["trials"]]
+    said = re.search(r"ff.csv: the memory trial (\d+) ran on \(the best\)\.\n$", err)
+    assert said and mem.is_file() and ff.is_file(), err
+    k = int(said.group(1))  # the best the supervisor had reviewed when Ctrl-C came
+    assert rms[k - 1] <= min(rms[: k])
+    again = replearn.runs.api.run("two_link_ch8", trials=1, duration=0.5, memory=str(mem))
+    assert again.series("rms_error")[0] == rms[k - 1]  # that trial, replayed
 
 
 def test_reproduce_draws_a_bar_per_run(capsys):

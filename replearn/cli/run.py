@@ -164,6 +164,15 @@ def run_command(args: argparse.Namespace) -> int:
         kept = f"; {len(exc.history)} finished trial(s) kept"
         kept += f" in {json_path}" if json_path and not lost else ""
         kept += f" (could not write {lost[0]})" if lost else ""
+        memory = [p for p in (args.save_memory, args.export_feedforward) if p]
+        unwritten = getattr(exc, "unwritten", [])
+        if memory and exc.history.memory_for is not None and not unwritten:
+            kept += (
+                f"; {' and '.join(memory)}: the memory trial {exc.history.memory_for} ran on "
+                "(the best)"
+            )
+        elif unwritten:
+            kept += f"; could not write {' or '.join(unwritten)}"
         print(f"replearn: {what}{kept}.", file=sys.stderr)
         return code
     except OutputError as exc:  # the trials ran; an output at the end could not be written
