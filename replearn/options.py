@@ -445,7 +445,8 @@ def _from_text(owner: str, f: dataclasses.Field, text: str) -> Any:
     try:
         numbers = [float(p) for p in parts]
     except ValueError:
-        what = "numbers (e.g. 100,50)" if kind in ("joints", "integers") else "a number (e.g. 0.5)"
+        what = {"joints": "numbers (e.g. 100,50)", "integers": "whole numbers (e.g. 25,35)",
+                "integer": "a whole number (e.g. 10)"}.get(kind, "a number (e.g. 0.5)")  # fmt: skip
         raise bad(f"takes {what}") from None
     if kind == "joints":
         return numbers[0] if len(numbers) == 1 else tuple(numbers)

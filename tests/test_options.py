@@ -124,6 +124,10 @@ def test_command_line_text_is_read_by_kind():
         PDFeedforwardOptions.parse("beta", "fast")
     with pytest.raises(ReplearnError, match="option beta takes one number, not a list"):
         PDFeedforwardOptions.parse("beta", "0.5,0.6")
+    with pytest.raises(ReplearnError, match=r"option epochs takes a whole number \(e.g. 10\)"):
+        NeuralOptions.parse("epochs", "many")  # not "a number (e.g. 0.5)"
+    with pytest.raises(ReplearnError, match="option hidden takes whole numbers"):
+        NeuralOptions.parse("hidden", "wide")
     # Text given as a value (what --gain passes) is parsed and checked the same way.
     law = make_controller("arimoto-d", kp="100,50", feedback="off", start="zero")
     assert law.options.kp == (100.0, 50.0)
