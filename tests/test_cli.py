@@ -193,7 +193,7 @@ def test_an_interrupted_run_still_saves_the_best_memory(tmp_path, capsys, monkey
     said = re.search(r"ff.csv: the memory trial (\d+) ran on \(the best\)\.\n$", err)
     assert said and mem.is_file() and ff.is_file(), err
     k = int(said.group(1))  # the best the supervisor had reviewed when Ctrl-C came
-    assert rms[k - 1] <= min(rms[: k])
+    assert rms[k - 1] <= min(rms[:k])
     again = replearn.runs.api.run("two_link_ch8", trials=1, duration=0.5, memory=str(mem))
     assert again.series("rms_error")[0] == rms[k - 1]  # that trial, replayed
 

@@ -233,8 +233,19 @@ def check_command(args: argparse.Namespace) -> int:
 
 
 #: the true robot's and the loop's differences that the trial model of the check leaves out.
-_UNSEEN = ("perturb", "tool", "remove_tool", "joint_friction", "armature", "measure_delay",
-           "command_delay", "encoder_resolution", "payload", "payload_variation", "friction")  # fmt: skip
+_UNSEEN = (
+    "perturb",
+    "tool",
+    "remove_tool",
+    "joint_friction",
+    "armature",
+    "measure_delay",
+    "command_delay",
+    "encoder_resolution",
+    "payload",
+    "payload_variation",
+    "friction",
+)
 
 
 def _unseen_by_the_check(config: RunConfig) -> list[str]:
