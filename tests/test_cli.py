@@ -198,6 +198,13 @@ def test_an_interrupted_run_still_saves_the_best_memory(tmp_path, capsys, monkey
     assert again.series("rms_error")[0] == rms[k - 1]  # that trial, replayed
 
 
+def test_a_run_stopped_by_stop_rms_says_so(capsys):
+    argv = ["run", "two_link_ch8", "--trials", "20", "--duration", "0.3", "--stop-rms", "1"]
+    assert main([*argv, "--quiet"]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert "; stopped after trial 1 of 20: its RMS e is below --stop-rms 1; saved:" in last
+
+
 def test_reproduce_draws_a_bar_per_run(capsys):
     assert main(["reproduce", "ch2", "--trials", "2"]) == 0
     err = capsys.readouterr().err

@@ -12,7 +12,7 @@ from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.runs.config import RunConfig
-from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted
+from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted, RunStatus
 from replearn.runs.outputs import (
     OutputError,
     check_output,
@@ -90,6 +90,12 @@ def _closing(history: History, args: argparse.Namespace) -> str:
         line = (
             f"learnt: RMS e trial {last.trial} / trial 1 = {ratio:.3g} ({first.rms_error:.3e} "
             f"-> {last.rms_error:.3e} {unit}); best: trial {best.trial} ({best.rms_error:.3e})"
+        )
+    config = history.config
+    if history.status is RunStatus.STOPPED and config is not None and config.stop_rms is not None:
+        line += (
+            f"; stopped after trial {last.trial} of {config.trials}: its RMS e is below "
+            f"--stop-rms {config.stop_rms:g}"
         )
     of = (
         f" trial {history.memory_for} "
