@@ -386,6 +386,24 @@ def test_a_bad_trial_log_is_one_line_naming_the_file(files, capsys, content, sai
     assert said in line and "bad.csv" in line, line
 
 
+def test_learn_says_the_error_in_the_joints_units(tmp_path, capsys):
+    """A slide's error is in m: a robot with one says rad|m, not rad."""
+    slide = str(Path(__file__).parent / "data" / "slide_arm.urdf")
+    h = replearn.run(slide, controller="pd-feedforward", trials=1, duration=0.3)
+    cfg = tmp_path / "run.json"
+    cfg.write_text(h.config.to_json())
+    names, trial = h.true_robot.joint_names, h.trials[0]
+    rows = np.column_stack([trial.t, trial.q, trial.v, np.vstack([trial.u, trial.u[-1:]])])
+    head = ",".join(["t"] + [f"{p}_{n}" for p in ("q", "dq", "u") for n in names])
+    log = tmp_path / "log.csv"
+    np.savetxt(log, rows, delimiter=",", header=head, comments="", fmt="%.17g")
+    capsys.readouterr()
+    assert main(["learn", "--config", str(cfg), "--trial", str(log)]) == 0
+    said = capsys.readouterr().err
+    assert h.true_robot.position_unit == "rad|m"
+    assert " rad|m, max " in said and said.rstrip().endswith("rad|m; learnt by pd-feedforward")
+
+
 def test_a_bad_scheduler_address_is_one_line(tmp_path, capsys):
     pytest.importorskip("dask.distributed")
     spec = tmp_path / "s.toml"

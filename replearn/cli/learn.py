@@ -55,8 +55,9 @@ def run_learn(args: argparse.Namespace) -> int:
         law.learn(trial)
         m = trial.metrics()
         print(
-            f"trial {index} from {args.trial}: RMS error {m['rms_error']:.6e} rad, max "
-            f"{m['max_abs_error']:.6e} rad; learnt by {law.name}",
+            f"trial {index} from {args.trial}: RMS error {m['rms_error']:.6e} "
+            f"{robot.position_unit}, max {m['max_abs_error']:.6e} {robot.position_unit}; learnt "
+            f"by {law.name}",
             file=sys.stderr,
         )
         index += 1
