@@ -372,6 +372,7 @@ LOG = "t,q_joint1,q_joint2,dq_joint1,dq_joint2,u_joint1,u_joint2"
     [
         (LOG + ",q_joint1\n", "the column 'q_joint1' is named twice"),
         (LOG.replace("dq_joint2", "dq_joitn2") + "\n0,0,0,0,0,0,0\n", "Did you mean 'dq_joint2'"),
+        (LOG.replace("joint2", "elbow") + "\n0,0,0,0,0,0,0\n", "joints are joint1, joint2."),
         (LOG + "\n0,0,0,0,0,0\n", "line 2: 6 values for the 7 columns"),
         (LOG + "\n0,0,0,0,nan,0,0\n", "line 2 (row 1), column 'dq_joint2'"),
         (LOG + "\n0,0,0,0,0,0,0\n", "the sample times must increase"),
@@ -383,6 +384,24 @@ def test_a_bad_trial_log_is_one_line_naming_the_file(files, capsys, content, sai
     assert main(["learn", "--config", "c.toml", "--trial", "bad.csv"]) == 2
     line = one_line_error(capsys)
     assert said in line and "bad.csv" in line, line
+
+
+def test_learn_says_the_error_in_the_joints_units(tmp_path, capsys):
+    """A slide's error is in m: a robot with one says rad|m, not rad."""
+    slide = str(Path(__file__).parent / "data" / "slide_arm.urdf")
+    h = replearn.run(slide, controller="pd-feedforward", trials=1, duration=0.3)
+    cfg = tmp_path / "run.json"
+    cfg.write_text(h.config.to_json())
+    names, trial = h.true_robot.joint_names, h.trials[0]
+    rows = np.column_stack([trial.t, trial.q, trial.v, np.vstack([trial.u, trial.u[-1:]])])
+    head = ",".join(["t"] + [f"{p}_{n}" for p in ("q", "dq", "u") for n in names])
+    log = tmp_path / "log.csv"
+    np.savetxt(log, rows, delimiter=",", header=head, comments="", fmt="%.17g")
+    capsys.readouterr()
+    assert main(["learn", "--config", str(cfg), "--trial", str(log)]) == 0
+    said = capsys.readouterr().err
+    assert h.true_robot.position_unit == "rad|m"
+    assert " rad|m, max " in said and said.rstrip().endswith("rad|m; learnt by pd-feedforward")
 
 
 def test_a_bad_scheduler_address_is_one_line(tmp_path, capsys):

@@ -81,6 +81,8 @@ def test_supervise_is_a_flag(capsys):
     said = [line for line in err.splitlines() if "supervisor: trial" in line]
     assert said and all(line.startswith("replearn: warning: supervisor: trial") for line in said)
     assert "the run is supervised" in err  # the check's prediction says what will happen
+    lines = err.splitlines()
+    assert all(lines.count(line) == 1 for line in lines)  # the check's reset warns once, too
     assert main([*base, "--trials", "4", "--supervise", "off"]) == 0
     err = capsys.readouterr().err
     assert "supervisor: trial" not in err and "not supervised" in err
@@ -281,6 +283,22 @@ def test_learn_refuses_a_non_finite_log(offline, capsys, bad):
     assert "row 18" in err
 
 
+def test_learn_names_the_sample_whose_time_is_off(offline, capsys):
+    """Times off the motion's grid: the message says which sample and by how much."""
+    from replearn.cli import main
+
+    rows = offline["rows"].copy()
+    rows[100, 0] += 4e-4
+    log = offline["log"].parent / "jitter.csv"
+    np.savetxt(log, rows, delimiter=",", header=offline["head"], comments="", fmt="%.17g")
+    args = list(offline["args"])
+    args[args.index(str(offline["log"]))] = str(log)
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "sample 100" in err and "off by 0.0004 s" in err
+
+
 @pytest.mark.parametrize("bad", [np.nan, -np.inf])
 def test_learn_refuses_a_non_finite_memory(offline, capsys, bad):
     with np.load(offline["m0"]) as z:
@@ -359,6 +377,22 @@ def test_the_force_error_and_the_clipped_steps_rise_too(built):
         assert not sup.review(_fake(5, True), _figures(9e-3, force=1.0, clipped=130))
         assert "clipped" in info["supervisor"][-1]["what"]
     assert sup.gain_scale == FACTOR**2
+
+
+def test_the_warning_says_a_ratio_above_the_margin(built):
+    """A rise just past the margin is not printed as the margin itself (1.105, not 1.1)."""
+    import re
+
+    sup, info = _watch(built)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert sup.review(_fake(1), _figures(1e-2))
+        rms = 1e-2 * (1 + BASE_MARGIN) * 1.0043  # 1.1047 x the best, beyond the floor
+        assert not sup.review(_fake(2), _figures(rms))
+    what = info["supervisor"][-1]["what"]
+    ratio = float(re.search(r"is ([0-9.]+) x the best", what).group(1))
+    assert ratio > 1 + BASE_MARGIN, what
+    assert abs(ratio - rms / 1e-2) < 1e-3
 
 
 def test_noise_and_scatter_widen_the_margin(built):

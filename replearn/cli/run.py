@@ -11,7 +11,8 @@ from pathlib import Path
 from replearn.cli.parser import config_from_args
 from replearn.cli.progress import ProgressBar, show_outputs
 from replearn.errors import ReplearnError, ReplearnWarning
-from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted
+from replearn.runs.config import RunConfig
+from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted, RunStatus
 from replearn.runs.outputs import (
     OutputError,
     check_output,
@@ -90,6 +91,12 @@ def _closing(history: History, args: argparse.Namespace) -> str:
             f"learnt: RMS e trial {last.trial} / trial 1 = {ratio:.3g} ({first.rms_error:.3e} "
             f"-> {last.rms_error:.3e} {unit}); best: trial {best.trial} ({best.rms_error:.3e})"
         )
+    config = history.config
+    if history.status is RunStatus.STOPPED and config is not None and config.stop_rms is not None:
+        line += (
+            f"; stopped after trial {last.trial} of {config.trials}: its RMS e is below "
+            f"--stop-rms {config.stop_rms:g}"
+        )
     of = (
         f" trial {history.memory_for} "
         + ("would start from" if args.save_last else "ran on")
@@ -163,6 +170,15 @@ def run_command(args: argparse.Namespace) -> int:
         kept = f"; {len(exc.history)} finished trial(s) kept"
         kept += f" in {json_path}" if json_path and not lost else ""
         kept += f" (could not write {lost[0]})" if lost else ""
+        memory = [p for p in (args.save_memory, args.export_feedforward) if p]
+        unwritten = getattr(exc, "unwritten", [])
+        if memory and exc.history.memory_for is not None and not unwritten:
+            kept += (
+                f"; {' and '.join(memory)}: the memory trial {exc.history.memory_for} ran on "
+                "(the best)"
+            )
+        elif unwritten:
+            kept += f"; could not write {' or '.join(unwritten)}"
         print(f"replearn: {what}{kept}.", file=sys.stderr)
         return code
     except OutputError as exc:  # the trials ran; an output at the end could not be written
@@ -197,7 +213,8 @@ def check_command(args: argparse.Namespace) -> int:
     from replearn.runs.api import build
     from replearn.runs.check import CheckOptions, check, robust_check
 
-    built = build(config_from_args(args))
+    config = config_from_args(args)
+    built = build(config)
     result = check(built.plant, built.law, built.told.trajectory, built.nominal, exact=args.exact)
     if not result.checkable:
         print(f"verdict: not checkable because {result.reason}")
@@ -206,6 +223,12 @@ def check_command(args: argparse.Namespace) -> int:
     print(f"spectral radius rho(I - LG): {result.radius:.6g}")
     print(f"verdict: {result.verdict}")
     print(result.report())
+    unseen = _unseen_by_the_check(config)
+    if unseen:
+        print(
+            f"not in this prediction: {', '.join(unseen)} (the check sees the nominal model, "
+            "no loop delay, no friction); a few trials of `replearn run` show them."
+        )
     options = CheckOptions(band=args.band, corners=args.corners)
     if options.band_limits != (1.0, 1.0):
         band = robust_check(
@@ -213,3 +236,31 @@ def check_command(args: argparse.Namespace) -> int:
         )
         print(band.report())
     return 0
+
+
+#: the true robot's and the loop's differences that the trial model of the check leaves out.
+_UNSEEN = (
+    "perturb",
+    "tool",
+    "remove_tool",
+    "joint_friction",
+    "armature",
+    "measure_delay",
+    "command_delay",
+    "encoder_resolution",
+    "payload",
+    "payload_variation",
+    "friction",
+)
+
+
+def _unseen_by_the_check(config: RunConfig) -> list[str]:
+    """The flags of ``config`` (``--name value``) off their defaults that the check leaves out."""
+    default = RunConfig()
+    out = []
+    for name in _UNSEEN:
+        value = getattr(config, name)
+        if value != getattr(default, name):
+            flag = "--" + name.replace("_", "-")
+            out.append(flag if isinstance(value, bool) else f"{flag} {value}")
+    return out
