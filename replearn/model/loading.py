@@ -15,6 +15,7 @@ import pinocchio as pin
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.model.robot import Robot
 from replearn.model.urdf_check import build_model, check_model, check_urdf, element_lines, read_urdf
+from replearn.model.urdf_read import Urdf
 
 #: The thesis arms, package data of replearn (found by importlib.resources, so that a
 #: non-editable install has them too).
@@ -151,7 +152,7 @@ def load_robot(
     return robot
 
 
-def _check_mimic(urdf, robot: Robot, label: str, path: Path) -> None:
+def _check_mimic(urdf: Urdf, robot: Robot, label: str, path: Path) -> None:
     """Refuse a <mimic> joint that still moves: Pinocchio cannot simulate one.
 
     Pinocchio builds mimic joints (``mimic=True``) but its forward dynamics (ABA) and its
@@ -166,10 +167,11 @@ def _check_mimic(urdf, robot: Robot, label: str, path: Path) -> None:
     others = [j for j in moving if j.name not in fingers]
     if others:
         joint = others[0]
+        mimicked = joint.mimic.joint if joint.mimic is not None else None
         line = element_lines(path).get(("joint", joint.name))
         at = f" line {line}" if line is not None else ""
         raise ReplearnError(
-            f"{label}{at}: joint '{joint.name}' mimics '{joint.mimic.joint}' (<mimic>), which "
+            f"{label}{at}: joint '{joint.name}' mimics '{mimicked}' (<mimic>), which "
             f"Pinocchio {pin.__version__} cannot simulate (its forward dynamics, ABA, refuses "
             f"mimic joints). Make '{joint.name}' fixed, delete its <mimic> to make it an "
             f"independent joint, or lock it (lock=['{joint.name}'], --lock)."

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from lxml import etree
 
 from replearn.errors import ReplearnError
@@ -87,61 +86,41 @@ def planar_arm_urdf(
         )
     if min(masses) <= 0 or min(lengths) <= 0:
         raise ReplearnError(f"masses and lengths must be > 0; got {masses}, {lengths}.")
-    grey = yourdfpy.Material(name="grey", color=yourdfpy.Color(rgba=np.array([0.6, 0.6, 0.65, 1])))
-    orange = yourdfpy.Material(
-        name="orange", color=yourdfpy.Color(rgba=np.array([0.95, 0.55, 0.1, 1]))
-    )
-    links = [yourdfpy.Link(name="base", visuals=[_sphere(0.05, np.eye(4), grey)])]
+    grey = ("grey", np.array([0.6, 0.6, 0.65, 1]))
+    orange = ("orange", np.array([0.95, 0.55, 0.1, 1]))
+    robot = etree.Element("robot", name=name)
+    links = [etree.SubElement(robot, "link", name="base")]
+    _visual(links[0], ("sphere", {"radius": 0.05}), np.eye(4), grey)
     joints = []
     parent = "base"
     for i, (m, length) in enumerate(zip(masses, lengths, strict=True), start=1):
         com = _translation(length / 2, 0, 0)
         inertia = np.diag([m * ROD_RADIUS**2 / 2, m * length**2 / 12, m * length**2 / 12])
         rod = com @ _rpy(0, np.pi / 2, 0)  # URDF cylinders lie along z
-        links.append(
-            yourdfpy.Link(
-                name=f"link{i}",
-                inertial=yourdfpy.Inertial(origin=com, mass=m, inertia=inertia),
-                visuals=[
-                    yourdfpy.Visual(
-                        geometry=yourdfpy.Geometry(
-                            cylinder=yourdfpy.Cylinder(radius=ROD_RADIUS, length=length)
-                        ),
-                        origin=rod,
-                        material=orange,
-                    ),
-                    _sphere(1.5 * ROD_RADIUS, np.eye(4), grey),
-                ],
-            )
-        )
+        link = etree.SubElement(robot, "link", name=f"link{i}")
+        inertial = etree.SubElement(link, "inertial")
+        _origin(inertial, com)
+        etree.SubElement(inertial, "mass", value=str(m))
+        terms = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2)}
+        terms["izz"] = (2, 2)
+        etree.SubElement(inertial, "inertia", {t: str(inertia[ij]) for t, ij in terms.items()})
+        _visual(link, ("cylinder", {"radius": ROD_RADIUS, "length": length}), rod, orange)
+        _visual(link, ("sphere", {"radius": 1.5 * ROD_RADIUS}), np.eye(4), grey)
         # Joint 1 turns the arm's plane upright: arm y = world z, so gravity is along arm -y.
         origin = _rpy(np.pi / 2, 0, 0) if i == 1 else _translation(lengths[i - 2], 0, 0)
-        joints.append(
-            yourdfpy.Joint(
-                name=f"joint{i}",
-                type="revolute",
-                parent=parent,
-                child=f"link{i}",
-                origin=origin,
-                axis=np.array([0.0, 0.0, 1.0]),
-                limit=yourdfpy.Limit(effort=effort, velocity=velocity, lower=-50.0, upper=50.0),
-            )
-        )
+        joint = _joint(f"joint{i}", "revolute", parent, f"link{i}", origin)
+        etree.SubElement(joint, "axis", xyz=" ".join(map(str, np.array([0.0, 0.0, 1.0]))))
+        limit = {"effort": effort, "velocity": velocity, "lower": -50.0, "upper": 50.0}
+        etree.SubElement(joint, "limit", {k: str(v) for k, v in limit.items()})
+        joints.append(joint)
         parent = f"link{i}"
-    links.append(yourdfpy.Link(name="tip", visuals=[_sphere(1.5 * ROD_RADIUS, np.eye(4), grey)]))
-    joints.append(
-        yourdfpy.Joint(
-            name="tip_joint",
-            type="fixed",
-            parent=parent,
-            child="tip",
-            origin=_translation(lengths[-1], 0, 0),
-        )
-    )
-    robot = yourdfpy.Robot(name=name, links=links, joints=joints, materials=[grey, orange])
-    urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    # write_xml_string() drops its keyword arguments; lxml pretty-prints for a human reader.
-    text = etree.tostring(urdf.write_xml(), pretty_print=True, encoding="unicode")
+    tip = etree.SubElement(robot, "link", name="tip")
+    _visual(tip, ("sphere", {"radius": 1.5 * ROD_RADIUS}), np.eye(4), grey)
+    joints.append(_joint("tip_joint", "fixed", parent, "tip", _translation(lengths[-1], 0, 0)))
+    robot.extend(joints)
+    for material in (grey, orange):
+        _material(robot, material)
+    text = etree.tostring(robot, pretty_print=True, encoding="unicode")
     made = f"<!-- {name}: made by replearn.model.planar_arm -->"
     head = f"<?xml version='1.0' encoding='utf-8'?>\n{made}"
     return f"{head}\n{text}"
@@ -183,12 +162,44 @@ def _rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
     return T
 
 
-def _sphere(radius: float, origin: np.ndarray, material: yourdfpy.Material) -> yourdfpy.Visual:
-    return yourdfpy.Visual(
-        geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=radius)),
-        origin=origin,
-        material=material,
-    )
+def _joint(name: str, kind: str, parent: str, child: str, origin: np.ndarray) -> etree._Element:
+    joint = etree.Element("joint", name=name, type=kind)
+    etree.SubElement(joint, "parent", link=parent)
+    etree.SubElement(joint, "child", link=child)
+    _origin(joint, origin)
+    return joint
+
+
+def _visual(
+    link: etree._Element,
+    shape: tuple[str, dict[str, float]],
+    origin: np.ndarray,
+    material: tuple[str, np.ndarray],
+) -> None:
+    """A ``<visual>`` of ``shape`` (its tag and sizes, m) at ``origin`` in ``material``."""
+    visual = etree.SubElement(link, "visual")
+    geometry = etree.SubElement(visual, "geometry")
+    etree.SubElement(geometry, shape[0], {k: str(v) for k, v in shape[1].items()})
+    _origin(visual, origin)
+    _material(visual, material)
+
+
+def _material(parent: etree._Element, material: tuple[str, np.ndarray]) -> None:
+    name, rgba = material
+    element = etree.SubElement(parent, "material", name=name)
+    etree.SubElement(element, "color", rgba=" ".join(map(str, rgba)))
+
+
+def _origin(parent: etree._Element, T: np.ndarray) -> None:
+    """``<origin xyz rpy>`` of the 4x4 transform ``T``: roll, pitch, yaw with R = Rz Ry Rx."""
+    M = T[:3, :3]
+    cy = np.sqrt(M[0, 0] * M[0, 0] + M[1, 0] * M[1, 0])
+    if cy > 4.0 * np.finfo(float).eps:
+        rpy = (np.arctan2(M[2, 1], M[2, 2]), np.arctan2(-M[2, 0], cy), np.arctan2(M[1, 0], M[0, 0]))
+    else:  # pitch of +-pi/2: roll and yaw turn about the same axis, yaw taken as 0
+        rpy = (np.arctan2(-M[1, 2], M[1, 1]), np.arctan2(-M[2, 0], cy), 0.0)
+    xyz = " ".join(map(str, T[:3, 3]))
+    etree.SubElement(parent, "origin", xyz=xyz, rpy=" ".join(map(str, rpy)))
 
 
 if __name__ == "__main__":  # python -m replearn.model.planar_arm [folder, default replearn/robots/]

@@ -1,8 +1,9 @@
 """Check a URDF as a document before Pinocchio sees it, with errors a user can act on.
 
 Pinocchio accepts files it cannot simulate (negative masses, impossible inertias) and its
-parse errors rarely name the element at fault. yourdfpy reads the file as a document; here
-we check what a simulation needs and say what to change.
+parse errors rarely name the element at fault. The file is read as a document here
+(lxml, into :mod:`replearn.model.urdf_read`'s records); we check what a simulation needs and
+say what to change.
 """
 
 from __future__ import annotations
@@ -20,20 +21,21 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from lxml import etree
 
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.model.urdf_read import INERTIA_TERMS, Urdf, parse_urdf
+from replearn.model.urdf_read import children as _children
+from replearn.model.urdf_read import tag as _tag
 
 MOVING_JOINT_TYPES = ("revolute", "continuous", "prismatic")
 #: The joint types of the URDF format (what urdfdom, Pinocchio's reader, accepts).
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-INERTIA_TERMS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 # A number as urdfdom reads one: no decimal comma, no "1_0", no words.
 _NUMBER = re.compile(r"^\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?\s*$")
 
 
-def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
+def read_urdf(source: str | Path, label: str) -> Urdf:
     """Parse a URDF file (a path) or document (a string holding XML) without loading meshes.
 
     Args:
@@ -41,7 +43,8 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
         label: how to name the source in error messages (usually the path).
 
     Raises:
-        ReplearnError: the file does not exist or is not a valid URDF.
+        ReplearnError: the file does not exist or is not a valid URDF (naming the line of
+            the element at fault where there is one).
     """
     text = str(source)
     is_xml = text.lstrip().startswith("<")
@@ -54,14 +57,10 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
     root = _check_xml(data, label)
     _check_elements(root, label)
     try:
-        return yourdfpy.URDF.load(
-            io.BytesIO(data),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-        )
-    except Exception as exc:  # yourdfpy raises lxml, KeyError and its own errors alike
+        return parse_urdf(root, label)
+    except ReplearnError:
+        raise
+    except Exception as exc:  # what the element checks did not foresee still says one line
         raise ReplearnError(
             f"{label}: not a valid URDF ({type(exc).__name__}: {exc}). Check that the file is "
             "well-formed XML with a <robot> root, and that every joint names existing links."
@@ -71,9 +70,9 @@ def read_urdf(source: str | Path, label: str) -> yourdfpy.URDF:
 def _check_xml(data: bytes, label: str) -> etree._Element:
     """Refuse a document that is not well-formed XML with a <robot> root.
 
-    yourdfpy silently recovers from broken XML (a truncated file reads as a robot with fewer
-    links), so the document is parsed strictly first. Undeclared namespace prefixes (xacro
-    leftovers) are the one slip let through: Pinocchio's parser ignores them too.
+    A recovering parser reads a truncated file as a robot with fewer links, so every error
+    but one is refused: undeclared namespace prefixes (xacro leftovers) are let through, and
+    their elements ignored, as Pinocchio's parser ignores them.
     """
     parser = etree.XMLParser(recover=True)
     root = etree.fromstring(data, parser=parser) if data.strip() else None
@@ -88,20 +87,12 @@ def _check_xml(data: bytes, label: str) -> etree._Element:
             f"{label}: not well-formed XML ({where}). Fix the XML there (a URDF is an XML "
             "document with a <robot> root)."
         )
-    if etree.QName(root).localname != "robot":
+    if _tag(root) != "robot":
         raise ReplearnError(
-            f"{label}: the root element is <{etree.QName(root).localname}>, not <robot>: this "
+            f"{label}: the root element is <{_tag(root)}>, not <robot>: this "
             "is not a URDF. Give a URDF file (an XML document with a <robot> root)."
         )
     return root
-
-
-def _tag(element: etree._Element) -> str:
-    return etree.QName(element).localname if isinstance(element.tag, str) else ""
-
-
-def _children(element: etree._Element, tag: str) -> list[etree._Element]:
-    return [c for c in element if _tag(c) == tag]
 
 
 def _check_numbers(
@@ -123,7 +114,7 @@ def _check_numbers(
 
 
 def _check_elements(root: etree._Element, label: str) -> None:
-    """What urdfdom (Pinocchio's reader) needs and yourdfpy does not say clearly, by line.
+    """What urdfdom (Pinocchio's reader) needs, checked element by element, by line.
 
     Every joint has a name, a known type, a ``<parent link>`` and a ``<child link>``; a
     revolute or prismatic joint has a ``<limit>`` with an effort and a velocity and
@@ -255,7 +246,7 @@ def element_lines(source: str | Path) -> dict[tuple[str, str], int]:
     return lines
 
 
-def check_urdf(urdf: yourdfpy.URDF, label: str) -> None:
+def check_urdf(urdf: Urdf, label: str) -> None:
     """Refuse masses and inertias that no physical body has, and robots that cannot move.
 
     A link may have no ``<inertial>`` (massless links between joints are normal); a link
@@ -271,15 +262,13 @@ def check_urdf(urdf: yourdfpy.URDF, label: str) -> None:
         inertial = link.inertial
         if inertial is None:
             continue
-        mass = inertial.mass if inertial.mass is not None else 0.0
+        mass = inertial.mass
         if not np.isfinite(mass) or mass < 0.0:
             raise ReplearnError(
                 f"{label}: link '{link.name}' has mass {mass} kg; a mass must be finite and "
                 ">= 0. Fix the <mass value=...> of that link."
             )
-        if inertial.inertia is None:
-            continue
-        inertia = np.asarray(inertial.inertia, dtype=float)
+        inertia = inertial.inertia
         if not np.all(np.isfinite(inertia)):
             raise ReplearnError(f"{label}: link '{link.name}' has a non-finite inertia.")
         moments = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
@@ -393,8 +382,8 @@ def build_model(path: str | Path, label: str) -> pin.Model:
     )
 
 
-def _body_inertia(urdf: yourdfpy.URDF, model: pin.Model, joint: int) -> tuple[pin.Inertia, list]:
-    """The inertia yourdfpy reads for joint ``joint``'s body, in its frame, and its links."""
+def _body_inertia(urdf: Urdf, model: pin.Model, joint: int) -> tuple[pin.Inertia, list]:
+    """The inertia the file gives joint ``joint``'s body, in its frame, and its links."""
     links = {link.name: link for link in urdf.robot.links}
     total = pin.Inertia.Zero()
     names = []
@@ -406,18 +395,17 @@ def _body_inertia(urdf: yourdfpy.URDF, model: pin.Model, joint: int) -> tuple[pi
             continue
         names.append(link.name)
         inertial = link.inertial
-        if inertial is None or inertial.mass is None:
+        if inertial is None:
             continue
-        T = inertial.origin if inertial.origin is not None else np.eye(4)
+        T = inertial.origin
         R = T[:3, :3]
-        I_c = np.asarray(inertial.inertia if inertial.inertia is not None else np.zeros((3, 3)))
-        own = pin.Inertia(float(inertial.mass), T[:3, 3].copy(), R @ I_c @ R.T)
+        own = pin.Inertia(inertial.mass, T[:3, 3].copy(), R @ inertial.inertia @ R.T)
         total += frame.placement.act(own)
     return total, names
 
 
-def check_model(model: pin.Model, urdf: yourdfpy.URDF, label: str, source: str | Path) -> None:
-    """Refuse a Pinocchio model that disagrees with the file as yourdfpy reads it.
+def check_model(model: pin.Model, urdf: Urdf, label: str, source: str | Path) -> None:
+    """Refuse a Pinocchio model that disagrees with the file as :func:`read_urdf` reads it.
 
     Compared: the mass and inertia of every moving body (a link plus the links fixed to it)
     and every joint's position, velocity and effort limits. A disagreement means one of the
