@@ -461,7 +461,7 @@ def test_inertial_pinocchio_half_reads_is_refused(tmp_path, capfd, l1, says):
 
 
 def test_mass_through_a_dtd_entity_is_refused_with_pinocchios_reason(tmp_path, capfd):
-    """lxml and yourdfpy expand &m;, urdfdom does not: Pinocchio would build a massless link."""
+    """lxml expands &m;, urdfdom does not: Pinocchio would build a massless link."""
     l1 = '<link name="l1">' + inertial(mass='<mass value="&m;"/>') + "</link>"
     head = '<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY m "2.5">]>\n'
     path = one_joint(tmp_path, "entity", l1=l1, head=head)

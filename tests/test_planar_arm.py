@@ -88,7 +88,7 @@ def test_one_link_ch6_inertia_and_gravity():
 
 @pytest.mark.parametrize("name", sorted(THESIS_ARMS))
 def test_every_link_can_be_drawn(name):
-    """MeshCat needs a visual per moving link (yourdfpy reads the shipped file)."""
+    """MeshCat needs a visual per moving link (read_urdf reads the shipped file)."""
     from replearn.model.urdf_check import read_urdf
 
     urdf = read_urdf(ROBOTS_DIR / f"{name}.urdf", name)
