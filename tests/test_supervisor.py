@@ -283,8 +283,8 @@ def test_learn_refuses_a_non_finite_log(offline, capsys, bad):
     assert "row 18" in err
 
 
-def test_learn_names_the_sample_whose_time_is_off(offline, capsys):
-    """Times off the motion's grid: the message says which sample and by how much."""
+def test_learn_resamples_a_log_off_the_grid_and_says_so(offline, capsys):
+    """A time off the motion's grid: resampled onto it, one line says by how much."""
     from replearn.cli import main
 
     rows = offline["rows"].copy()
@@ -294,9 +294,9 @@ def test_learn_names_the_sample_whose_time_is_off(offline, capsys):
     args = list(offline["args"])
     args[args.index(str(offline["log"]))] = str(log)
     capsys.readouterr()
-    assert main(args) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "sample 100" in err and "off by 0.0004 s" in err
+    assert main(args) == 0
+    said = [line for line in capsys.readouterr().err.splitlines() if "resampled" in line]
+    assert len(said) == 1 and "times up to 0.0004 s off the grid" in said[0], said
 
 
 @pytest.mark.parametrize("bad", [np.nan, -np.inf])

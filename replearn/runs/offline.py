@@ -5,7 +5,9 @@ says what was meant; the trial log (``--trial LOG.csv``, or a ROS 2 bag's JointS
 :mod:`replearn.runs.logs`) what happened: ``t``, then per joint
 ``q_NAME`` (rad), ``dq_NAME`` (rad/s) and ``u_NAME`` (the command that was applied, N m,
 held over [t_i, t_{i+1}); the last row's is not used), and ``force_K`` (N) where a force is
-measured. The law is reset on the config, its memory loaded (``--memory``), and the trial
+measured. A log off the motion's grid (jitter, an absolute start, another rate, dropped
+samples) is resampled onto it (:func:`replearn.runs.logs.on_grid`); other joints' columns
+are ignored. The law is reset on the config, its memory loaded (``--memory``), and the trial
 replayed through it: the law is asked for its command at every logged measurement (which
 rebuilds what it computes within a trial: two-mode's S_hat_k, sadegh's w_hat, the parts
 u_feedback and u_feedforward), then ``law.learn(trial)`` is called, the very update the
@@ -25,14 +27,15 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from replearn.errors import ReplearnError
+from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.fileio import as_path
-from replearn.runs.logs import DEFAULT_TOPIC, read_log
+from replearn.runs.logs import DEFAULT_TOPIC, on_grid, read_log
 from replearn.runs.simulate import clipped_steps
 
 
@@ -69,9 +72,14 @@ def read_trial(
     The log is read by :func:`replearn.runs.logs.read_log` (a bag's JointState effort is the
     applied command); see the module for the rest.
 
+    A log off the motion's grid (stamps with jitter, a start that is not 0, another rate,
+    dropped samples) is resampled onto it by :func:`replearn.runs.logs.on_grid` (q cubic in
+    the logged q and q', q' linear, u the command in force mid-step), with one line saying
+    so; a log on the grid is used as it is.
+
     Raises:
-        ReplearnError: no file, a missing column (named), a non-number, or times that are
-            not the motion's samples.
+        ReplearnError: no file, a missing column (named), a non-number, a gap of more than
+            ``MAX_GAP`` dt between samples, or a log that does not reach the motion's end.
     """
     from replearn.core.trial import Trial
     from replearn.plants.base import Measurement
@@ -80,19 +88,15 @@ def read_trial(
     where = f"--trial {p}"
     log = read_log(p, robot.joint_names, need=("dq", "u"), topic=topic, flag="--trial")
     tr = reference.trajectory
-    t = log.t
-    if t.size != tr.t.size:
-        raise ReplearnError(
-            f"{where}: {t.size} samples from t = {t[0]:g} to {t[-1]:g} s, but the motion "
-            f"has {tr.t.size} at dt {tr.dt:g} s up to {tr.duration:g} s; log every sample."
-        )
-    off = np.abs(t - tr.t)
-    if np.max(off) > 1e-6 * tr.dt:
-        k = int(np.argmax(off > 1e-6 * tr.dt))
-        raise ReplearnError(
-            f"{where}: sample {k} is at t = {t[k]:.9g} s, the motion's at {tr.t[k]:.9g} s "
-            f"(off by {off[k]:.3g} s, up to {np.max(off):.3g} s in the log); the times must "
-            f"be the motion's, t_i = i dt at dt {tr.dt:g} s, to 1e-6 dt."
+    log, done = on_grid(log, tr.t, where)
+    if done is not None:
+        warnings.warn(
+            f"{where}: {done.samples} samples from t = {done.start:.9g} s (made 0) are resampled "
+            f"onto the motion's {tr.t.size} at dt {tr.dt:g} s (times up to {done.jitter:.3g} s "
+            f"off the grid, largest gap {done.gap:.3g} s, the log ends at {done.end:.6g} s): q "
+            "cubic in the logged q and q', q' linear, u the command in force mid-step.",
+            ReplearnWarning,
+            stacklevel=2,
         )
     assert log.dq is not None and log.u is not None  # read_log's need
     q, v, u_log, force = log.q, log.dq, log.u[:-1], log.force
@@ -132,8 +136,10 @@ def read_trial(
     if gap > 1e-6 * max(1.0, float(np.max(np.abs(u_log)))):
         print(
             f"replearn: warning: the logged command differs from what {law.name} would have "
-            f"given by up to {gap:.3g} N m (other gains or feedback on the robot?); the law "
-            "learns from the logged states with its own feedback.",
+            f"given by up to {gap:.3g} N m ("
+            + ("in part the resampling's: its states are between samples; " if done else "")
+            + "other gains or feedback on the robot?); the law learns from the logged states "
+            "with its own feedback.",
             file=sys.stderr,
         )
     return trial
