@@ -364,6 +364,20 @@ def test_a_memory_whose_fingerprint_was_changed_is_refused(tmp_path):
             replearn.run(trials=1, memory=str(bad), **kw)
 
 
+def test_a_memory_of_another_robot_is_refused_before_the_check(tmp_path, capsys):
+    """``replearn run`` says nothing of the law (its check) before refusing the memory."""
+    other = tmp_path / "ch8.npz"
+    kw = dict(controller="pd-feedforward", duration=0.3)
+    replearn.run("two_link_ch8", trials=1, save_memory=other, **kw)
+    capsys.readouterr()
+    argv = ["run", "two_link_ch4", "--controller", "pd-feedforward", "--duration", "0.3"]
+    assert main([*argv, "--memory", str(other)]) == 2
+    out, err = capsys.readouterr()
+    assert "check:" not in out + err, out
+    line = err.strip()
+    assert "\n" not in line and "learnt for robot 'two_link_ch8'" in line, line
+
+
 LOG = "t,q_joint1,q_joint2,dq_joint1,dq_joint2,u_joint1,u_joint2"
 
 

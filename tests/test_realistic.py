@@ -222,6 +222,15 @@ def test_coulomb_form_is_viscous_plus_smoothed_coulomb():
             parse_friction(bad)
 
 
+def test_a_friction_form_without_a_value_it_needs_says_which():
+    for text, said in (("coulomb:fv=1", "fc= is missing (coulomb needs it)"),
+                       ("sigmoid:fv=1", "fc= and s= are missing (sigmoid needs it)")):  # fmt: skip
+        with pytest.raises(ReplearnError) as caught:
+            parse_friction(text)
+        line = str(caught.value)
+        assert said in line and "panda" not in line, line  # its own form, not the grammar
+
+
 def test_friction_plant_takes_the_friction_from_the_command(panda):
     plant, rigid = JointFrictionPlant(panda, PANDA_FRICTION), RigidPlant(panda)
     rng = np.random.default_rng(0)

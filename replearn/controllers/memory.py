@@ -163,13 +163,16 @@ def read_memory(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]
     return state, meta, texts["config"]
 
 
-def load_into(
+def matching_memory(
     path: str | Path, law: Controller, robot: Robot, trajectory: Trajectory
-) -> dict[str, Any]:
-    """Load a memory file into a law that was just reset; returns what the file says of it.
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """(state, what it matches) of a memory file learnt by ``law`` on this robot and motion.
+
+    Nothing is loaded: a run checks its ``--memory`` with it before anything runs.
 
     Raises:
-        ReplearnError: the file was learnt by another law, on another robot, motion or dt.
+        ReplearnError: a bad file (:func:`read_memory`), or one learnt by another law, on
+            another robot, motion or dt, or whose 'trials' is not a whole number >= 0.
     """
     state, meta, _ = read_memory(path)
     want = fingerprint(law, robot, trajectory)
@@ -203,6 +206,19 @@ def load_into(
             f"--memory {path}: its 'trials' is {trials!r:.40}, not a whole number >= 0; the "
             "file was changed: save the memory again."
         )
+    return state, meta
+
+
+def load_into(
+    path: str | Path, law: Controller, robot: Robot, trajectory: Trajectory
+) -> dict[str, Any]:
+    """Load a memory file into a law that was just reset; returns what the file says of it.
+
+    Raises:
+        ReplearnError: the file was learnt by another law, on another robot, motion or dt
+            (:func:`matching_memory`), or its state does not fit the law.
+    """
+    state, meta = matching_memory(path, law, robot, trajectory)
     try:
         law.load_memory(state)
     except (ValueError, TypeError, KeyError, AttributeError, ImportError) as exc:
@@ -235,7 +251,10 @@ def feedforward_table(law: Controller, reference: Reference | Trajectory, index:
 
 
 def write_table(path: str | Path, t: np.ndarray, table: np.ndarray, joints: list[str]) -> Path:
-    """A CSV: ``t`` plus one column per joint name, full precision (%.17g), written atomically.
+    """A CSV: ``t`` plus one column per joint name, written atomically.
+
+    The times are the shortest decimals that read back to the same floats (``0.003``, not
+    ``0.0030000000000000001``), the values full precision (%.17g).
 
     Raises:
         ReplearnError: the table holds NaN or inf (nothing is written).
@@ -250,7 +269,8 @@ def write_table(path: str | Path, t: np.ndarray, table: np.ndarray, joints: list
     p.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join(["t", *joints])
     text = io.StringIO()
-    np.savetxt(text, np.column_stack([t[: table.shape[0]], table]), delimiter=",",
-               header=header, comments="", fmt="%.17g")  # fmt: skip
-    write_atomically(p, text.getvalue())
+    np.savetxt(text, table, delimiter=",", fmt="%.17g")
+    times = (np.format_float_positional(x, unique=True, trim="-") for x in t[: table.shape[0]])
+    rows = [f"{a},{b}" for a, b in zip(times, text.getvalue().splitlines(), strict=True)]
+    write_atomically(p, "\n".join([header, *rows]) + "\n")
     return p

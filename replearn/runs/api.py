@@ -12,6 +12,7 @@ import numpy as np
 from replearn.controllers.memory import (
     feedforward_table,
     load_into,
+    matching_memory,
     refuse_non_finite,
     write_table,
 )
@@ -290,6 +291,8 @@ def execute(
             f"controller '{law.name}' keeps no memory between trials, so there is nothing to "
             "save; drop --save-memory (save_memory) or choose a learning law."
         )
+    if config.memory is not None:  # a memory of another run is refused before anything runs
+        matching_memory(config.memory, law, true_robot, built.told.trajectory)
     if on_check is not None:
         _check_before(built, on_check, config.supervise)
     prepare = None

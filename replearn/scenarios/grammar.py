@@ -386,7 +386,12 @@ def parse_friction(text: str) -> JointFriction:
     needed = ("fc",) if head == "coulomb" else ("fc", "s")
     missing = [k for k in needed if k not in keyed]
     if missing:
-        raise ReplearnError(f"{example}; '{text}' has no {'= or '.join(missing)}=.")
+        form = next(f for f in FRICTION_FORMS if f.startswith(f"{head}:"))
+        raise ReplearnError(
+            f"--joint-friction {str(text).strip()}: {' and '.join(f'{k}=' for k in missing)} "
+            f"{'is' if len(missing) == 1 else 'are'} missing ({head} needs it); its form is "
+            f"{form}."
+        )
 
     def values(key: str, default: float) -> np.ndarray:
         if key not in keyed:
