@@ -9,6 +9,7 @@ from replearn.controllers.base import Task
 from replearn.controllers.norm_optimal import NormOptimal
 from replearn.controllers.pd import PD
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.model.differences import with_armature
 from replearn.motion.trajectory import default_motion
 from replearn.plants import RigidPlant
 from replearn.plants.flexible import FlexibleJoints, FlexiblePlant
@@ -184,3 +185,81 @@ def test_regressors_stack_the_per_sample_regressor():
     q, v, a = rng.standard_normal((3, 6, robot.dof))
     stacked = np.vstack([robot.regressor(q[i], v[i], a[i]) for i in range(6)])
     assert np.array_equal(robot.regressors(q, v, a), stacked)
+
+
+# -- armature and smooth friction (docs/readings.md, "norm-optimal's fit") ------------------
+
+
+def test_the_fitted_armature_recovers_a_simulated_one():
+    """Two links, rotors of 0.05 and 0.02 kg m^2 the model lacks.
+
+    Joint 1's rotor is indistinguishable from body 1's inertia about joint 1 (the two
+    columns are the same), so it is the sum M that must come back there; joint 2's rotor
+    comes back on its own.
+    """
+    robot = load_robot("two_link_ch4")
+    rotors = np.array([0.05, 0.02])
+    true = with_armature(robot, rotors)
+    nominal = robot.nominal(0.2)
+    trial = _pd_trial(RigidPlant(true), nominal, default_motion(robot, duration=1.0))
+    fit = fit_parameters(nominal, trial)
+    fitted = np.asarray(fit.robot.model.armature)
+    M_fit, g_fit = _dynamics_error(fit.robot, true, trial)
+    M_nom, _ = _dynamics_error(nominal, true, trial)
+    print(f"armature {fitted} (true {rotors}); residual {fit.residual:.1e}; M off by {M_fit:.1e}"
+          f" (nominal {M_nom:.1e})")  # fmt: skip
+    assert fit.used and fit.residual < 1e-6
+    assert np.all(fitted >= 0.0)
+    assert abs(fitted[1] - rotors[1]) < 1e-3 * rotors[1]
+    assert M_fit < 1e-3 * M_nom
+
+
+def test_armature_is_not_fitted_on_flexible_joints(panda):
+    nominal = panda.nominal(0.2)
+    joints = FlexibleJoints(np.full(7, 1e4), np.full(7, 0.1), np.zeros(7))
+    plant = FlexiblePlant(panda, joints.stiffness, joints.motor_inertia, joints.damping)
+    tr = default_motion(panda, duration=0.3)
+    law = NormOptimal()
+    law.reset(Task(tr, nominal, joints))
+    fit = fit_parameters(nominal, run_trial(plant, law, tr), joints)
+    assert np.array_equal(fit.robot.model.armature, nominal.model.armature)
+
+
+def test_smooth_friction_is_fitted_where_the_rigid_fit_is_not_positive_definite():
+    """The hand-less Panda with Gaz et al.'s sigmoid friction (the realistic case's first
+    trial): the rigid fit explains the torques but leaves M indefinite; with the friction
+    columns the fit is used, with a smooth sign (the robot's sigmoids are: 2 / s >= 0.12 rad/s).
+    """
+    from replearn.analysis.identify import FIT_SPEEDS
+    from replearn.runs.api import build, config_of
+
+    config = config_of("panda", remove_tool="panda_hand", joint_friction="panda", model_error=0.0)
+    built = build(config)
+    law = NormOptimal()
+    law.reset(Task(built.trajectory, built.nominal))
+    trial = run_trial(built.plant, law, built.trajectory)
+    rigid = fit_parameters(built.nominal, trial, friction=False)
+    fit = fit_parameters(built.nominal, trial)
+    print(f"rigid {rigid.residual:.2e} ({rigid.why}); friction {fit.residual:.2e} "
+          f"v_s {fit.stiction_speed}, F_c {fit.friction}")  # fmt: skip
+    assert fit.used and fit.friction is not None
+    assert fit.stiction_speed > min(FIT_SPEEDS)
+    assert fit.residual < rigid.residual
+    assert isinstance(fit.plant(), FrictionPlant)
+    assert fit.plant().stiction_speed == fit.stiction_speed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "fields",
+    [{"armature": 0.1}, {"remove_tool": "panda_hand", "joint_friction": "panda"}],
+    ids=["armature 0.1", "no hand + friction"],
+)
+def test_norm_optimal_meets_the_bar_on_the_realistic_cases(fields):
+    """Issue 21's bar, benchmarks/realistic_cases.py's cases: trial 5 / trial 1 <= 1e-3."""
+    from replearn.runs.api import config_of, run
+
+    h = run(config_of("panda", controller="norm-optimal", trials=5, model_error=0.0, **fields))
+    rms = h.series("rms_error")
+    print(fields, rms[4] / rms[0])
+    assert rms[4] <= 1e-3 * rms[0]

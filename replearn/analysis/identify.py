@@ -22,6 +22,13 @@ RCOND = 1e-8
 REVERSAL = 10.0
 #: a regressor column whose norm is below this fraction of the largest is not fitted.
 UNEXCITED = 1e-9
+#: a fit with more columns (the armature) is kept over a used one with fewer where its
+#: residual is below this fraction of the other's.
+RICHER = 0.5
+#: the speeds v_s over which the fitted Coulomb friction's sign may be smoothed, rad/s: the
+#: fit keeps the one that explains the trial best (a sharp one, or one as smooth as a
+#: sigmoid identified on a real arm, 2 / s).
+FIT_SPEEDS = (STICTION_SPEED, 0.01, 0.05, 0.2)
 
 
 @dataclass(frozen=True)
@@ -35,6 +42,7 @@ class Fit:
         used: the fit met :data:`FIT_TOLERANCE` and gave a positive-definite M along the trial.
         why: why it was not used ('' when used).
         damping, friction: the fitted joint friction (N m s/rad, N m), or None.
+        stiction_speed: v_s of the fitted Coulomb friction's sign, rad/s.
     """
 
     robot: Robot
@@ -44,11 +52,12 @@ class Fit:
     why: str = ""
     damping: np.ndarray | None = None
     friction: np.ndarray | None = None
+    stiction_speed: float = STICTION_SPEED
 
     def plant(self, joints: object | None = None) -> Plant:
         """The fitted robot as the plant it was fitted on (with its joint friction, if any)."""
         if self.damping is not None and self.friction is not None:
-            return FrictionPlant(self.robot, self.damping, self.friction)
+            return FrictionPlant(self.robot, self.damping, self.friction, self.stiction_speed)
         return model_plant(self.robot, joints)
 
 
@@ -78,6 +87,42 @@ def _least_squares(A: np.ndarray, b: np.ndarray, start: np.ndarray, rcond: float
     return out
 
 
+def _nonnegative_tail(
+    A: np.ndarray, b: np.ndarray, start: np.ndarray, rcond: float, low: int
+) -> np.ndarray:
+    """:func:`_least_squares` with the entries from ``low`` on kept >= 0.
+
+    Those that come out negative are set to zero and the rest fitted again, until none
+    does (an active set that only grows: at most one pass per such entry).
+    """
+    zero = np.zeros(start.size, bool)
+    base = start.copy()
+    base[low:] = np.maximum(base[low:], 0.0)
+    for _ in range(start.size - low + 1):
+        free = ~zero
+        out = np.where(zero, 0.0, base)
+        out[free] = _least_squares(A[:, free], b - A[:, zero] @ out[zero], base[free], rcond)
+        negative = np.zeros(start.size, bool)
+        negative[low:] = out[low:] < 0.0
+        if not negative.any():
+            return out
+        zero |= negative
+    return out
+
+
+def _diagonal(x: np.ndarray) -> np.ndarray:
+    """Per joint j a column holding x[:, j] on joint j's rows and 0 elsewhere, (S dof, dof)."""
+    S, n = x.shape
+    rows = np.arange(S * n)
+    out = np.zeros((rows.size, n))
+    out[rows, rows % n] = x.ravel()
+    return out
+
+
+def _relative(A: np.ndarray, p: np.ndarray, b: np.ndarray, size: float) -> float:
+    return float(np.linalg.norm(A @ p - b)) / size
+
+
 def fit_parameters(
     model: Robot,
     trial: Trial,
@@ -85,62 +130,112 @@ def fit_parameters(
     rcond: float = RCOND,
     friction: bool = True,
 ) -> Fit:
-    """Least-squares inertial parameters of ``model``'s bodies from one trial's measurements.
+    """Least-squares inertial parameters, armature and joint friction from one trial.
 
     Each sample's row block is the joint-torque regressor at the midpoint of the sample,
-    Y((q_i + q_{i+1})/2, (q'_i + q'_{i+1})/2, (q'_{i+1} - q'_i)/dt) theta = u_i (the
-    midpoint rule of the held command, O(dt^2)); the model's armature is known, not fitted
-    (its torque is taken off u). The columns are scaled to unit norm and the change from
-    ``model``'s parameters is the minimum-norm least-squares one (singular values below
-    ``rcond``): parameters the trial does not excite stay at the model's values. Where the
-    rigid body alone misses :data:`FIT_TOLERANCE` and ``friction`` (rigid joints only), each
+    Y((q_i + q_{i+1})/2, (q'_i + q'_{i+1})/2, (q'_{i+1} - q'_i)/dt) theta = u_i - I_a q''
+    (the midpoint rule of the held command, O(dt^2)), I_a the model's armature. The columns
+    are scaled to unit norm and the change from ``model``'s parameters is the minimum-norm
+    least-squares one (singular values below ``rcond``): parameters the trial does not
+    excite stay at the model's values. Each fit is used where it explains the torques to
+    :data:`FIT_TOLERANCE` with an M positive definite along the trial. Rigid joints: each
+    joint's armature I_a (the rotors' inertia reflected through the gears, kg m^2,
+    Pinocchio's ``model.armature``; a column q''_j, from the model's, kept >= 0) is fitted
+    with the bodies too, and that fit kept where the bodies alone are not used or it has
+    below :data:`RICHER` of their residual; where neither is used and ``friction``, each
     joint's viscous damping D and Coulomb friction F_c of
-    :class:`~replearn.plants.friction.FrictionPlant` are fitted with it (columns q'_j and
-    tanh(q'_j / v_s), starting from zero; negative values are set to zero).
+    :class:`~replearn.plants.friction.FrictionPlant` too (columns q'_j and tanh(q'_j / v_s),
+    from zero, kept >= 0), v_s the one of :data:`FIT_SPEEDS` that explains the trial best.
+    Of the fits that are not used, the one with the smaller residual says why.
     """
     q, v = trial.q_measured, trial.v_measured
     dt = trial.desired.dt
     u = link_torque(trial, joints)
     qm, vm, a = 0.5 * (q[1:] + q[:-1]), 0.5 * (v[1:] + v[:-1]), (v[1:] - v[:-1]) / dt
+    rigid = not isinstance(joints, FlexibleJoints)
+    armature = np.asarray(model.model.armature, float)
     Y = model.regressors(qm, vm, a)
-    b = (u - np.asarray(model.model.armature) * a).ravel()  # Y leaves the rotors out
-    start = model.parameters
+    nb = Y.shape[1]
+    b = (u - armature * a).ravel()  # Y leaves the rotors out
     size = max(float(np.linalg.norm(b)), 1e-300)
-    start_residual = float(np.linalg.norm(Y @ start - b)) / size
+    start = model.parameters
+    start_residual = _relative(Y, start, b, size)
     theta = _least_squares(Y, b, start, rcond)
-    residual = float(np.linalg.norm(Y @ theta - b)) / size
-    damping = coulomb = None
-    friction = friction and not isinstance(joints, FlexibleJoints)
-    if residual > FIT_TOLERANCE and friction:
-        n = model.dof
-        rows = np.arange(vm.shape[0] * n)
-        D = np.zeros((rows.size, n))
-        C = np.zeros((rows.size, n))
-        D[rows, rows % n] = vm.ravel()
-        C[rows, rows % n] = np.tanh(vm / STICTION_SPEED).ravel()
-        A = np.hstack([Y, D, C])
-        # samples where a joint's rate is near a reversal are left out (all the joints' rows:
-        # the inertia couples them): there the friction torque jumps within the sample
-        moving = (v[1:] * v[:-1] > 0) & (np.abs(vm) > REVERSAL * STICTION_SPEED)
-        smooth = np.all(moving, axis=1)
-        smooth[1:] &= smooth[:-1]  # and the sample after it
-        keep = np.repeat(smooth, n)
-        full = _least_squares(A[keep], b[keep], np.concatenate([start, np.zeros(2 * n)]), rcond)
-        full[start.size :] = np.maximum(full[start.size :], 0.0)
-        with_friction = float(np.linalg.norm(A @ full - b)) / size
-        if with_friction < residual:
-            theta, residual = full[: start.size], with_friction
-            damping, coulomb = full[start.size : start.size + n], full[start.size + n :]
+    fit = _checked(model, trial, theta, nb, False, _relative(Y, theta, b, size), start_residual)
+    if not rigid:
+        return fit
+    # the rotors: Property 1 with the armature, u = Y theta + I_a q''
+    A, b = np.hstack([Y, _diagonal(a)]), u.ravel()
+    start = np.concatenate([start, armature])
+    p = _nonnegative_tail(A, b, start, rcond, nb)
+    residual = _relative(A, p, b, size)
+    # kept over a used fit of the bodies alone only where it explains much more: such a fit
+    # may have unphysical bodies taking the rotors' torque, and M indefinite off the trial
+    fit = _better(fit, _checked(model, trial, p, nb, True, residual, start_residual), RICHER)
+    if fit.used or not friction:
+        return fit
+    n = model.dof
+    # samples where a joint's rate is near a reversal are left out (all the joints' rows:
+    # the inertia couples them): there a sharp friction torque jumps within the sample
+    moving = (v[1:] * v[:-1] > 0) & (np.abs(vm) > REVERSAL * STICTION_SPEED)
+    smooth = np.all(moving, axis=1)
+    smooth[1:] &= smooth[:-1]  # and the sample after it
+    keep = np.repeat(smooth, n)
+    D = _diagonal(vm)
+    best: tuple[float, float, np.ndarray] | None = None
+    for speed in FIT_SPEEDS:
+        Af = np.hstack([A, D, _diagonal(np.tanh(vm / speed))])
+        pf = _nonnegative_tail(Af[keep], b[keep], np.concatenate([start, np.zeros(2 * n)]),
+                               rcond, nb)  # fmt: skip
+        with_friction = _relative(Af, pf, b, size)
+        if best is None or with_friction < best[0]:
+            best = (with_friction, speed, pf)
+    assert best is not None
+    with_friction, speed, pf = best
+    return _better(fit, _checked(model, trial, pf, nb, True, with_friction, start_residual, speed))
+
+
+def _better(fit: Fit, other: Fit, factor: float = 1.0) -> Fit:
+    """The fit to keep of two.
+
+    A used one over one that is not, else ``other`` where its residual is below ``factor``
+    times ``fit``'s.
+    """
+    if fit.used != other.used:
+        return fit if fit.used else other
+    return other if other.residual < factor * fit.residual else fit
+
+
+def _checked(
+    model: Robot,
+    trial: Trial,
+    p: np.ndarray,
+    nb: int,
+    rotors: bool,
+    residual: float,
+    start_residual: float,
+    speed: float | None = None,
+) -> Fit:
+    """The :class:`Fit` of p = (theta[, I_a[, D, F_c]]): I_a with ``rotors``, D, F_c with ``speed``.
+
+    Used where it meets :data:`FIT_TOLERANCE` and gives a positive-definite M along the trial.
+    """
     if residual > FIT_TOLERANCE:
         why = (
-            f"the rigid-body model{' with joint friction' if friction else ''} explains the "
+            f"the rigid-body model{' with joint friction' if speed else ''} explains the "
             f"trial's torques to {residual:.1%} only (needs {FIT_TOLERANCE:.0%}): contact, "
             "unmodelled dynamics or torques the law did not apply"
         )
         return Fit(model, residual, start_residual, False, why)
-    fitted = model.with_parameters(theta)
+    n = model.dof
+    fitted = model.with_parameters(p[:nb], armature=p[nb : nb + n] if rotors else None)
+    q = trial.q_measured
     for i in np.linspace(0, q.shape[0] - 1, 5).astype(int):
         if np.linalg.eigvalsh(fitted.mass_matrix(q[i]))[0] <= 0.0:
             why = f"the fitted M is not positive definite at t = {trial.t[i]:.3f} s"
             return Fit(model, residual, start_residual, False, why)
-    return Fit(fitted, residual, start_residual, True, damping=damping, friction=coulomb)
+    if speed is None:
+        return Fit(fitted, residual, start_residual, True)
+    damping, coulomb = p[nb + n : nb + 2 * n], p[nb + 2 * n :]
+    return Fit(fitted, residual, start_residual, True, damping=damping, friction=coulomb,
+               stiction_speed=speed)  # fmt: skip

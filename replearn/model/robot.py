@@ -329,9 +329,13 @@ class Robot:
             )
         return self.copy_with(model, name or self.name)
 
-    def with_parameters(self, theta: np.ndarray, name: str | None = None) -> Robot:
+    def with_parameters(
+        self, theta: np.ndarray, name: str | None = None, armature: np.ndarray | None = None
+    ) -> Robot:
         """A copy whose bodies have the inertial parameters ``theta`` (:attr:`parameters`'s layout).
 
+        ``armature``: the rotor inertia reflected to each joint, kg m^2 (Pinocchio's
+        ``model.armature``, added to M's diagonal), in place of this robot's; None keeps it.
         Not checked for physical consistency: a fitted vector may leave a body with a
         negative mass or moment, which Pinocchio's algorithms still take (as long as M is
         positive definite along the motion).
@@ -346,6 +350,14 @@ class Robot:
         model = pin.Model(self.model)
         for j in range(1, bodies + 1):
             model.inertias[j] = pin.Inertia.FromDynamicParameters(theta[10 * (j - 1) : 10 * j])
+        if armature is not None:
+            given = np.asarray(armature, float)
+            if given.shape != (self.model.nv,):
+                raise ReplearnError(
+                    f"{self.name}: need one armature per degree of freedom ({self.model.nv}); "
+                    f"got {given.shape}."
+                )
+            model.armature = given.copy()
         return self.copy_with(model, name or f"{self.name} (fitted)")
 
     def nominal(self, model_error: float = 0.0, payload: float = 0.0) -> Robot:
