@@ -80,7 +80,7 @@ def true_heldout_rms(true, damping, coulomb, t, q, v, u, found):
     """Per joint torque RMS of the true model on the held-out tail, through the same smoothing."""
     s = smooth(t, q, v, u, found.cutoff, found.stiction_speed)
     A, b = linear_model(true, s.part(s.t >= found.split))
-    p = np.concatenate([true.parameters, damping, coulomb])
+    p = np.concatenate([true.parameters, true.model.armature, damping, coulomb])
     return np.sqrt(np.mean((A @ p - b).reshape(-1, true.dof) ** 2, axis=0))
 
 
@@ -206,7 +206,11 @@ def test_a_perturbed_panda_is_identified_to_within_1_1_of_the_truth(tmp_path):
             found.heldout_rms[j], rel=1e-9
         )
     assert "panda_joint1.m" in side["not_excited"]
-    assert "panda_joint2.Izz" in side["excited"] or "panda_joint1.Izz" in side["excited"]
+    print("excited Izz and armature:", [n for n in side["excited"] if "Izz" in n or "arm" in n])
+    print("armature", found.armature, "not excited but moved", side["not_excited_but_moved"])
+    # joint 1's armature and body 1's Izz are one column: their sum is what the log sets
+    assert "panda_joint3.Izz" in side["excited"]
+    assert np.all(found.armature >= 0.0)
     loaded = load_robot(out)
     assert loaded.model.inertias[1].mass == pytest.approx(panda.model.inertias[1].mass, rel=1e-3)
     assert np.allclose(loaded.parameters, found.robot.parameters, rtol=1e-9, atol=1e-12)

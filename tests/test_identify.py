@@ -225,10 +225,11 @@ def test_armature_is_not_fitted_on_flexible_joints(panda):
     assert np.array_equal(fit.robot.model.armature, nominal.model.armature)
 
 
-def test_smooth_friction_is_fitted_where_the_rigid_fit_is_not_positive_definite():
-    """The hand-less Panda with Gaz et al.'s sigmoid friction (the realistic case's first
-    trial): the rigid fit explains the torques but leaves M indefinite; with the friction
-    columns the fit is used, with a smooth sign (the robot's sigmoids are: 2 / s >= 0.12 rad/s).
+def test_smooth_friction_is_fitted_on_the_hand_less_panda_with_its_friction():
+    """The hand-less Panda with Gaz et al.'s sigmoid friction, norm-optimal's first trial.
+
+    The rigid fit is not used; with the friction columns the fit is, with a smooth sign (the
+    robot's sigmoids are smooth: 2 / s >= 0.12 rad/s).
     """
     from replearn.analysis.identify import FIT_SPEEDS
     from replearn.runs.api import build, config_of

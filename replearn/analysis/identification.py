@@ -5,8 +5,10 @@
 
     u = Y(q, q', q'') theta + I_a q'' + D q' + F_c tanh(q' / v_s),
 
-theta holding 10 inertial parameters per body (:attr:`Robot.parameters`), I_a the URDF's
-armature (known, not fitted), D and F_c each joint's viscous and Coulomb friction.
+theta holding 10 inertial parameters per body (:attr:`Robot.parameters`), I_a each joint's
+armature (the rotors' inertia reflected through the gears, kg m^2, Pinocchio's
+``model.armature``: a URDF cannot hold it, so the identified one goes to the side file), D
+and F_c each joint's viscous and Coulomb friction.
 
 Samples: each logged channel goes through a cubic smoothing spline on the log's own
 (irregular) times (:func:`smooth`); q'' is the derivative of the velocity's spline. The fit
@@ -14,11 +16,12 @@ minimises
 
     (1/N) sum_rows ((u_model - u) / sigma_j)^2 + lambda sum_k ((p_k - p0_k) / s_k)^2
 
-over p = (theta, D, F_c), p0 the URDF's, sigma_j each joint's residual RMS of a first pass
+over p = (theta, I_a, D, F_c), p0 the URDF's (its armature Pinocchio's: zero from a URDF),
+sigma_j each joint's residual RMS of a first pass
 (weighted least squares), s_k a scale of each parameter (:func:`parameter_scales`), subject
 to every body being physical, its pseudo-inertia J(theta_b) = [[tr(I)/2 1 - I, m c],
 [m c^T, m]] positive semi-definite (positive mass, inertia within the triangle
-inequalities: a linear matrix inequality in theta), and D, F_c >= 0. The cost is a convex
+inequalities: a linear matrix inequality in theta), and I_a, D, F_c >= 0. The cost is a convex
 quadratic and the constraints convex: :func:`constrained_minimum` solves it by a log-barrier
 interior-point method. Directions of p the log excites are set by the log; the rest stay at
 the URDF's (:attr:`Identification.excited`).
@@ -81,10 +84,11 @@ class Identification:
         prior: the robot of the URDF.
         damping: viscous friction D per joint, N m s/rad.
         friction: Coulomb friction F_c per joint, N m (smoothed over ``stiction_speed``).
-        prior_damping, prior_friction: the URDF's.
+        armature: I_a per joint, kg m^2 (not in the URDF written: in its side file).
+        prior_damping, prior_friction, prior_armature: the URDF's.
         stiction_speed: v_s, rad/s.
         names: the parameters' names: per body ``JOINT.m``, ``.mcx``, ..., ``.Izz`` (about
-            the joint frame), then ``JOINT.damping``, then ``JOINT.friction``.
+            the joint frame), then ``JOINT.armature``, ``JOINT.damping``, ``JOINT.friction``.
         values, prior_values, scales: the parameters identified, the URDF's, and the scale
             s_k of each (:func:`parameter_scales`), in the order of ``names``.
         excited: per parameter, whether the log sets it (else it stays at the URDF's, unless
@@ -103,6 +107,8 @@ class Identification:
     friction: np.ndarray
     prior_damping: np.ndarray
     prior_friction: np.ndarray
+    armature: np.ndarray
+    prior_armature: np.ndarray
     stiction_speed: float
     names: tuple[str, ...]
     values: np.ndarray
@@ -136,6 +142,7 @@ class Identification:
         joints = {}
         for j, name in enumerate(self.robot.joint_names):
             joints[name] = {
+                "armature": float(self.armature[j]),
                 "damping": float(self.damping[j]),
                 "friction": float(self.friction[j]),
                 "heldout_rms_identified": number(self.heldout_rms[j]),
@@ -145,6 +152,8 @@ class Identification:
             }
         return {
             "friction_model": "u_f = damping * dq + friction * tanh(dq / stiction_speed)",
+            "armature_model": "armature * ddq added to the joint torque (Pinocchio's "
+            "model.armature, kg m^2; not in the URDF)",
             "stiction_speed": self.stiction_speed,
             "cutoff_hz": self.cutoff,
             "holdout": self.holdout,
@@ -214,19 +223,24 @@ def smooth(
 
 
 def parameter_names(robot: Robot) -> tuple[str, ...]:
-    """Names of (theta, D, F_c): ``JOINT.m`` ... ``JOINT.Izz``, ``JOINT.damping``, ``.friction``."""
+    """The names of p = (theta, I_a, D, F_c).
+
+    Per joint J: ``J.m`` .. ``J.Izz``; then ``J.armature``, ``J.damping``, ``J.friction``.
+    """
     names = [f"{j}.{p}" for j in robot.joint_names for p in INERTIAL_NAMES]
+    names += [f"{j}.armature" for j in robot.joint_names]
     names += [f"{j}.damping" for j in robot.joint_names]
     names += [f"{j}.friction" for j in robot.joint_names]
     return tuple(names)
 
 
 def parameter_scales(robot: Robot, samples: Smoothed) -> np.ndarray:
-    """A scale s_k per parameter of (theta, D, F_c): what counts as a large change.
+    """A scale s_k per parameter of (theta, I_a, D, F_c): what counts as a large change.
 
     Per body: its mass m_b (at least 1 % of the heaviest body's), m_b L for first moments
     and m_b L^2 for inertias (L = :data:`LENGTH`). Per joint: F_c's scale is 10 % of the
-    joint's torque RMS, D's that over the joint's velocity RMS.
+    joint's torque RMS, D's that over the joint's velocity RMS, I_a's that over its
+    acceleration RMS.
     """
     bodies = robot.model.njoints - 1
     masses = np.array([robot.model.inertias[b].mass for b in range(1, bodies + 1)])
@@ -236,7 +250,10 @@ def parameter_scales(robot: Robot, samples: Smoothed) -> np.ndarray:
     torque = np.sqrt(np.mean(samples.u**2, axis=0))
     torque = np.maximum(torque, 1e-3 * max(float(torque.max()), 1e-12))
     speed = np.maximum(np.sqrt(np.mean(samples.v**2, axis=0)), 1e-6)
-    return np.concatenate([inertial, 0.1 * torque / speed, 0.1 * torque])
+    acceleration = np.maximum(np.sqrt(np.mean(samples.a**2, axis=0)), 1e-6)
+    return np.concatenate(
+        [inertial, 0.1 * torque / acceleration, 0.1 * torque / speed, 0.1 * torque]
+    )
 
 
 def pseudo_inertia(theta: np.ndarray) -> np.ndarray:
@@ -353,17 +370,18 @@ def _strictly_physical(theta: np.ndarray) -> np.ndarray:
 
 
 def linear_model(robot: Robot, s: Smoothed) -> tuple[np.ndarray, np.ndarray]:
-    """(A, b) with A p = b the model of the module, p = (theta, D, F_c), rows (sample, joint).
+    """(A, b) with A p = b the model of the module, p = (theta, I_a, D, F_c), rows (sample, joint).
 
-    A = [Y(q, q', q''), diag(q'), diag(c)] sample by sample, b = u - I_a q''.
+    A = [Y(q, q', q''), diag(q''), diag(q'), diag(c)] sample by sample, b = u.
     """
     n, N = robot.dof, s.t.size
-    A = np.zeros((N * n, robot.parameters.size + 2 * n))
-    A[:, : -2 * n] = np.vstack([robot.regressor(s.q[i], s.v[i], s.a[i]) for i in range(N)])
+    A = np.zeros((N * n, robot.parameters.size + 3 * n))
+    A[:, : -3 * n] = np.vstack([robot.regressor(s.q[i], s.v[i], s.a[i]) for i in range(N)])
     rows = np.arange(N * n)
+    A[rows, A.shape[1] - 3 * n + rows % n] = s.a.ravel()
     A[rows, A.shape[1] - 2 * n + rows % n] = s.v.ravel()
     A[rows, A.shape[1] - n + rows % n] = s.c.ravel()
-    return A, (s.u - np.asarray(robot.model.armature) * s.a).ravel()
+    return A, s.u.ravel()
 
 
 def _rms(residual: np.ndarray, dof: int) -> np.ndarray:
@@ -416,23 +434,24 @@ def identify_log(
     head, tail = s.part(s.t < split), s.part(s.t >= split)
     theta0 = prior.parameters
     nb = theta0.size
-    if head.t.size < 2 * (nb + 2 * dof) // dof:
+    if head.t.size < 2 * (nb + 3 * dof) // dof:
         raise ReplearnError("the part of the log to fit is too short; log longer or hold out less.")
     A, b = linear_model(prior, head)
     joint = np.arange(b.size) % dof
     D0 = np.array(prior.model.damping, float)
     F0 = np.array(prior.model.friction, float)
-    p0 = np.concatenate([theta0, D0, F0])
+    I0 = np.array(prior.model.armature, float)
+    p0 = np.concatenate([theta0, I0, D0, F0])
     scale = parameter_scales(prior, head)
     fixed = np.zeros(nb) if fixed is None else np.asarray(fixed, float)
     bodies = nb // 10
-    # the URDF's bodies, strictly inside the physical set, and friction strictly > 0
+    # the URDF's bodies, strictly inside the physical set, and armature, friction strictly > 0
     own = np.concatenate([_strictly_physical(theta0[k : k + 10] - fixed[k : k + 10])
                           for k in range(0, nb, 10)])  # fmt: skip
     start = np.concatenate([own + fixed, np.maximum(p0[nb:], 1e-3 * scale[nb:])])
 
     def fit(weight: np.ndarray) -> np.ndarray:
-        """The cost's minimum over physical bodies and D, F_c >= 0, for these joint weights."""
+        """The cost's minimum over physical bodies and I_a, D, F_c >= 0, for these weights."""
         WA = weight[joint, None] * A / np.sqrt(b.size)
         # the cost is (p - p*)^T H (p - p*) + const: H and the unconstrained minimum p*
         H = WA.T @ WA + np.diag(prior_weight / scale**2)
@@ -456,7 +475,8 @@ def identify_log(
     # first pass: each joint's torque relative to its size; then weighted by its residual
     sigma = rms(fit(weights(np.sqrt(np.mean(b.reshape(-1, dof) ** 2, axis=0)))), head)
     p = fit(weights(sigma))
-    theta, D, F = p[:nb], p[nb : nb + dof], p[nb + dof :]
+    theta, rotors = p[:nb], p[nb : nb + dof]
+    D, F = p[nb + dof : nb + 2 * dof], p[nb + 2 * dof :]
     # excitation: directions whose squared singular value beats lambda are set by the log
     WAS = (weights(sigma)[joint, None] / np.sqrt(b.size)) * A * scale[None, :]
     eig, vectors = np.linalg.eigh(WAS.T @ WAS)  # squared singular values, right vectors
@@ -464,8 +484,10 @@ def identify_log(
     sv = np.sqrt(eig)
     share = np.sum(vectors[:, eig > prior_weight] ** 2, axis=1)
     return Identification(
-        robot=prior.with_parameters(theta, f"{prior.name} (identified)"),
+        robot=prior.with_parameters(theta, f"{prior.name} (identified)", armature=rotors),
         prior=prior,
+        armature=rotors,
+        prior_armature=I0,
         damping=D,
         friction=F,
         prior_damping=D0,

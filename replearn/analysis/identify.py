@@ -22,9 +22,12 @@ RCOND = 1e-8
 REVERSAL = 10.0
 #: a regressor column whose norm is below this fraction of the largest is not fitted.
 UNEXCITED = 1e-9
-#: a fit with more columns (the armature) is kept over a used one with fewer where its
-#: residual is below this fraction of the other's.
+#: a fit with more columns (the armature, the friction) is kept over one with fewer only where
+#: its residual is below this fraction of the other's.
 RICHER = 0.5
+#: a used fit that explains the torques to this fraction is not added to (what more columns
+#: could explain is rounding and the midpoint rule's O(dt^2)).
+EXPLAINED = 1e-6
 #: the speeds v_s over which the fitted Coulomb friction's sign may be smoothed, rad/s: the
 #: fit keeps the one that explains the trial best (a sharp one, or one as smooth as a
 #: sigmoid identified on a real arm, 2 / s).
@@ -141,12 +144,13 @@ def fit_parameters(
     :data:`FIT_TOLERANCE` with an M positive definite along the trial. Rigid joints: each
     joint's armature I_a (the rotors' inertia reflected through the gears, kg m^2,
     Pinocchio's ``model.armature``; a column q''_j, from the model's, kept >= 0) is fitted
-    with the bodies too, and that fit kept where the bodies alone are not used or it has
-    below :data:`RICHER` of their residual; where neither is used and ``friction``, each
-    joint's viscous damping D and Coulomb friction F_c of
+    with the bodies too (unless the bodies' fit is used and within :data:`EXPLAINED`);
+    where neither is used and ``friction``, each joint's viscous
+    damping D and Coulomb friction F_c of
     :class:`~replearn.plants.friction.FrictionPlant` too (columns q'_j and tanh(q'_j / v_s),
     from zero, kept >= 0), v_s the one of :data:`FIT_SPEEDS` that explains the trial best.
-    Of the fits that are not used, the one with the smaller residual says why.
+    A fit with more columns is kept only where its residual is below :data:`RICHER` of the
+    one it adds to (used or not).
     """
     q, v = trial.q_measured, trial.v_measured
     dt = trial.desired.dt
@@ -162,16 +166,16 @@ def fit_parameters(
     start_residual = _relative(Y, start, b, size)
     theta = _least_squares(Y, b, start, rcond)
     fit = _checked(model, trial, theta, nb, False, _relative(Y, theta, b, size), start_residual)
-    if not rigid:
+    if not rigid or (fit.used and fit.residual < EXPLAINED):
         return fit
     # the rotors: Property 1 with the armature, u = Y theta + I_a q''
     A, b = np.hstack([Y, _diagonal(a)]), u.ravel()
     start = np.concatenate([start, armature])
     p = _nonnegative_tail(A, b, start, rcond, nb)
     residual = _relative(A, p, b, size)
-    # kept over a used fit of the bodies alone only where it explains much more: such a fit
-    # may have unphysical bodies taking the rotors' torque, and M indefinite off the trial
-    fit = _better(fit, _checked(model, trial, p, nb, True, residual, start_residual), RICHER)
+    # kept over the bodies alone only where it explains much more: a used fit of the bodies
+    # may have unphysical ones taking the rotors' torque (and M indefinite off the trial)
+    fit = _richer(fit, _checked(model, trial, p, nb, True, residual, start_residual))
     if fit.used or not friction:
         return fit
     n = model.dof
@@ -192,18 +196,14 @@ def fit_parameters(
             best = (with_friction, speed, pf)
     assert best is not None
     with_friction, speed, pf = best
-    return _better(fit, _checked(model, trial, pf, nb, True, with_friction, start_residual, speed))
+    # only where it explains much more: the torques of a late measurement (a delay) are
+    # explained a little better by friction, to the update's harm
+    return _richer(fit, _checked(model, trial, pf, nb, True, with_friction, start_residual, speed))
 
 
-def _better(fit: Fit, other: Fit, factor: float = 1.0) -> Fit:
-    """The fit to keep of two.
-
-    A used one over one that is not, else ``other`` where its residual is below ``factor``
-    times ``fit``'s.
-    """
-    if fit.used != other.used:
-        return fit if fit.used else other
-    return other if other.residual < factor * fit.residual else fit
+def _richer(fit: Fit, richer: Fit) -> Fit:
+    """``richer`` (more columns) where its residual is below :data:`RICHER` of ``fit``'s."""
+    return richer if richer.residual < RICHER * fit.residual else fit
 
 
 def _checked(

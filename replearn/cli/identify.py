@@ -5,8 +5,8 @@ torques) is fitted by :func:`replearn.analysis.identification.identify_log`, ROB
 the prior. Written: the URDF with the identified bodies and each joint's
 ``<dynamics damping friction>`` (:mod:`replearn.model.urdf_edit`), checked to load as a
 robot, and beside it ``ROBOT_ID.json``: what a URDF cannot hold (the Coulomb term's
-smoothing speed), each joint's torque RMS on the held-out tail for the identified model and
-the URDF's, and which parameters the log excited.
+smoothing speed, each joint's armature), each joint's torque RMS on the held-out tail for
+the identified model and the URDF's, and which parameters the log excited.
 """
 
 from __future__ import annotations
@@ -120,12 +120,13 @@ def _report(found: Any, out: Path, side: Path) -> None:
         urdf, fitted = found.prior_fit_rms, found.fit_rms
     lines = [
         f"torque RMS {where}, N m:",
-        f"  {'joint':<{width}}  {'URDF':>9}  {'identified':>10}  {'damping':>8}  {'friction':>8}",
+        f"  {'joint':<{width}}  {'URDF':>9}  {'identified':>10}  {'damping':>8}  {'friction':>8}"
+        f"  {'armature':>8}",
     ]
     for j, name in enumerate(names):
         lines.append(
             f"  {name:<{width}}  {urdf[j]:9.4f}  {fitted[j]:10.4f}"
-            f"  {found.damping[j]:8.4f}  {found.friction[j]:8.4f}"
+            f"  {found.damping[j]:8.4f}  {found.friction[j]:8.4f}  {found.armature[j]:8.4f}"
         )
     excited = int(np.sum(found.excited))
     moved = found.moved_unexcited()
