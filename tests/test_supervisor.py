@@ -396,20 +396,25 @@ def test_an_adapter_keeps_the_inner_laws_memory_and_its_own(panda):
     assert law.back_off(0.5) and law.inner.beta == 0.45 and law.force_rate == 0.5
 
 
-@pytest.mark.slow  # ten 2 s Panda trials (5 s)
+@pytest.mark.slow  # three 2 s Panda trials
 def test_norm_optimal_refuses_a_step_its_unstable_model_predicts():
-    """Every realistic difference at once (delays among them): norm-optimal's trial model
-    along the trial is unstable; its step predicted an RMS error of many rad and, played,
-    clipped every step of two trials (8.8 and 16.4 rad). Refused, no trial is above trial 1."""
+    """Every realistic difference at once with delays of 2 samples each way: the model
+    norm-optimal fits to trial 1 (armature and friction, 0.94 % residual) is unstable along
+    the trial, its step predicting an RMS error of many rad. Refused before it is played:
+    trial 2 replays trial 1's memory, no step clipped. (With delays of 1 the fitted model
+    now learns the case to its floor, and the step of the earlier fit that had been refused
+    there is not made: docs/readings.md, "norm-optimal's fit: armature and smooth friction".)
+    """
     fields = dict(
         remove_tool="panda_hand", perturb=0.3, joint_friction="panda", armature=0.05,
-        measure_delay=1, command_delay=1, encoder_resolution=2 * np.pi / 2**20,
+        measure_delay=2, command_delay=2,
     )  # fmt: skip
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        history = replearn.run("panda", controller="norm-optimal", trials=10, model_error=0,
+        history = replearn.run("panda", controller="norm-optimal", trials=3, model_error=0,
                                **fields)  # fmt: skip
     lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
-    assert any("its update failed (FloatingPointError" in line for line in lines), lines
+    assert any("trial 1: its update failed (FloatingPointError" in line for line in lines), lines
     rms = _rms(history)
-    assert rms.max() <= rms[0] and sum(history.series("saturated_steps")) == 0
+    assert rms[1] == pytest.approx(rms[0], rel=1e-12)
+    assert history.series("saturated_steps")[1] == 0
