@@ -264,3 +264,33 @@ def test_norm_optimal_meets_the_bar_on_the_realistic_cases(fields):
     rms = h.series("rms_error")
     print(fields, rms[4] / rms[0])
     assert rms[4] <= 1e-3 * rms[0]
+
+
+def test_a_fit_says_how_well_it_explains_another_trial():
+    """Fit.residual_on: on its own trial about its residual; the nominal's about its own."""
+    from replearn.analysis.identify import Fit
+
+    true = load_robot("two_link_ch4")
+    nominal = true.nominal(0.2)
+    tr = default_motion(true, duration=1.0)
+    plant = FrictionPlant(true, np.array([0.3, 0.2]), np.array([0.5, 0.4]), 0.05)
+    trial = _pd_trial(plant, nominal, tr)
+    fit = fit_parameters(nominal, trial)
+    assert fit.used and fit.friction is not None and fit.residual > 1e-6
+    assert 0.3 * fit.residual <= fit.residual_on(trial) <= 3.0 * fit.residual
+    as_given = Fit(nominal, fit.start_residual, fit.start_residual, False)
+    assert as_given.residual_on(trial) > 10 * fit.residual_on(trial)
+    assert 0.5 * fit.start_residual <= as_given.residual_on(trial) <= 2.0 * fit.start_residual
+
+
+def test_norm_optimal_keeps_a_fit_that_still_explains_the_trial():
+    """After update 1, a fit that explains the next trial as well is not fitted again."""
+    true = load_robot("two_link_ch4")
+    tr = default_motion(true, duration=1.0)
+    law = NormOptimal()
+    history = learn(RigidPlant(true), law, tr, trials=3, model=true.nominal(0.2), keep="all")
+    assert law.fit is not None and law.fit.used
+    fits = [t.record.model_fit for t in history.trials[1:]]
+    assert len(fits) == 2 and all(f is not None and f.used for f in fits)
+    assert fits[1].residual == fits[0].residual, "trial 2's update kept trial 1's fit"
+    assert law.fit.residual_on(history.trials[-1]) <= 1.1 * law.fit.residual + 1e-6

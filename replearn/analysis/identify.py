@@ -32,6 +32,8 @@ EXPLAINED = 1e-6
 #: fit keeps the one that explains the trial best (a sharp one, or one as smooth as a
 #: sigmoid identified on a real arm, 2 / s).
 FIT_SPEEDS = (STICTION_SPEED, 0.01, 0.05, 0.2)
+#: samples of a trial at which :meth:`Fit.residual_on` compares a fit's model with it.
+CHECKED = 64
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,23 @@ class Fit:
     damping: np.ndarray | None = None
     friction: np.ndarray | None = None
     stiction_speed: float = STICTION_SPEED
+
+    def residual_on(self, trial: Trial, joints: object | None = None) -> float:
+        """This fit's relative torque residual on another trial, at :data:`CHECKED` samples.
+
+        The model of the fit (Y theta + I_a q'' + D q' + F_c tanh(q'/v_s)) at the midpoints of
+        samples spread over ``trial``, against the torque that reached the links there.
+        """
+        q, v = trial.q_measured, trial.v_measured
+        at = np.unique(np.linspace(0, q.shape[0] - 2, CHECKED).astype(int))
+        qm, vm = 0.5 * (q[at + 1] + q[at]), 0.5 * (v[at + 1] + v[at])
+        a = (v[at + 1] - v[at]) / trial.desired.dt
+        tau = (self.robot.regressors(qm, vm, a) @ self.robot.parameters).reshape(a.shape)
+        tau += np.asarray(self.robot.model.armature, float) * a
+        if self.damping is not None and self.friction is not None:
+            tau += self.damping * vm + self.friction * np.tanh(vm / self.stiction_speed)
+        u = link_torque(trial, joints)[at]
+        return float(np.linalg.norm(tau - u)) / max(float(np.linalg.norm(u)), 1e-300)
 
     def plant(self, joints: object | None = None) -> Plant:
         """The fitted robot as the plant it was fitted on (with its joint friction, if any)."""

@@ -19,7 +19,7 @@ from replearn.analysis.frozen import (
     Operator,
     samples,
 )
-from replearn.analysis.identify import Fit, fit_parameters
+from replearn.analysis.identify import EXPLAINED, Fit, fit_parameters
 from replearn.analysis.solvers import (
     Riccati,
     cg_step,
@@ -68,6 +68,8 @@ REFINE_TOLERANCE = 1e-3
 #: a step whose predicted RMS error is above this many times the last trial's is refused: a
 #: norm-optimal step lowers the error on its model, so such a prediction is a broken model.
 UNSTABLE = 10.0
+#: the last fit is kept for a trial it explains to this many times its own residual.
+REFIT = 1.1
 
 
 class ModelILC(Controller):
@@ -159,7 +161,9 @@ class ModelILC(Controller):
             return self.model_1
         loop = self.loop_k = self.loop
         if self.options.identify:
-            self.fit = fit_parameters(self.task.model, trial, self.task.plant)
+            if not self._fit_holds(trial):
+                self.fit = fit_parameters(self.task.model, trial, self.task.plant)
+            assert self.fit is not None
             if self.fit.used:
                 loop = dataclasses.replace(loop, plant=self.fit.plant(self.task.plant))
                 self.loop_k = loop
@@ -179,6 +183,18 @@ class ModelILC(Controller):
         G = linearise(loop.plant, X, U, loop.K, self.task.trajectory.dt, midpoint=self.midpoint)
         self._linearised = (G, X, U)
         return G
+
+    def _fit_holds(self, trial: Trial) -> bool:
+        """Whether the last used fit explains ``trial`` as well as its own (no refit needed).
+
+        Its residual on the trial (:meth:`~replearn.analysis.identify.Fit.residual_on`) within
+        :data:`REFIT` of the one on its own trial, or below
+        :data:`~replearn.analysis.identify.EXPLAINED`.
+        """
+        fit = self.fit
+        if fit is None or not fit.used:
+            return False
+        return fit.residual_on(trial, self.task.plant) <= REFIT * fit.residual + EXPLAINED
 
     @property
     def midpoint(self) -> bool:
