@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.runs.config import RunConfig
 from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted, RunStatus
 from replearn.runs.outputs import (
+    Every,
     OutputError,
     check_output,
     reason,
@@ -143,12 +145,16 @@ def run_command(args: argparse.Namespace) -> int:
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
 
+    every = Every()  # while it runs, --json is written every few seconds, not every trial
+
     def save(history: History) -> None:
-        if json_path is not None:
+        if json_path is not None and every.ready():
+            started = time.monotonic()
             try:
                 write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
             except OSError:  # the run goes on; written again at the end, and said then
                 pass
+            every.done(started)
 
     save_memory = check_output(args.save_memory, "--save-memory", (".npz",))
     export = check_output(args.export_feedforward, "--export-feedforward", (".csv",))

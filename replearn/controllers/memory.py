@@ -70,6 +70,31 @@ def refuse_non_finite(values: Any, what: str) -> None:
             )
 
 
+def refuse_over_effort(
+    table: np.ndarray, t: np.ndarray, robot: Robot, what: str, fix: str
+) -> None:
+    """Refuse to write a feedforward table (N, dof) beyond the robot's effort limits.
+
+    A table no robot can play is refused like a NaN one. Joints without a limit (the URDF
+    gives none: +inf) are not checked. ``fix`` says how to get a playable table.
+
+    Raises:
+        ReplearnError: one line naming the joint, the sample's time (s), the value and the
+            limit (N m, or N on a prismatic joint) of the worst excess, and ``fix``.
+    """
+    limit = np.asarray(robot.limits.effort, float)[: table.shape[1]]
+    ratio = np.abs(table) / np.where(np.isfinite(limit), limit, np.inf)
+    if not table.size or not np.any(ratio > 1.0 + 1e-9):
+        return
+    i, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    unit = "N" if robot.prismatic[j] else "N m"
+    raise ReplearnError(
+        f"{what}: joint {robot.joint_names[j]} at t = {t[i]:.4g} s asks {table[i, j]:.5g} {unit}, "
+        f"beyond its effort limit {limit[j]:.5g} {unit}; refused, nothing is written (no robot "
+        f"can play it); {fix}."
+    )
+
+
 def save_memory(
     path: str | Path,
     law: Controller,

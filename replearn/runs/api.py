@@ -9,13 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from replearn.controllers.memory import (
-    feedforward_table,
-    load_into,
-    refuse_non_finite,
-    write_table,
-)
-from replearn.controllers.memory import save_memory as save_memory_file
+from replearn.controllers.memory import load_into
 from replearn.controllers.registry import controller_class, make_controller
 from replearn.errors import ReplearnError
 from replearn.fileio import did_you_mean
@@ -25,10 +19,11 @@ from replearn.motion.limits import check_motion
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 from replearn.options import python_value
+from replearn.runs.best_files import BestFiles, write_outputs
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
-from replearn.runs.history import History, RunInterrupted, RunStatus
+from replearn.runs.history import History, RunInterrupted
 from replearn.runs.loop import OnTrial, Progress, learn
-from replearn.runs.outputs import OutputError, reason, refuse_clashes
+from replearn.runs.outputs import OutputError, refuse_clashes
 from replearn.runs.realistic import true_plant
 from replearn.runs.simulate import DivergenceError, MeasurementNoise, TrialSettings
 from replearn.runs.supervisor import Supervisor
@@ -313,8 +308,11 @@ def execute(
     scattered = config.noise or config.payload_variation > 0  # trials that scatter by themselves
     supervisor = Supervisor(act=config.supervise, noise=scattered)
 
+    kept = BestFiles(built, config, supervisor, save_memory, export_feedforward)
+
     def embed(history: History) -> None:
         describe(history, config, built)
+        kept.trial()  # the best trial's memory on disk while the run runs
         if on_trial is not None:
             on_trial(history)
 
@@ -343,15 +341,15 @@ def execute(
             if stopped and (save_memory is not None or export_feedforward is not None):
                 # the best trial's memory, even with save_last: the trial cut short may
                 # have changed the law's memory part way (two-mode's S_hat within the trial)
-                exc.unwritten = _write_outputs(  # type: ignore[union-attr]
+                exc.unwritten = write_outputs(  # type: ignore[union-attr]
                     exc.history, built, config, supervisor, False, save_memory,
-                    export_feedforward,
+                    export_feedforward, kept,
                 )  # fmt: skip
         raise
     describe(history, config, built)
     if save_memory is not None or export_feedforward is not None:
-        failed = _write_outputs(
-            history, built, config, supervisor, save_last, save_memory, export_feedforward
+        failed = write_outputs(
+            history, built, config, supervisor, save_last, save_memory, export_feedforward, kept
         )
         if failed:
             error = OutputError(
@@ -361,55 +359,6 @@ def execute(
             error.history, error.failed = history, failed
             raise error
     return history
-
-
-def _write_outputs(
-    history: History,
-    built: Built,
-    config: RunConfig,
-    supervisor: Supervisor,
-    last: bool,
-    save_memory: str | Path | None,
-    export_feedforward: str | Path | None,
-) -> list[str]:
-    """The memory and feedforward of the best trial (or after the last), checked, written.
-
-    Returns the outputs that could not be written, each with why.
-
-    Raises:
-        ReplearnError: a refusal of the writer (a table with NaN), with ``history`` attached.
-    """
-    law, robot, reference = built.law, built.true_robot, built.told
-    done = None if last else supervisor.restore_best()  # the memory the best trial ran on
-    if done is None:  # the last (asked for, or a law that keeps no memory to go back to)
-        done = history.trials[-1].index if len(history) else 0
-        learner = supervisor.controller  # the law as the loop ran it (in its adapter)
-        ready = supervisor.learning and supervisor.learns_last
-        if history.status is RunStatus.COMPLETE and ready and learner is not None:
-            learner.learn(history.trials[-1].as_told(built.known_delay))  # the next trial's
-    history.memory_for = done + 1
-    failed: list[str] = []
-    try:
-        table = None
-        if export_feedforward is not None:
-            table = feedforward_table(law, reference, done + 1)
-            refuse_non_finite(table, f"--export-feedforward {export_feedforward}")
-        if save_memory is not None:
-            try:
-                save_memory_file(
-                    save_memory, law, robot, reference.trajectory, config.to_json(), done
-                )
-            except OSError as exc:
-                failed.append(f"the memory to {save_memory} ({reason(exc)})")
-        if export_feedforward is not None and table is not None:
-            try:
-                write_table(export_feedforward, reference.trajectory.t, table, robot.joint_names)
-            except OSError as exc:
-                failed.append(f"the feedforward table to {export_feedforward} ({reason(exc)})")
-    except ReplearnError as exc:
-        exc.history = history  # type: ignore[attr-defined]
-        raise
-    return failed
 
 
 def _check_before(built: Built, on_check: Callable[[str], None], supervised: bool) -> None:

@@ -151,7 +151,8 @@ def write_next(
     """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
 
     Both are computed and checked before either is written: a NaN or inf in the memory or the
-    table writes nothing, and the files keep their last good version.
+    table, or a table beyond the robot's effort limits, writes nothing, and the files keep
+    their last good version.
 
     Raises:
         ReplearnError: the memory or the table is not finite, or an output cannot be written
@@ -160,6 +161,7 @@ def write_next(
     from replearn.controllers.memory import (
         feedforward_table,
         refuse_non_finite,
+        refuse_over_effort,
         save_memory,
         write_table,
     )
@@ -172,6 +174,7 @@ def write_next(
     if out is not None:
         table = feedforward_table(law, reference, index)
         refuse_non_finite(table, f"--out {out}")
+        refuse_over_effort(table, tr.t, robot, f"--out {out}", "lower the gain in --config")
     flag, path = "--save-memory", save
     try:
         if save is not None:

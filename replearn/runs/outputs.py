@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,8 @@ from replearn.errors import ReplearnError
 from replearn.fileio import write_atomically
 
 __all__ = [
+    "WRITE_EVERY_S",
+    "Every",
     "OutputError",
     "check_output",
     "reason",
@@ -18,6 +21,37 @@ __all__ = [
     "same_file",
     "write_atomically",
 ]
+
+
+#: the least wall time between two writes of a run's files while it runs, s (--json, the best
+#: memory and feedforward); each is also written at the end and on an interrupt.
+WRITE_EVERY_S = 2.0
+
+
+class Every:
+    """At most one write per ``seconds`` of wall time (the first one at once).
+
+    ``ready()`` says whether a write is due, ``done(started)`` marks one made (begun at
+    ``started``, :func:`time.monotonic`). A write that takes long spaces the next ones to ten
+    times its own time, so writing takes at most about a tenth of the run's wall time: what a
+    run writes while it runs costs a bounded share of it, not a growing amount per trial.
+    """
+
+    def __init__(self, seconds: float = WRITE_EVERY_S) -> None:
+        self.seconds = seconds
+        self._last: float | None = None
+        self._cost = 0.0
+
+    def ready(self) -> bool:
+        """Whether the wait since the last write is over (or no write was made)."""
+        if self._last is None:
+            return True
+        return time.monotonic() - self._last >= max(self.seconds, 10.0 * self._cost)
+
+    def done(self, started: float | None = None) -> None:
+        """A write was made now (begun at ``started``: its time spaces the next ones)."""
+        self._last = time.monotonic()
+        self._cost = 0.0 if started is None else max(self._last - started, 0.0)
 
 
 class OutputError(ReplearnError):

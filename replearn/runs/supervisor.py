@@ -289,6 +289,15 @@ class Supervisor:
         """The index of the best trial (lowest RMS error), None before the first."""
         return None if self._best is None else self._best.trial
 
+    def best_memory(self) -> tuple[int, dict[str, np.ndarray]] | None:
+        """The best trial's index and the memory it ran on (not copied: do not change it).
+
+        None before the first trial, or for a law that keeps no memory.
+        """
+        if self._best is None or self._best.memory is None:
+            return None
+        return self._best.trial, self._best.memory
+
     def restore_best(self) -> int | None:
         """Put the best trial's memory back into the law; the trials that memory learnt from.
 
