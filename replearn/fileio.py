@@ -218,6 +218,21 @@ def parse_json(text: str, where: str) -> Any:
         raise ReplearnError(f"{where}: not valid JSON: {exc}.") from None
 
 
+def toml_value(value: Any) -> str:
+    """A value as TOML writes it (a bool, a number, a string, a list of them)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        # TOML's basic string: JSON's escapes are TOML's, but DEL must be escaped too and
+        # characters beyond ASCII are written as they are (no surrogate pairs).
+        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise ReplearnError(f"cannot write {value!r} as TOML.")
+
+
 def did_you_mean(name: str, known: Iterable[str]) -> str:
     """`` Did you mean 'trials'?`` for a name close to a known one, else ''."""
     close = difflib.get_close_matches(str(name), [str(k) for k in known], n=2)

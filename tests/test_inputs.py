@@ -542,7 +542,7 @@ def _failing(*args, **kwargs):
 )
 def test_an_output_that_fails_at_the_end_keeps_the_table(files, capsys, monkeypatch, target, flag):
     import replearn.cli.run as cli_run
-    import replearn.runs.api as api
+    import replearn.runs.best_files as api  # the writers of the memory and feedforward
 
     if target == "json":
         monkeypatch.setattr(cli_run, "write_atomically", _failing)
@@ -566,7 +566,7 @@ def test_an_output_that_fails_at_the_end_keeps_the_table(files, capsys, monkeypa
 
 
 def test_the_python_api_keeps_the_history_when_an_output_fails(tmp_path, monkeypatch):
-    import replearn.runs.api as api
+    import replearn.runs.best_files as api
     from replearn.runs.outputs import OutputError
 
     monkeypatch.setattr(api, "write_table", _failing)

@@ -149,7 +149,8 @@ def test_a_divergence_keeps_the_finished_trials(tmp_path, capsys, monkeypatch):
 
 def _run_until(tmp_path, sig: int) -> tuple[subprocess.CompletedProcess, dict]:
     out = tmp_path / "run.json"
-    argv = [sys.executable, "-m", "replearn.cli", "run", "--trials", "200", "--duration", "0.5"]
+    # --json is written after the first trial, then every 2 s: the run outlasts the second
+    argv = [sys.executable, "-m", "replearn.cli", "run", "--trials", "20000", "--duration", "0.5"]
     proc = subprocess.Popen(
         [*argv, "--quiet", "--json", str(out)],
         stdout=subprocess.PIPE,
@@ -180,7 +181,7 @@ def test_an_interrupt_ends_with_the_table_the_file_and_one_line(tmp_path, sig, c
     rows = [line for line in done.stdout.splitlines() if line[:5].strip().isdigit()]
     assert len(rows) == len(data["trials"]) >= 2
     assert data["status"] == {"state": "interrupted", "reason": None}
-    assert data["config"]["trials"] == 200
+    assert data["config"]["trials"] == 20000
 
 
 def test_a_closed_pipe_ends_quietly(tmp_path):

@@ -77,8 +77,12 @@ def _default_text(f: dataclasses.Field) -> str:
     return f"{f.default:g}" if isinstance(f.default, float) else str(f.default)
 
 
-def add_run_options(run: argparse.ArgumentParser) -> None:
-    """Every RunConfig field as a flag (defaults from the config, so --config can be topped)."""
+def add_run_options(run: argparse.ArgumentParser, outputs: bool = True) -> None:
+    """Every RunConfig field as a flag (defaults from the config, so --config can be topped).
+
+    ``outputs``: also the flags of what a run writes (:func:`add_output_options`); False for
+    ``replearn check``, which refuses them (:func:`refuse_output_options`).
+    """
     from replearn.runs.config import RunConfig
     from replearn.scenarios.grammar import FLEXIBLE_FORMS, SURFACE_FORMS, WALL_SYNTAX
 
@@ -183,6 +187,12 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
         default=S,
         help="the rigid plant gets the URDF's joint damping and Coulomb friction (default: off)",
     )
+    if outputs:
+        add_output_options(run)
+
+
+def add_output_options(run: argparse.ArgumentParser) -> None:
+    """What ``replearn run`` writes and shows: the memory, the feedforward, the views."""
     run.add_argument(
         "--save-memory",
         metavar="PATH",
@@ -203,6 +213,39 @@ def add_run_options(run: argparse.ArgumentParser) -> None:
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     add_view_options(run)
+
+
+class _WritesNoFiles(argparse.Action):
+    """A flag of ``replearn run``'s outputs given to ``replearn check``: refused in one line."""
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: Any, **__: Any) -> None:
+        parser.error(
+            f"replearn check writes no files: drop {self.option_strings[0]} (it prints its "
+            "prediction; `replearn run` writes the files)"
+        )
+
+
+#: the flags of what ``replearn run`` writes or shows, not offered by ``replearn check``.
+OUTPUT_FLAGS = {
+    "--json": True, "--plot": True, "--html": True, "--view": False, "--save-memory": True,
+    "--export-feedforward": True, "--save-last": False,
+}  # fmt: skip
+
+
+def refuse_output_options(chk: argparse.ArgumentParser) -> None:
+    """``replearn check`` does not offer the output flags: given, each is refused by name.
+
+    ``--quiet`` is taken (and does nothing: the check runs no trials, so shows no progress).
+    """
+    chk.add_argument("--quiet", action="store_true", help=argparse.SUPPRESS)
+    for flag, takes_value in OUTPUT_FLAGS.items():
+        chk.add_argument(
+            flag,
+            action=_WritesNoFiles,
+            nargs=1 if takes_value else 0,
+            default=argparse.SUPPRESS,
+            help=argparse.SUPPRESS,
+        )
 
 
 _NOT_CONFIG = {
@@ -292,7 +335,8 @@ def build_parser(options: bool = True) -> argparse.ArgumentParser:
     add_run_options(run)
 
     chk = sub.add_parser("check", help=COMMANDS["check"])
-    add_run_options(chk)
+    add_run_options(chk, outputs=False)
+    refuse_output_options(chk)
     chk.add_argument(
         "--exact", action="store_true", help="the lifted power iteration (slow) instead"
     )

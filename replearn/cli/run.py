@@ -34,6 +34,8 @@ def _header(history: History) -> str:
         f"{r.robot} ({r.dof} dof), controller {r.controller}, {r.trajectory} motion over "
         f"{r.duration:g} s at dt {r.dt:g} s, model {r.model}"
     )
+    if r.differences:
+        line += f"; true robot and loop: {', '.join(r.differences)}"
     if r.plant_notes:
         line += f"; plant: {r.plant_notes}"
     locked = r.locked

@@ -20,18 +20,18 @@ from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
 from replearn.options import python_value
 from replearn.runs.best_files import BestFiles, write_outputs
+from replearn.runs.built import Built
 from replearn.runs.config import DEFAULT_CONTROLLER, DEFAULT_ROBOT, RunConfig
 from replearn.runs.history import History, RunInterrupted
 from replearn.runs.loop import OnTrial, Progress, learn
 from replearn.runs.outputs import OutputError, refuse_clashes
-from replearn.runs.realistic import true_plant
+from replearn.runs.realistic import differences, true_plant
 from replearn.runs.simulate import DivergenceError, MeasurementNoise, TrialSettings
 from replearn.runs.supervisor import Supervisor
 from replearn.scenarios import PLANT_KEYS
 
 if TYPE_CHECKING:
     from replearn.controllers.base import Controller
-    from replearn.plants.base import Plant
 
 __all__ = ["DEFAULT_CONTROLLER", "DEFAULT_ROBOT", "config_of", "run"]
 
@@ -136,29 +136,6 @@ def run(
         on_trial=on_trial,
         **outputs,
     )
-
-
-@dataclasses.dataclass
-class Built:
-    """What a RunConfig makes before its first trial (:func:`build`)."""
-
-    plant: Plant
-    law: Controller
-    reference: Reference
-    nominal: Robot
-    true_robot: Robot
-    notes: str | None = None
-    known_delay: int = 0
-
-    @property
-    def trajectory(self) -> Trajectory:
-        """The desired motion of the links."""
-        return self.reference.trajectory
-
-    @property
-    def told(self) -> Reference:
-        """The reference the law is given: ``reference`` ``known_delay`` samples late."""
-        return self.reference.delayed(self.known_delay)
 
 
 def noise_defaults(law: type[Controller]) -> dict[str, Any]:
@@ -438,6 +415,8 @@ def describe(history: History, config: RunConfig, built: Built) -> None:
     history.config = config
     history.resolved = dataclasses.replace(
         history.resolved,
+        robot=built.true_robot.name,  # the URDF's; how the true one differs: differences
+        differences=differences(config),
         model=built.nominal.name,
         source=built.true_robot.source,
         locked=built.true_robot.auto_locked,

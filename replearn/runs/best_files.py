@@ -32,7 +32,7 @@ from replearn.runs.supervisor import Supervisor
 
 if TYPE_CHECKING:
     from replearn.controllers.base import Controller
-    from replearn.runs.api import Built
+    from replearn.runs.built import Built
 
 __all__ = ["BestFiles", "write_files", "write_outputs"]
 

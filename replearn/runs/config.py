@@ -19,7 +19,7 @@ from typing import Any
 from replearn.controllers.adapters import adapter_options
 from replearn.controllers.registry import controller_class
 from replearn.errors import ReplearnError
-from replearn.fileio import as_path, did_you_mean, parse_json, parse_toml, read_text
+from replearn.fileio import as_path, did_you_mean, parse_json, parse_toml, read_text, toml_value
 from replearn.model.robot import Robot
 from replearn.options import Options, integer, joints, number, switch, word
 from replearn.scenarios import (
@@ -492,10 +492,10 @@ class RunConfig(Options):
         """The config as TOML text (None fields are left out: they take their defaults)."""
         d = self.to_dict()
         tables = {"gains": d.pop("gains"), "plant": d.pop("plant")}
-        lines = [f"{k} = {_toml_value(v)}" for k, v in d.items() if v is not None]
+        lines = [f"{k} = {toml_value(v)}" for k, v in d.items() if v is not None]
         for name, table in tables.items():
             lines.append(f"\n[{name}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items() if v is not None)
+            lines.extend(f"{k} = {toml_value(v)}" for k, v in table.items() if v is not None)
         return "\n".join(lines) + "\n"
 
     def with_changes(self, **changes: Any) -> RunConfig:
@@ -504,6 +504,13 @@ class RunConfig(Options):
         ``flexible``, ``constraint``, ``wall`` and ``force`` change the plant.
         """
         self._refuse_unknown(changes, "no field", tuple(PLANT_KEYS))
+        model = changes.get("model", self.model)
+        if "model_error" in changes and model is not None:
+            raise ReplearnError(
+                f"model_error (--model-error) {changes['model_error']} is not used with model "
+                f"(--model) {model}: the controller's model is that robot as its URDF gives it; "
+                "drop one of them."
+            )
         flags = {k: changes.pop(k) for k in list(changes) if k in PLANT_KEYS}
         if flags:
             current = self.plant.flags()
@@ -548,20 +555,6 @@ def _plain(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     return value
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, str):
-        # TOML's basic string: JSON's escapes are TOML's, but DEL must be escaped too and
-        # characters beyond ASCII are written as they are (no surrogate pairs).
-        return json.dumps(value, ensure_ascii=False).replace("\x7f", "\\u007f")
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise ReplearnError(f"cannot write {value!r} as TOML.")
 
 
 def load_config(path: str | Path) -> RunConfig:

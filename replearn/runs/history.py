@@ -100,6 +100,8 @@ class Resolved:
         unit: the joint coordinates' unit ('rad', 'm', or 'rad|m' for an arm with both).
         plant_notes: what the plant simulates that the rigid model lacks (``--plant
             mujoco``: damping, dry friction), or None.
+        differences: how the true robot and its loop differ from the URDF and from what
+            the law is told, one clause each (:func:`replearn.runs.realistic.differences`).
     """
 
     robot: str
@@ -116,6 +118,7 @@ class Resolved:
     motion_notes: str | None = None
     unit: str = "rad"
     plant_notes: str | None = None
+    differences: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, plant: Plant, controller: str, reference: Reference, model: Robot) -> Resolved:
@@ -141,6 +144,7 @@ class Resolved:
         """JSON form (``force_axes`` as nested lists)."""
         out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         out["locked"] = list(self.locked)
+        out["differences"] = list(self.differences)
         if self.force_axes is not None:
             out["force_axes"] = np.asarray(self.force_axes, float).tolist()
         return out
@@ -151,6 +155,7 @@ class Resolved:
         names = {f.name for f in dataclasses.fields(cls)}
         d = {k: v for k, v in data.items() if k in names}
         d["locked"] = tuple(d.get("locked") or ())
+        d["differences"] = tuple(d.get("differences") or ())
         if d.get("force_axes") is not None:
             d["force_axes"] = np.asarray(d["force_axes"], float)
         return cls(**d)
