@@ -247,3 +247,24 @@ def test_a_model_error_with_a_model_of_its_own_is_refused(capsys):
     config = config_of("two_link_ch8", model="two_link_ch8_nominal", trials=1)
     assert config.model == "two_link_ch8_nominal"
     assert RunConfig.from_dict(config.to_dict()).model == config.model
+
+
+def test_a_write_that_fails_while_the_run_runs_does_not_stop_it(tmp_path, monkeypatch):
+    import replearn
+    import replearn.runs.best_files as best_files
+
+    calls = []
+    real = best_files.feedforward_table
+
+    def first_fails(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("a law's table that fails to compute")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(best_files, "feedforward_table", first_fails)
+    ff, mem = tmp_path / "ff.csv", tmp_path / "m.npz"
+    history = replearn.run("two_link_ch4", controller="pd-feedforward", trials=3, duration=0.1,
+                           export_feedforward=ff, save_memory=mem)  # fmt: skip
+    assert len(history) == 3 and len(calls) >= 2  # trial 1's write failed, the last one ran
+    assert read_memory(mem)[1]["trials"] == history.memory_for - 1 and ff.exists()

@@ -197,13 +197,14 @@ def add_output_options(run: argparse.ArgumentParser) -> None:
         "--save-memory",
         metavar="PATH",
         help="write the memory the best trial (lowest RMS error) ran on (NPZ, with this "
-        "config); with --save-last the memory after the last trial",
+        "config; written again while the run runs, when a trial becomes the best); with "
+        "--save-last the memory after the last trial",
     )
     run.add_argument(
         "--export-feedforward",
         metavar="FILE",
-        help="write the best trial's feedforward torque (CSV: t and a column per joint); "
-        "with --save-last the next trial's",
+        help="write the best trial's feedforward torque (CSV: t and a column per joint; "
+        "refused beyond the effort limits); with --save-last the next trial's",
     )
     run.add_argument(
         "--save-last",

@@ -248,7 +248,10 @@ def execute(
     a ReplearnWarning then. ``save_memory``: write to this NPZ the memory the best trial
     (lowest RMS error) ran on, or with ``save_last`` the law's memory after the last trial
     (and its update from that trial); ``export_feedforward``: that memory's feedforward as
-    CSV (the best trial's, or the next trial's). Nothing non-finite is written.
+    CSV (the best trial's, or the next trial's). Both are also written while the run runs,
+    each time a trial becomes the best (at most every few seconds:
+    :class:`~replearn.runs.best_files.BestFiles`), so a run killed outright leaves a good
+    memory. Nothing non-finite, and no table beyond the robot's effort limits, is written.
     """
     refuse_clashes(
         {"save_memory": save_memory, "export_feedforward": export_feedforward},

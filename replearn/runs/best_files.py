@@ -120,8 +120,9 @@ class BestFiles:
     After a trial that became the best (at most every :data:`WRITE_EVERY_S` of wall time,
     :class:`~replearn.runs.outputs.Every`, so a later best waits for the next trial after the
     wait), from a copy of the law with the memory that trial ran on: the law the loop runs
-    is not touched. A refusal or a write that fails leaves the files as they were; the run's
-    last write says it. ``written``: the trial whose files are on disk, None before one.
+    is not touched. A refusal or a write that fails (whatever the error) leaves the files as
+    they were and the run going on; the run's last write says it. ``written``: the trial
+    whose files are on disk, None before one.
     """
 
     def __init__(
@@ -148,15 +149,15 @@ class BestFiles:
         started = time.monotonic()
         trial, memory = best
         self._tried = trial
-        learner, law = copy.deepcopy((self.supervisor.controller, self.built.law))
-        assert learner is not None
-        learner.load_memory({k: np.array(v, copy=True) for k, v in memory.items()})
         try:
+            learner, law = copy.deepcopy((self.supervisor.controller, self.built.law))
+            assert learner is not None
+            learner.load_memory({k: np.array(v, copy=True) for k, v in memory.items()})
             failed = write_files(
                 law, self.built, self.config, trial - 1, self.save_memory,
                 self.export_feedforward, "",
             )  # fmt: skip
-        except ReplearnError:
+        except Exception:  # noqa: BLE001 - the run goes on; its last write says what failed
             failed = ["refused"]
         if not failed:
             self.written = trial
