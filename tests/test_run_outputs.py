@@ -268,3 +268,15 @@ def test_a_write_that_fails_while_the_run_runs_does_not_stop_it(tmp_path, monkey
                            export_feedforward=ff, save_memory=mem)  # fmt: skip
     assert len(history) == 3 and len(calls) >= 2  # trial 1's write failed, the last one ran
     assert read_memory(mem)[1]["trials"] == history.memory_for - 1 and ff.exists()
+
+
+def test_a_diverged_run_keeps_the_best_trials_memory_and_says_so(tmp_path, capsys):
+    mem = tmp_path / "m.npz"
+    argv = ["run", "two_link_ch4", "--controller", "arimoto-d", "--gain", "gamma=20"]
+    argv += ["--supervise", "off", "--no-saturation", "--trials", "30", "--duration", "0.5"]
+    assert main([*argv, "--quiet", "--save-memory", str(mem)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert " diverged at t = " in err
+    best = int(err.split("the memory trial ")[1].split()[0])
+    assert err.endswith(f"{mem}: the memory trial {best} ran on (the best).")
+    assert read_memory(mem)[1]["trials"] == best - 1

@@ -22,6 +22,7 @@ from replearn.runs.outputs import (
     refuse_clashes,
     write_atomically,
 )
+from replearn.runs.simulate import DivergenceError
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -194,9 +195,15 @@ def run_command(args: argparse.Namespace) -> int:
     except ReplearnError as exc:  # a divergence, or a writer's refusal: the finished trials
         partial = getattr(exc, "history", None)
         if partial is not None and len(partial):
-            lost = _finish(partial, args, json_path)
+            lost = _finish(partial, args, json_path) + getattr(exc, "unwritten", [])
             if lost:
                 raise ReplearnError(f"{exc} (and could not write {lost[0]})") from None
+            memory = [p for p in (args.save_memory, args.export_feedforward) if p]
+            if isinstance(exc, DivergenceError) and memory and partial.memory_for is not None:
+                raise ReplearnError(
+                    f"{str(exc).rstrip('.')}; {' and '.join(memory)}: the memory trial "
+                    f"{partial.memory_for} ran on (the best)."
+                ) from None
         raise
     failed = _finish(history, args, json_path) + failed
     try:

@@ -317,14 +317,16 @@ def execute(
     except (DivergenceError, RunInterrupted) as exc:
         if exc.history is not None:
             describe(exc.history, config, built)
-            stopped = isinstance(exc, RunInterrupted) and len(exc.history) > 0
-            if stopped and (save_memory is not None or export_feedforward is not None):
+            if len(exc.history) and (save_memory is not None or export_feedforward is not None):
                 # the best trial's memory, even with save_last: the trial cut short may
                 # have changed the law's memory part way (two-mode's S_hat within the trial)
-                exc.unwritten = write_outputs(  # type: ignore[union-attr]
-                    exc.history, built, config, supervisor, False, save_memory,
-                    export_feedforward, kept,
-                )  # fmt: skip
+                try:
+                    exc.unwritten = write_outputs(  # type: ignore[union-attr]
+                        exc.history, built, config, supervisor, False, save_memory,
+                        export_feedforward, kept,
+                    )  # fmt: skip
+                except ReplearnError as refused:  # the stop is still what is said
+                    exc.unwritten = [str(refused).rstrip(".")]  # type: ignore[union-attr]
         raise
     describe(history, config, built)
     if save_memory is not None or export_feedforward is not None:
