@@ -149,6 +149,7 @@ def test_a_divergence_keeps_the_finished_trials(tmp_path, capsys, monkeypatch):
 
 def _run_until(tmp_path, sig: int) -> tuple[subprocess.CompletedProcess, dict]:
     out = tmp_path / "run.json"
+    # --json is written after the first trial, then every 2 s: the run outlasts the second
     argv = [sys.executable, "-m", "replearn.cli", "run", "--trials", "100000", "--duration", "0.5"]
     proc = subprocess.Popen(
         [*argv, "--quiet", "--json", str(out)],

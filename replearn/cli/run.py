@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 import warnings
 from pathlib import Path
 
@@ -14,12 +15,14 @@ from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.runs.config import RunConfig
 from replearn.runs.history import FEEDBACK_SHARE, History, RunInterrupted, RunStatus
 from replearn.runs.outputs import (
+    Every,
     OutputError,
     check_output,
     reason,
     refuse_clashes,
     write_atomically,
 )
+from replearn.runs.simulate import DivergenceError
 
 #: a trial whose commands sit at the effort limits for more than this share of its steps
 #: is said to be saturated (a warning, and a mark in the table).
@@ -32,6 +35,8 @@ def _header(history: History) -> str:
         f"{r.robot} ({r.dof} dof), controller {r.controller}, {r.trajectory} motion over "
         f"{r.duration:g} s at dt {r.dt:g} s, model {r.model}"
     )
+    if r.differences:
+        line += f"; true robot and loop: {', '.join(r.differences)}"
     if r.plant_notes:
         line += f"; plant: {r.plant_notes}"
     locked = r.locked
@@ -143,12 +148,16 @@ def run_command(args: argparse.Namespace) -> int:
     check_output(args.plot, "--plot", (".png", ".svg"))
     check_output(args.html, "--html", (".html",))
 
+    every = Every()  # while it runs, --json is written every few seconds, not every trial
+
     def save(history: History) -> None:
-        if json_path is not None:
+        if json_path is not None and every.ready():
+            started = time.monotonic()
             try:
                 write_atomically(json_path, json.dumps(history.to_dict(), indent=2))
             except OSError:  # the run goes on; written again at the end, and said then
                 pass
+            every.done(started)
 
     save_memory = check_output(args.save_memory, "--save-memory", (".npz",))
     export = check_output(args.export_feedforward, "--export-feedforward", (".csv",))
@@ -186,9 +195,15 @@ def run_command(args: argparse.Namespace) -> int:
     except ReplearnError as exc:  # a divergence, or a writer's refusal: the finished trials
         partial = getattr(exc, "history", None)
         if partial is not None and len(partial):
-            lost = _finish(partial, args, json_path)
+            lost = _finish(partial, args, json_path) + getattr(exc, "unwritten", [])
             if lost:
                 raise ReplearnError(f"{exc} (and could not write {lost[0]})") from None
+            memory = [p for p in (args.save_memory, args.export_feedforward) if p]
+            if isinstance(exc, DivergenceError) and memory and partial.memory_for is not None:
+                raise ReplearnError(
+                    f"{str(exc).rstrip('.')}; {' and '.join(memory)}: the memory trial "
+                    f"{partial.memory_for} ran on (the best)."
+                ) from None
         raise
     failed = _finish(history, args, json_path) + failed
     try:
