@@ -36,6 +36,13 @@ def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         help="the logged readings are K samples late (the config's known_delay): the law is "
         "given the motion K samples late, so the true motion follows it",
     )
+    p.add_argument(
+        "--supervise",
+        choices=("on", "off"),
+        help="on (the config's default): a round that got worse sends the next back to the "
+        "best round's memory with the law's learning gain lowered (the record is kept in the "
+        "memory file); off: the law as given",
+    )
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
     p.add_argument("--save-memory", metavar="MEM2.npz", help="the memory after this trial")
     return p
@@ -44,7 +51,13 @@ def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
 def run_learn(args: argparse.Namespace) -> int:
     """``replearn learn``: replay the log through the law, learn, write what comes next."""
     from replearn.runs.config import load_config
-    from replearn.runs.offline import prepared_law, read_trial, write_next
+    from replearn.runs.offline import (
+        learn_round,
+        prepared_law,
+        read_trial,
+        round_supervisor,
+        write_next,
+    )
     from replearn.runs.outputs import check_output, refuse_clashes
 
     config = load_config(args.config)
@@ -57,26 +70,39 @@ def run_learn(args: argparse.Namespace) -> int:
     refuse_clashes(outputs, inputs)
     check_output(args.out, "--out", (".csv",))
     check_output(args.save_memory, "--save-memory", (".npz",))
+    if args.supervise is not None:
+        config = config.with_changes(supervise=args.supervise == "on")
     law, robot, reference, done = prepared_law(config)
+    supervisor = round_supervisor(config, law, reference.trajectory.steps, config.supervise)
     index = done + 1
     if args.trial is not None:
         trial = read_trial(args.trial, law, robot, reference, index, topic=args.topic)
-        law.learn(trial)
+        learnt = learn_round(law, trial, supervisor)
         m = trial.metrics()
+        scale = supervisor.gain_scale if supervisor.act else 1.0
+        best = supervisor.best_trial
+        done_with = (
+            f"learnt by {law.name}" + (f" at {scale:.3g} of its learning gain" if scale < 1 else "")
+            if learnt
+            else f"not learnt from: the next trial replays trial {best}'s memory"
+            + ("" if supervisor.learning else f" ({law.name} no longer learns)")
+        )
         print(
             f"trial {index} from {args.trial}: RMS error {m['rms_error']:.6e} "
-            f"{robot.position_unit}, max {m['max_abs_error']:.6e} {robot.position_unit}; learnt "
-            f"by {law.name}",
+            f"{robot.position_unit}, max {m['max_abs_error']:.6e} {robot.position_unit}; "
+            + done_with,
             file=sys.stderr,
         )
         index += 1
-    write_next(law, robot, reference, config, index, args.out, args.save_memory)
+    record = supervisor.record() if type(law).memory_fields else None
+    write_next(law, robot, reference, config, index, args.out, args.save_memory, record)
     wrote = [
         f"{path} ({what})"
         for path, what in (
             (args.out, f"the feedforward of trial {index}, {reference.trajectory.steps} "
              f"samples x {robot.dof} joints, {EFFORT[robot.position_unit]}"),
-            (args.save_memory, f"{law.name}'s memory after trial {index - 1}"),
+            (args.save_memory, f"{law.name}'s memory after trial {index - 1}"
+             + (" and the supervisor's record" if record is not None else "")),
         )
         if path
     ]

@@ -77,8 +77,12 @@ def save_memory(
     trajectory: Trajectory,
     config_json: str = "{}",
     trials: int = 0,
+    extra: dict[str, np.ndarray] | None = None,
 ) -> Path:
     """Write the law's memory, what it matches, and the config that made it (atomically).
+
+    ``extra``: more members by name (``supervision/...``: the supervisor's record between
+    rounds of ``replearn learn``), read back by :func:`read_part`.
 
     Raises:
         ReplearnError: not an .npz name, or the memory holds NaN or inf (nothing that
@@ -96,7 +100,10 @@ def save_memory(
     arrays["version"] = np.array(MEMORY_VERSION)
     arrays["meta"] = np.array(json.dumps(meta))
     arrays["config"] = np.array(config_json)
-    p.parent.mkdir(parents=True, exist_ok=True)
+    for key, value in (extra or {}).items():
+        if key in arrays or key.startswith("memory/"):
+            raise ValueError(f"an extra member of a memory file cannot be named {key!r}")
+        arrays[key] = value
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)  # type: ignore[arg-type]  # the stubs read **arrays as options
     write_atomically(p, buffer.getvalue())
@@ -161,6 +168,19 @@ def read_memory(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]
             )
         state[name] = value
     return state, meta, texts["config"]
+
+
+def read_part(path: str | Path, prefix: str) -> dict[str, np.ndarray]:
+    """The members of a memory file named ``prefix...``, by the rest of their names.
+
+    Empty where the file has none (a file written without them, by an older replearn). The
+    file is not checked as a memory here: :func:`read_memory` does that.
+
+    Raises:
+        ReplearnError: no such file, or not an NPZ archive (:func:`replearn.fileio.read_npz`).
+    """
+    data = read_npz(as_path(path, "--memory"), "--memory", "give a file written by --save-memory")
+    return {k[len(prefix) :]: v for k, v in data.items() if k.startswith(prefix)}
 
 
 def matching_memory(

@@ -16,6 +16,16 @@ simulated loop calls between trials. ``--out`` writes the next trial's feedforwa
 
 Without ``--trial`` it writes the feedforward and memory of the first trial (round 0).
 
+Supervised (the config's ``supervise``, ``--supervise``; on by default) the rounds are
+watched as the trials of a simulated run are (:mod:`replearn.runs.supervisor`, the same
+rules): the memory file a round writes also holds the supervisor's
+:class:`~replearn.runs.record.Record` (``supervision/...`` members), which the next round
+takes up (:func:`round_supervisor`): the law's back-offs are re-applied to the law just
+reset, the logged trial is reviewed, and after a rise the memory written is the best round's
+(at the lower gain) and the table what that memory plays (:func:`learn_round`). A memory
+without a record (an older file, one of ``replearn run``) starts a fresh one. Off, the law
+learns as given; the record is still kept (watched, not acted on).
+
 With ``known_delay = k`` (the config's field, or ``--known-delay K``) the logged q and dq are
 the robot's readings, k samples late: the law is given the motion k samples late, as in a
 simulated run (:func:`replearn.runs.loop.learn`), so that the next feedforward makes the true
@@ -36,7 +46,12 @@ import numpy as np
 from replearn.errors import ReplearnError, ReplearnWarning
 from replearn.fileio import as_path
 from replearn.runs.logs import DEFAULT_TOPIC, on_grid, read_log
+from replearn.runs.record import Record
 from replearn.runs.simulate import clipped_steps
+from replearn.runs.supervisor import Supervisor
+
+#: the members of a memory file that hold the supervisor's record (``supervision/NAME``).
+RECORD_PREFIX = "supervision/"
 
 
 def prepared_law(config: Any) -> tuple[Any, Any, Any, int]:
@@ -145,6 +160,74 @@ def read_trial(
     return trial
 
 
+def round_supervisor(config: Any, law: Any, steps: int, act: bool) -> Supervisor:
+    """The supervisor of this round, bound to the law that :func:`prepared_law` made.
+
+    The record in the config's memory (``--memory``) is taken up, or a fresh one where the
+    file has none; with ``act`` the law's back-offs so far are re-applied to it
+    (``Controller.back_off`` with each recorded factor), so that it learns at the recorded
+    gain. ``act`` False: the supervisor only watches and the law keeps its gain.
+
+    Raises:
+        ReplearnError: the record is not readable, or the law refuses a recorded back-off.
+    """
+    from replearn.controllers.memory import read_part
+
+    record = Record()
+    if config.memory is not None:
+        part = read_part(config.memory, RECORD_PREFIX)
+        if part:
+            record = Record.from_arrays(part, f"--memory {config.memory}")
+        elif act:
+            warnings.warn(
+                f"--memory {config.memory} has no supervision record (written by replearn "
+                "run or an older replearn learn): the supervisor starts afresh from this round.",
+                ReplearnWarning,
+                stacklevel=2,
+            )
+    supervisor = Supervisor(act=act, noise=bool(config.noise or config.payload_variation > 0))
+    supervisor.resume(record)
+    if act:
+        for factor in record.factors:
+            if not law.back_off(factor):
+                raise ReplearnError(
+                    f"--memory {config.memory}: its record has {law.name} backed off to "
+                    f"{record.gain_scale:.3g} of its gain, but the law cannot lower its gain; "
+                    "give the config the memory was learnt with, or --supervise off."
+                )
+    supervisor.start(law, steps)
+    return supervisor
+
+
+def learn_round(law: Any, trial: Any, supervisor: Supervisor) -> bool:
+    """Review the logged trial and, unless it rose, learn from it; whether the law learnt.
+
+    As the trial loop (:func:`replearn.runs.loop.learn`): a rise puts back the best round's
+    memory with the gain lowered (one line), an update that fails or leaves NaN or inf is
+    undone the same way. A supervisor that only watches lets the law learn as given.
+
+    Raises:
+        ReplearnError: unsupervised, the law's update failed (a singular matrix).
+    """
+    learns = supervisor.review(trial)
+    if not supervisor.act:
+        learns = True  # the law as given
+    if not learns:
+        return False
+    try:
+        law.learn(trial)
+    except (np.linalg.LinAlgError, ArithmeticError) as exc:
+        if not supervisor.update_failed(exc, trial.index):
+            raise ReplearnError(
+                f"{law.name}'s update after trial {trial.index} failed ({type(exc).__name__}: "
+                f"{exc}); nothing is written (--supervise on goes back to the best memory)."
+            ) from None
+        return False
+    acted = len(supervisor.events)
+    supervisor.learnt(trial)
+    return len(supervisor.events) == acted  # else its update was undone
+
+
 def write_next(
     law: Any,
     robot: Any,
@@ -153,11 +236,13 @@ def write_next(
     index: int,
     out: str | None,
     save: str | None,
+    record: Record | None = None,
 ) -> None:
     """The feedforward of trial ``index`` to ``out``, the memory to ``save``.
 
     Both are computed and checked before either is written: a NaN or inf in the memory or the
-    table writes nothing, and the files keep their last good version.
+    table writes nothing, and the files keep their last good version. ``record``: the
+    supervisor's, written into the memory file beside the memory.
 
     Raises:
         ReplearnError: the memory or the table is not finite, or an output cannot be written
@@ -174,6 +259,10 @@ def write_next(
     tr = reference.trajectory
     if type(law).memory_fields:
         refuse_non_finite(law.memory_state(), f"the memory of {law.name} after this trial")
+    extra = None
+    if record is not None:
+        refuse_non_finite(record.best_memory or {}, "the supervisor's best memory")
+        extra = {RECORD_PREFIX + k: v for k, v in record.to_arrays().items()}
     table = None
     if out is not None:
         table = feedforward_table(law, reference, index)
@@ -183,7 +272,8 @@ def write_next(
         if save is not None:
             meta_config = json.loads(config.to_json())
             meta_config["memory"] = None
-            save_memory(save, law, robot, tr, json.dumps(meta_config, indent=2), index - 1)
+            config_json = json.dumps(meta_config, indent=2)
+            save_memory(save, law, robot, tr, config_json, index - 1, extra)
         flag, path = "--out", out
         if out is not None and table is not None:
             write_table(out, tr.t, table, robot.joint_names)

@@ -40,7 +40,11 @@ back to the best memory, gain reduced.
 Each intervention is one :class:`~replearn.errors.ReplearnWarning` line (trial, what rose,
 what was done) and one :class:`Event` in ``history.annotations["supervisor"]``. With ``act=False``
 the supervisor only watches: it keeps the best trial's memory (what ``--save-memory``
-writes) and never intervenes (``--supervise off``). Readings and measurements:
+writes) and never intervenes (``--supervise off``).
+
+Between the rounds of ``replearn learn`` (a robot plays each trial) the supervisor's state is
+a :class:`Record` (:meth:`Supervisor.record`, :meth:`Supervisor.resume`), kept in the memory
+file a round writes (:mod:`replearn.runs.offline`). Readings and measurements:
 ``docs/readings.md`` (replearn.runs.supervisor).
 """
 
@@ -49,12 +53,15 @@ from __future__ import annotations
 import math
 import warnings
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from replearn.errors import ReplearnError, ReplearnWarning
+from replearn.runs.record import Event, FigureState, Record, Seen
+
+__all__ = ["Event", "FigureState", "Record", "Seen", "Supervisor", "supervisor_for"]
 
 if TYPE_CHECKING:
     from replearn.controllers.base import Controller
@@ -82,29 +89,6 @@ FORCE_FLOOR = 1e-3
 CLIPPED_SHARE = 0.01
 #: with noise, each figure is the median of the last this many trials (one trial's luck).
 SMOOTH = 3
-
-
-@dataclass(frozen=True)
-class Event:
-    """One intervention of the supervisor.
-
-    Attributes:
-        trial: the trial that rose or diverged (1 for the first).
-        what: what was seen, in words with figures.
-        action: what was done.
-    """
-
-    trial: int
-    what: str
-    action: str
-
-    def line(self) -> str:
-        """The one line of the warning."""
-        return f"supervisor: trial {self.trial}: {self.what}; {self.action}."
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON form (``history.annotations["supervisor"]``)."""
-        return asdict(self)
 
 
 @dataclass
@@ -148,6 +132,18 @@ class _Figure:
         """After going back to the best memory: the trials before say nothing of the next."""
         self.window.clear()
         self.last = None
+
+    def state(self) -> FigureState:
+        """What it remembers, as a :class:`FigureState`."""
+        return FigureState(tuple(self.window), tuple(self.changes), self.last, self.best)
+
+    def resume(self, state: FigureState) -> None:
+        """Remember what ``state`` says (its window cut to this figure's length)."""
+        self.window.clear()
+        self.window.extend(state.window)
+        self.changes.clear()
+        self.changes.extend(state.changes)
+        self.last, self.best = state.last, state.best
 
     def spread(self) -> float | None:
         """One trial's relative scatter (from 5 changes on), else None.
@@ -193,6 +189,10 @@ class Supervisor:
         self.learns_last = True
         self.back_offs = 0
         self.gain_scale = 1.0
+        #: the factors the law's back_off accepted, in order (their product: gain_scale).
+        self.factors: list[float] = []
+        #: every reviewed trial's figures.
+        self.seen: list[Seen] = []
         self.controller: Controller | None = None
         self._best: _Best | None = None
         self._current: dict[str, np.ndarray] | None = None
@@ -217,7 +217,18 @@ class Supervisor:
 
     def review(self, trial: Trial, metrics: dict[str, float] | None = None) -> bool:
         """Compare a finished trial with the best; act on a rise. Whether to learn from it."""
-        self.learns_last = self._review(trial, trial.metrics() if metrics is None else metrics)
+        m = trial.metrics() if metrics is None else metrics
+        self.learns_last = self._review(trial, m)
+        force = m.get("rms_force_error", m.get("mean_abs_force_error"))
+        self.seen.append(
+            Seen(
+                trial.index,
+                float(m["rms_error"]),
+                None if force is None else float(force),
+                float(m["saturated_steps"]),
+                self.learns_last,
+            )
+        )
         return self.learns_last
 
     def _review(self, trial: Trial, m: dict[str, float]) -> bool:
@@ -299,6 +310,41 @@ class Supervisor:
         self._restore()
         return self._best.trial - 1
 
+    # -- from one round to the next (replearn learn) ----------------------------------------
+    def record(self) -> Record:
+        """The state :meth:`resume` takes up in the next round, with what was seen."""
+        best = self._best
+        return Record(
+            seen=tuple(self.seen),
+            best_trial=None if best is None else best.trial,
+            best_rms=None if best is None else best.rms,
+            best_memory=None if best is None else best.memory,
+            back_offs=self.back_offs,
+            factors=tuple(self.factors),
+            learning=self.learning,
+            figures=(self._rms.state(), self._force.state(), self._clipped.state()),
+            events=tuple(self.events),
+        )
+
+    def resume(self, record: Record) -> None:
+        """Take up a past round's state (before :meth:`start`): best, back-offs, figures.
+
+        The law's gain is not touched: the caller re-applies ``record.factors`` through
+        ``Controller.back_off`` on the law it resets.
+        """
+        self.seen = list(record.seen)
+        self.events = list(record.events)
+        self.back_offs = record.back_offs
+        self.factors = list(record.factors)
+        self.gain_scale = record.gain_scale
+        self.learning = record.learning
+        self._best = None
+        if record.best_trial is not None and record.best_rms is not None:
+            self._best = _Best(record.best_trial, record.best_rms, record.best_memory)
+        figures = (self._rms, self._force, self._clipped)
+        for figure, state in zip(figures, record.figures, strict=True):
+            figure.resume(state)
+
     # -- the rules -------------------------------------------------------------------------
     def margin(self, figure: str = "rms") -> float:
         """The relative margin now of 'rms' or 'force' (see the module), capped."""
@@ -370,6 +416,7 @@ class Supervisor:
             )
         elif controller.back_off(FACTOR):
             self.gain_scale *= FACTOR
+            self.factors.append(FACTOR)
             action = (
                 f"back to trial {best.trial}'s memory, {controller.name}'s learning gain x "
                 f"{FACTOR:g} (now {self.gain_scale:.3g} of the start)"
