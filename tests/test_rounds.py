@@ -216,3 +216,36 @@ def test_round_zero_writes_an_empty_record(tmp_path, flag):
     record = _record(tmp_path / "m0.npz")
     assert record.seen == () and record.events == () and record.best_trial is None
     assert record.back_offs == 0 and record.factors == () and record.learning
+
+
+@pytest.mark.parametrize("fault", ["nan", "singular"])
+def test_an_update_gone_wrong_goes_back_supervised_and_writes_nothing_off(
+    tmp_path, capsys, monkeypatch, fault
+):
+    """An update that leaves NaN (or raises LinAlgError): back to the best memory, or exit 2."""
+    from replearn.controllers.pd_feedforward import PDFeedforward
+
+    config = RunConfig(**CONVERGING, trials=2)
+    robot_rounds(tmp_path, config, 1, capsys)  # m0, log1, m1 (good)
+    good, _, _ = read_memory(tmp_path / "m0.npz")
+
+    def bad_learn(self, trial):
+        if fault == "singular":
+            raise np.linalg.LinAlgError("Singular matrix")
+        self.H = self.H * np.nan
+
+    monkeypatch.setattr(PDFeedforward, "learn", bad_learn)
+    cfg, log = tmp_path / "run.json", tmp_path / "log1.csv"
+    m0 = tmp_path / "m0.npz"
+    base = ["learn", "--config", str(cfg), "--trial", str(log), "--memory", str(m0)]
+    out, mem = tmp_path / "next.csv", tmp_path / "next.npz"
+    capsys.readouterr()
+    assert main([*base, "--supervise", "off", "--out", str(out), "--save-memory", str(mem)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("replearn: error: ") and not out.exists() and not mem.exists()
+    assert main([*base, "--out", str(out), "--save-memory", str(mem)]) == 0
+    said = [x for x in capsys.readouterr().err.splitlines() if "supervisor: trial 1" in x]
+    assert len(said) == 1 and "back to trial 1's memory" in said[0], said
+    back, _, _ = read_memory(mem)
+    assert back["H"].tobytes() == good["H"].tobytes()
+    assert _record(mem).factors == (FACTOR,)

@@ -44,7 +44,11 @@ def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         "memory file); off: the law as given",
     )
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
-    p.add_argument("--save-memory", metavar="MEM2.npz", help="the memory after this trial")
+    p.add_argument(
+        "--save-memory",
+        metavar="MEM2.npz",
+        help="the memory after this trial, with the supervisor's record of the rounds",
+    )
     return p
 
 

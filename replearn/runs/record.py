@@ -9,7 +9,7 @@ a round writes carries it (``supervision/NAME`` members, :mod:`replearn.runs.off
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -81,7 +81,8 @@ class Record:
     Attributes:
         seen: every reviewed trial's figures, oldest first.
         best_trial, best_rms: the best trial (lowest RMS error, rad) so far, None before one.
-        best_memory: the memory the best trial ran on (``Controller.memory_state``).
+        best_memory: the memory the best trial ran on (``Controller.memory_state``); not
+            compared by ``==`` (arrays).
         back_offs: how many times the supervisor went back to the best memory.
         factors: the factors the law's ``back_off`` accepted, in order.
         learning: whether the law still learns.
@@ -92,7 +93,7 @@ class Record:
     seen: tuple[Seen, ...] = ()
     best_trial: int | None = None
     best_rms: float | None = None
-    best_memory: dict[str, np.ndarray] | None = None
+    best_memory: dict[str, np.ndarray] | None = field(default=None, compare=False)
     back_offs: int = 0
     factors: tuple[float, ...] = ()
     learning: bool = True
