@@ -219,7 +219,9 @@ class Supervisor:
         """Compare a finished trial with the best; act on a rise. Whether to learn from it."""
         m = trial.metrics() if metrics is None else metrics
         self.learns_last = self._review(trial, m)
-        force = m.get("rms_force_error", m.get("mean_abs_force_error"))
+        force = m.get("rms_force_error")
+        if force is None:
+            force = m.get("mean_abs_force_error")
         self.seen.append(
             Seen(
                 trial.index,
