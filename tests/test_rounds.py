@@ -44,6 +44,8 @@ class Player(Controller):
 def robot_rounds(folder, config, rounds, capsys, *flags):
     """Round 0, then ``rounds`` rounds of play -> log -> replearn learn; (RMS per round, lines).
 
+    Ends early where ``replearn learn`` refuses the next table (beyond the effort limits).
+
     The lines are the supervisor's (``supervisor: ...``) over all rounds, as printed.
     """
     cfg = folder / "run.json"
@@ -70,8 +72,12 @@ def robot_rounds(folder, config, rounds, capsys, *flags):
                 "--memory", str(folder / f"m{k - 1}.npz"),
                 "--out", str(folder / f"ff{k + 1}.csv"),
                 "--save-memory", str(folder / f"m{k}.npz"), *flags]  # fmt: skip
-        assert main(args) == 0
-        said += capsys.readouterr().err.splitlines()
+        code = main(args)
+        err = capsys.readouterr().err
+        said += err.splitlines()
+        if code != 0:  # a table no robot can play is refused; the robot keeps the last one
+            assert code == 2 and "beyond its effort limit" in err, err
+            break
     warning = "replearn: warning: "
     lines = [x[len(warning) :] for x in said if x.startswith(warning + "supervisor:")]
     return np.array(rms), lines
@@ -89,6 +95,7 @@ def test_a_diverging_law_is_supervised_round_after_round(tmp_path, capsys):
     off, quiet = robot_rounds(tmp_path / "off", config, ROUNDS, capsys, "--supervise", "off")
     on, lines = robot_rounds(tmp_path / "on", config, ROUNDS, capsys)
     assert off[-1] > on[0] and off[-1] > off[0], off
+    assert len(on) == ROUNDS, "supervised, no table is beyond the limits"
     assert not quiet, "--supervise off: the supervisor does not act"
     assert on.max() <= 1.5 * on[0], on
     assert on[-1] < on[0], on
