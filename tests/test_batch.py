@@ -151,8 +151,9 @@ def test_the_sweep_uses_the_batch_and_its_rows_equal_the_unbatched_sweeps(tmp_pa
     ):
         got = run_sweep(spec, tmp_path / "b.parquet", client=client, progress=False)
         ref = run_sweep(spec, tmp_path / "s.parquet", client=client, progress=False, batch=1)
-    # the 8 runs are one group, cut into 4 batches of one law each (4 tasks per worker)
-    assert sorted(tasks[0]) == [2, 2, 2, 2]
+    # the 8 runs are one group: one batch of both laws (a task has at least MIN_BATCH runs
+    # while every worker has one)
+    assert batched.MIN_BATCH >= 8 and sorted(tasks[0]) == [8]
     assert set(tasks[1]) == {1}
     drop = {"run", "key"}
     a = got.table().sort_by("run").to_pylist()
@@ -265,3 +266,19 @@ def test_a_run_from_a_memory_batches(tmp_path):
     configs = three(base.with_changes(memory=str(tmp_path / "m.npz")))
     assert can_batch(configs)
     check_batch(configs)
+
+
+def test_two_modes_model_estimate_in_a_batch_is_each_runs_own():
+    # S_hat_0 'model' (4.26) for the runs at once (a stacked matmul): the single runs' bytes.
+    # Four runs on the two-link arm with noise were what showed a strided M~ (numpy's own
+    # loop, not BLAS's) differing in the last bit.
+    configs = [
+        config_of(
+            "two_link_ch4", controller="two-mode", trials=2, duration=0.3, noise=True,
+            seed=s, gains={"beta": b},
+        )  # fmt: skip
+        for b in (0.3, 0.9)
+        for s in (0, 1)
+    ]
+    for b, c in zip(run_batch(configs, dynamics="loop"), configs, strict=True):
+        same_to_the_bit(b, replearn.run(c))

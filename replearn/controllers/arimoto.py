@@ -12,7 +12,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import Task
+from replearn.controllers.base import Task, along_key, shared
 from replearn.controllers.convergence import max_norm, warn_if_fails
 from replearn.controllers.feedforward_ilc import (
     FeedforwardILC,
@@ -125,7 +125,11 @@ class Arimoto(FeedforwardILC):
         self.Phi = self._operator(M, self.phi) if use_p else zero
         # I - C B (Gamma + dt Phi) with C B = M~^-1 per unit of the D term (docs/readings.md).
         eye = np.eye(n)
-        self.condition = max_norm(eye - np.linalg.solve(M, self.Gamma + dt * self.Phi))
+        D = self.Gamma + dt * self.Phi
+        self.condition = float(shared(  # once per (M~, D) in a process
+            ("arimoto condition", along_key(None, M, D)),
+            lambda: np.array(max_norm(eye - np.linalg.solve(M, D))),
+        ))  # fmt: skip
         warn_if_fails(
             self.condition,
             "max_t ||I - C B Gamma||",

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib
 import json
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -49,6 +50,36 @@ class BatchCommand:
             fb[b], ff[b] = f, g
         assert fb is not None and ff is not None
         return fb, ff
+
+
+#: what laws' resets computed, by what it depends on (:func:`shared`); at most SHARED_KEEP.
+_SHARED: dict[Hashable, np.ndarray] = {}
+SHARED_KEEP = 16
+
+
+def along_key(model: Robot | None, *arrays: np.ndarray) -> bytes:
+    """A digest of a nominal model (its whole pin.Model, as text) and of arrays (a motion)."""
+    h = hashlib.sha256(b"" if model is None else model.model.saveToString().encode())
+    for a in arrays:
+        h.update(str(a.shape).encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.digest()
+
+
+def shared(key: Hashable, compute: Callable[[], np.ndarray]) -> np.ndarray:
+    """``compute()`` once per ``key`` in this process, a copy of it each time.
+
+    For a law's reset along the motion (N mass matrices, the inverse dynamics): runs of one
+    nominal model and one motion (a batch, a sweep's worker) compute it once. ``key`` holds
+    everything the result depends on (:func:`along_key`): the result is the same bytes.
+    """
+    found = _SHARED.get(key)
+    if found is None:
+        found = np.array(compute())
+        if _SHARED and len(_SHARED) >= SHARED_KEEP:
+            del _SHARED[next(iter(_SHARED))]
+        _SHARED[key] = found
+    return found.copy()
 
 
 def row(y: Measurement, b: int) -> Measurement:

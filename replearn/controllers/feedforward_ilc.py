@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replearn.controllers.base import Controller, TableCommand, Task
+from replearn.controllers.base import Controller, TableCommand, Task, along_key, shared
 from replearn.controllers.pd import PDOptions, pd_gains
 from replearn.controllers.qfilter import FilterOptions, apply_filter, forget, make_qfilter
 from replearn.core.trial import Trial
@@ -36,15 +36,28 @@ class FeedforwardILCOptions(PDOptions, FilterOptions):
 
 
 def nominal_inertia_along(task: Task) -> np.ndarray:
-    """M~(q_d(t_i)) of the nominal model at the N command samples, (N, dof, dof)."""
+    """M~(q_d(t_i)) of the nominal model at the N command samples, (N, dof, dof).
+
+    Computed once per nominal model and motion in a process (:func:`shared`).
+    """
     tr, model = task.trajectory, task.model
-    return np.stack([model.mass_matrix(q) for q in tr.q[:-1]])
+    return shared(
+        ("inertia along", along_key(model, tr.q[:-1])),
+        lambda: np.stack([model.mass_matrix(q) for q in tr.q[:-1]]),
+    )
 
 
 def model_torque_along(task: Task) -> np.ndarray:
-    """The nominal model's inverse dynamics along q_d at the N command samples, (N, dof)."""
+    """The nominal model's inverse dynamics along q_d at the N command samples, (N, dof).
+
+    Computed once per nominal model and motion in a process (:func:`shared`).
+    """
     tr, model = task.trajectory, task.model
-    return np.stack([model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(tr.steps)])
+    N = tr.steps
+    return shared(
+        ("torque along", along_key(model, tr.q[:N], tr.v[:N], tr.a[:N])),
+        lambda: np.stack([model.inverse_dynamics(tr.q[i], tr.v[i], tr.a[i]) for i in range(N)]),
+    )
 
 
 def velocity_error(trial: Trial) -> np.ndarray:

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from replearn.analysis.frozen import Frozen, Operator, frozen_rigid, rigid_model
-from replearn.controllers.base import BatchCommand, Controller, Task, stacked
+from replearn.controllers.base import BatchCommand, Controller, Task, along_key, shared, stacked
 from replearn.controllers.qfilter import (
     FilterOptions,
     apply_filter,
@@ -43,7 +43,7 @@ from replearn.controllers.qfilter import (
 from replearn.core.trial import LawRecord, Trial
 from replearn.errors import ReplearnWarning
 from replearn.model.gains import inertia_along, per_joint, sampled_loop_mode
-from replearn.model.robot import Robot
+from replearn.model.robot import Robot, rigid_terms
 from replearn.motion.trajectory import Trajectory
 from replearn.options import Gain, expand, joints, number, word
 from replearn.plants.base import Measurement
@@ -93,16 +93,22 @@ def sampled_bandwidth(model: Robot, trajectory: Trajectory, m: np.ndarray, w: fl
     """
     rows = np.linspace(0, len(trajectory.q) - 1, 50).round().astype(int)
     M = np.array([model.mass_matrix(trajectory.q[i]) for i in rows])
-    chosen = np.full(m.shape, float(w))
-    while chosen.min() > 1.0:
-        kv = 2 * chosen * m
-        radius, share = sampled_loop_mode(
-            M, GAIN_MARGIN * kv * chosen / 2, GAIN_MARGIN * kv, None, trajectory.dt,
-            samples=len(rows),
-        )  # fmt: skip
-        if radius < 1.0:
-            break
-        chosen = np.where(share >= MODE_SHARE, 0.8 * chosen, chosen)
+    dt = trajectory.dt
+
+    def lowered() -> np.ndarray:
+        chosen = np.full(m.shape, float(w))
+        while chosen.min() > 1.0:
+            kv = 2 * chosen * m
+            radius, share = sampled_loop_mode(
+                M, GAIN_MARGIN * kv * chosen / 2, GAIN_MARGIN * kv, None, dt, samples=len(rows)
+            )
+            if radius < 1.0:
+                break
+            chosen = np.where(share >= MODE_SHARE, 0.8 * chosen, chosen)
+        return chosen
+
+    # the same loop for runs with the same inertias along the motion: computed once
+    chosen = shared(("two-mode bandwidth", along_key(None, M, m, np.array([w, dt]))), lowered)
     if np.any(chosen < w):
         slowed = ", ".join(str(j + 1) for j in np.flatnonzero(chosen < w))
         warnings.warn(
@@ -381,8 +387,9 @@ class TwoModeBatch(BatchCommand):
 
     Each law's S_hat_{k-1}(t_i) as applied and S_hat_k(t_i) (``_used``, ``_current``) become
     rows of one (B, N, dof) array each, written at every sample as the law writes its own.
-    S_hat_0 from the model estimate (4.26) at the measured state is each law's own
-    :meth:`TwoMode.model_estimate` (Pinocchio per run).
+    S_hat_0 from the model estimate (4.26) at the measured state: each run's nominal M~, C~
+    and g~ from its own model (Pinocchio per run), the rest of :meth:`TwoMode.model_estimate`
+    over the runs at once (its products by a stacked matmul, per row the single run's).
     """
 
     def __init__(self, laws: Sequence[Controller]) -> None:
@@ -401,19 +408,37 @@ class TwoModeBatch(BatchCommand):
         self.estimated = [b for b, law in enumerate(own) if law.memory is None]
         memories = [np.zeros((N, n)) if law.memory is None else law.memory for law in own]
         self.memory = stacked(memories)
+        E = self.estimated
+        self.models = [own[b].task.model for b in E]  # S_hat_0 'model' (4.26), these runs
+        if E:
+            a = stacked([law._a for law in own])
+            self.q_e, self.v_e, self.a_e = (t if t.shape[1] == 1 else t[:, E] for t in (
+                self.q, self.v, a))  # fmt: skip
+            self.lam_e = self.lam[E]
 
     def command(self, i: int, y: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """Feedback -(kp + K_L) r - beta r |e|^2 and feedforward S_hat_{k-1}(t_i), (B, dof)."""
         e = y.q - self.q[i]
         r = (y.v - self.v[i]) + self.lam * e  # (4.12)
-        previous = np.array(np.broadcast_to(self.memory[i], r.shape))
-        for b in self.estimated:
-            previous[b] = self.own[b].model_estimate(y.q[b], y.v[b], i)  # (4.26)
+        previous = np.empty_like(r)
+        previous[...] = self.memory[i]  # S_hat_{k-1}(t_i), shared or per run
+        if self.estimated:
+            previous[self.estimated] = self.model_estimate(i, y)  # (4.26)
         self.used[:, i] = previous
         self.current[:, i] = previous - self.kl * r  # (4.27), within the trial
         # |e|^2 per run as the single run's e @ e (the same BLAS dot, row by row)
         feedback = -self.gain * r - self.beta * r * np.vecdot(e, e)[:, None]  # (4.25)
         return feedback, previous
+
+    def model_estimate(self, i: int, y: Measurement) -> np.ndarray:
+        """:meth:`TwoMode.model_estimate` of the runs that start from the model, (E, dof), N m."""
+        E = self.estimated
+        q, qdot = y.q[E], y.v[E]
+        M, C, g = rigid_terms(self.models, q, qdot)  # Pinocchio per run
+        e, de = q - self.q_e[i], qdot - self.v_e[i]
+        v = self.v_e[i] - self.lam_e * e  # (4.11)
+        dv = self.a_e[i] - self.lam_e * de
+        return np.matmul(M, dv[:, :, None])[:, :, 0] + np.matmul(C, v[:, :, None])[:, :, 0] + g
 
 
 class TwoModeSingle(TwoMode):

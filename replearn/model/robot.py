@@ -436,6 +436,28 @@ def _middle_of_limits(limits: Limits) -> np.ndarray:
     return middle
 
 
+def rigid_terms(
+    robots: Sequence[Robot], q: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot b's M(q_b), C(q_b, v_b) and g(q_b) for each row b of q, v (B, dof).
+
+    (B, dof, dof), (B, dof, dof), (B, dof): the bytes of :meth:`Robot.mass_matrix`,
+    :meth:`Robot.coriolis_matrix` and :meth:`Robot.gravity` (the same Pinocchio calls in the
+    same order, the upper triangle of M mirrored for all rows at once).
+    """
+    B, n = len(robots), robots[0].dof
+    raw, C, g = np.empty((B, n, n)), np.empty((B, n, n)), np.empty((B, n))
+    for b, robot in enumerate(robots):
+        model, data, cfg = robot.model, robot.data, robot.configuration(q[b])
+        raw[b] = pin.crba(model, data, cfg)
+        C[b] = pin.computeCoriolisMatrix(model, data, cfg, v[b])
+        g[b] = pin.computeGeneralizedGravity(model, data, cfg)
+    rows, cols = _upper_of(n)
+    M = np.empty((B, n, n))  # C-ordered, as each of Robot.mass_matrix's is
+    np.add(raw[:, rows, cols], 0.0, out=M)  # Robot.mass_matrix's mirror
+    return M, C, g
+
+
 @functools.cache
 def _upper_of(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Index arrays that read an (n, n) symmetric matrix from its upper triangle."""

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -155,6 +156,11 @@ class _Library:
             ctypes.c_void_p, ctypes.c_void_p, i, ctypes.c_long, ctypes.c_double, i,
             d, d, d, d, d, i, d, d, d, ctypes.c_double, d, d, d, d, d,
         ]  # fmt: skip
+        lib.rl_batch_new.restype = ctypes.c_void_p
+        lib.rl_batch_new.argtypes = [ctypes.POINTER(ctypes.c_void_p), i, i]
+        lib.rl_batch_free.argtypes = [ctypes.c_void_p]
+        v = ctypes.c_void_p  # the batch's arrays by address (ndarray.ctypes.data)
+        lib.rl_batch_step.argtypes = [v, ctypes.c_double, i, v, v, v]
         self.lib = lib
         self.path = path
         self._robots: dict[str, int] = {}
@@ -352,3 +358,77 @@ def _check(command: TableCommand, n: int, N: int) -> None:
         raise ReplearnError(f"table_command: the reference has fewer than {N} samples.")
     if command.model is not None and command.model.dof != n:
         raise ReplearnError("table_command: the model has another number of joints.")
+
+
+class Lockstep:
+    """B runs' robots in the library, for the lockstep batch (:mod:`replearn.runs.lockstep`).
+
+    :meth:`step`: one RK4 or semi-implicit Euler step of every run's rigid dynamics (pin.aba
+    per run, LOCAL, as :class:`~replearn.plants.rigid.RigidPlant`), the arithmetic of
+    lockstep's ``_rk4`` / ``_euler``, in one call for the batch: no Python between the runs.
+    Robots whose configuration is their joint coordinates (nq == dof) only. Each distinct
+    model (by its text archive) goes over once; the batch owns its copies.
+    """
+
+    def __init__(self, lib: _Library, models: Sequence[pin.Model]) -> None:
+        self._lib = lib.lib
+        self._robots: dict[str, int] = {}
+        texts: dict[int, str] = {}  # a model object's text, made once
+        keys = [texts.setdefault(id(m), m.saveToString()) for m in models]
+        for key in keys:
+            if key not in self._robots:
+                err = ctypes.create_string_buffer(512)
+                handle = self._lib.rl_robot_new(key.encode(), err, len(err))
+                if not handle:
+                    self.close()
+                    why = err.value.decode(errors="replace")
+                    raise ReplearnError(f"the compiled batch cannot take this model ({why})")
+                self._robots[key] = handle
+        handles = (ctypes.c_void_p * len(keys))(*[self._robots[k] for k in keys])
+        self.n = models[0].nv
+        self.size = len(models)
+        self._batch = self._lib.rl_batch_new(handles, len(models), self.n)
+
+    def step(self, x: np.ndarray, u: np.ndarray, dt: float, integrator: str) -> np.ndarray:
+        """The states (B, 2 dof) after one step of dt s under the held commands u (B, dof)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        u = np.ascontiguousarray(u, dtype=float)
+        if x.shape != (self.size, 2 * self.n) or u.shape != (self.size, self.n):
+            raise ReplearnError(
+                f"the compiled batch steps ({self.size}, {2 * self.n}) states under "
+                f"({self.size}, {self.n}) commands; got {x.shape} and {u.shape}."
+            )
+        out = np.empty_like(x)
+        self._lib.rl_batch_step(
+            self._batch, dt, 0 if integrator == "rk4" else 1, x.ctypes.data, u.ctypes.data,
+            out.ctypes.data,
+        )  # fmt: skip
+        return out
+
+    def close(self) -> None:
+        """Free the library's batch and robots."""
+        if getattr(self, "_batch", None):
+            self._lib.rl_batch_free(self._batch)
+            self._batch = None
+        for handle in self._robots.values():
+            self._lib.rl_robot_free(handle)
+        self._robots = {}
+
+    def __del__(self) -> None:
+        self.close()
+
+
+def lockstep(models: Sequence[pin.Model]) -> Lockstep | None:
+    """The library's :class:`Lockstep` of these models (one per run), or None.
+
+    None where the library cannot be had (the caller runs Python) or a model is not nq == nv.
+    """
+    if any(m.nq != m.nv for m in models):
+        return None
+    lib = library()
+    if isinstance(lib, str):
+        return None
+    try:
+        return Lockstep(lib, models)
+    except ReplearnError:
+        return None

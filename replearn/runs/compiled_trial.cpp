@@ -6,6 +6,8 @@
 // run_trial's, operation for operation (built with -ffp-contract=off: no fused multiply-add).
 // A plain C ABI: Python calls it through ctypes (no binding library needed). A call works in
 // its own Data, so calls from several threads may run at once (ctypes releases the GIL).
+// The lockstep batch's entries (rl_batch_*) step B runs' states, each on its own robot, in one
+// call: pin.aba per run without Python between the calls (replearn.runs.lockstep).
 
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -192,6 +194,73 @@ long rl_trial(void* plant_p, void* model_p, int n, long N, double dt, int integr
   }
   std::memcpy(x, xs.data(), m * sizeof(double));
   return -1;
+}
+
+}  // extern "C"
+
+// The lockstep batch (replearn.runs.lockstep): B runs, each on its own robot, stepped in one
+// call with lockstep._rk4 / _euler's arithmetic and RigidPlant.derivative's aba, per run.
+namespace {
+
+struct Batch {
+  std::vector<std::unique_ptr<Work>> works;
+  int n;
+  std::vector<double> k1, k2, k3, k4, tmp;
+
+  // x' = (v, aba(q, v, u)) of run b; s and out (2n), u (n). Robots with nq == nv only.
+  void derivative(int b, const double* s, const double* u, double* out) {
+    Work& w = *works[b];
+    Eigen::Map<const Vec> q(s, n), v(s + n, n), tau(u, n);
+    for (int j = 0; j < n; ++j) out[j] = s[n + j];
+    const Vec& a = pinocchio::aba(w.robot.model, w.data, Ref(q), Ref(v), Ref(tau),
+                                  pinocchio::Convention::LOCAL);  // RigidPlant.CONVENTION
+    for (int j = 0; j < n; ++j) out[n + j] = a[j];
+  }
+};
+
+}  // namespace
+
+extern "C" {
+
+// A batch of B runs on the robots ``robots`` (rl_robot_new's, B of them, nq == nv == n).
+void* rl_batch_new(void** robots, int B, int n) {
+  auto* batch = new Batch();
+  batch->n = n;
+  for (int b = 0; b < B; ++b) batch->works.push_back(std::make_unique<Work>(*static_cast<const Robot*>(robots[b])));
+  for (auto* v : {&batch->k1, &batch->k2, &batch->k3, &batch->k4, &batch->tmp}) v->assign(2 * n, 0.0);
+  return batch;
+}
+
+void rl_batch_free(void* batch) { delete static_cast<Batch*>(batch); }
+
+// One step of every run: x, out (B, 2n), u (B, n), C-ordered; integrator 0 RK4, 1 Euler.
+void rl_batch_step(void* batch_p, double dt, int integrator, const double* x, const double* u,
+                   double* out) {
+  Batch& bt = *static_cast<Batch*>(batch_p);
+  const int n = bt.n, m = 2 * n;
+  double *k1 = bt.k1.data(), *k2 = bt.k2.data(), *k3 = bt.k3.data(), *k4 = bt.k4.data();
+  double* tmp = bt.tmp.data();
+  for (std::size_t b = 0; b < bt.works.size(); ++b) {
+    const double* xs = x + b * m;
+    const double* ub = u + b * n;
+    double* o = out + b * m;
+    if (integrator == 0) {  // lockstep._rk4
+      const double half = 0.5 * dt;
+      bt.derivative(b, xs, ub, k1);
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + half * k1[j];
+      bt.derivative(b, tmp, ub, k2);
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + half * k2[j];
+      bt.derivative(b, tmp, ub, k3);
+      for (int j = 0; j < m; ++j) tmp[j] = xs[j] + dt * k3[j];
+      bt.derivative(b, tmp, ub, k4);
+      const double sixth = dt / 6.0;
+      for (int j = 0; j < m; ++j) o[j] = xs[j] + sixth * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    } else {  // lockstep._euler
+      bt.derivative(b, xs, ub, k1);
+      for (int j = 0; j < n; ++j) o[n + j] = xs[n + j] + dt * k1[n + j];
+      for (int j = 0; j < n; ++j) o[j] = xs[j] + dt * o[n + j];
+    }
+  }
 }
 
 }  // extern "C"

@@ -102,8 +102,7 @@ def lockstep_trial(
     sensed = NQ is not None or readings is not None or resolution > 0
 
     if vector:
-        derivative = _dynamics(plants, n, dynamics)
-        vstep = _rk4 if settings.integrator == "rk4" else _euler
+        advance = _stepper(plants, n, dynamics, settings.integrator, dt)
     steps = [_step_of(p, settings.integrator, dt) for p in plants]
 
     # Run-major (B, N + 1, n): each run's series is a contiguous block, handed to its Trial
@@ -159,7 +158,7 @@ def lockstep_trial(
             u = sent[0]
         t = trajectory.t[i + 1]
         if vector:
-            x = vstep(derivative, x, u, dt)
+            x = advance(x, u)
             s = np.einsum("ij,ij->i", x, x)
             if not (s < limit2).all():
                 for hot in np.flatnonzero(~(s < limit2)):
@@ -275,6 +274,25 @@ def _model_key(model: pin.Model) -> bytes:
     """The numbers that make two true models of one robot differ (inertias, armature)."""
     parts = [inertia.toDynamicParameters() for inertia in model.inertias]
     return np.concatenate([*parts, np.asarray(model.armature, float)]).tobytes()
+
+
+def _stepper(
+    plants: Sequence[Plant], n: int, how: str, name: str, dt: float
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """(x, u) -> the (B, 2n) states one step of dt later (RK4, else semi-implicit Euler).
+
+    'loop' runs in the compiled library where it can be had (pin.aba per run in one call:
+    the same aba, the same arithmetic, no Python between the runs), else in Python.
+    """
+    if how == "loop":
+        from replearn.runs.compiled import lockstep
+
+        compiled = lockstep([p.robot.model for p in plants])
+        if compiled is not None:
+            return lambda x, u: compiled.step(x, u, dt, name)
+    derivative = _dynamics(plants, n, how)
+    vstep = _rk4 if name == "rk4" else _euler
+    return lambda x, u: vstep(derivative, x, u, dt)
 
 
 def _dynamics(plants: Sequence[Plant], n: int, how: str) -> Derivative:

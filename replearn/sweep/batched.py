@@ -2,7 +2,8 @@
 
 :func:`plan` groups the pending runs by :func:`replearn.runs.batch.batch_key` and cuts each
 group into tasks of at most ``size`` runs (fewer, some :data:`TASKS_PER_WORKER` per
-worker, when the group is small); a run that does not batch is a task of its own.
+worker, when the group is large enough: a task has at least :data:`MIN_BATCH` runs, or the
+group's share of a worker); a run that does not batch is a task of its own.
 :func:`run_group` is the task of a group: one :func:`replearn.runs.batch.simulate_batch`, one
 outcome per run, the outcome :func:`replearn.sweep.outcome.run_one` makes of that run alone.
 """
@@ -17,6 +18,9 @@ from replearn.sweep.files import FileBundle
 
 #: a small group is cut into about this many tasks per worker (a large one into ``size``).
 TASKS_PER_WORKER = 4
+#: the fewest runs a task of a group gets while every worker still has one: a smaller batch
+#: pays little for its Python per sample (docs/readings.md, replearn.runs.batch).
+MIN_BATCH = 16
 
 
 def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
@@ -31,10 +35,12 @@ def plan(todo: Sequence[Any], size: int, workers: int = 1) -> list[list[Any]]:
         if len(group) == 1:
             tasks.append([todo[group[0]]])
             continue
-        # Up to ``size`` runs, but some TASKS_PER_WORKER tasks per worker for a small group:
-        # the rows keep coming as the sweep goes (a kill loses at most a task per worker).
+        # Up to ``size`` runs, but some TASKS_PER_WORKER tasks per worker for a large group:
+        # the rows keep coming as the sweep goes (a kill loses at most a task per worker);
+        # not below MIN_BATCH runs unless that would leave a worker without a task.
         share = math.ceil(len(group) / (TASKS_PER_WORKER * max(1, workers)))
-        chunk = max(2, min(size, share))
+        each = math.ceil(len(group) / max(1, workers))  # one task per worker
+        chunk = max(2, min(size, max(share, min(MIN_BATCH, each))))
         for start in range(0, len(group), chunk):
             tasks.append([todo[i] for i in group[start : start + chunk]])
     tasks.sort(key=lambda task: task[0].index)  # the spec's order, as the single runs go
