@@ -282,3 +282,55 @@ def test_two_modes_model_estimate_in_a_batch_is_each_runs_own():
     ]
     for b, c in zip(run_batch(configs, dynamics="loop"), configs, strict=True):
         same_to_the_bit(b, replearn.run(c))
+
+
+def test_the_exact_dynamics_steps_in_the_compiled_library():
+    from replearn.runs import compiled, lockstep
+    from replearn.runs.api import build
+
+    lib = compiled.library()
+    if isinstance(lib, str):
+        pytest.skip(lib)
+    plants = [
+        build(config_of("panda", controller="pd", payload=p, duration=0.1)).plant
+        for p in (0.0, 0.5, 0.0)
+    ]
+    n = plants[0].dof
+    rng = np.random.default_rng(3)
+    x, u = rng.standard_normal((3, 2 * n)), 5 * rng.standard_normal((3, n))
+    stepper = compiled.lockstep([p.robot.model for p in plants])
+    assert stepper is not None
+    python = lockstep._dynamics(plants, n, "loop")
+    for name, step in (("rk4", lockstep._rk4), ("euler", lockstep._euler)):
+        # pin.aba per run in one C++ call: the Python loop's bytes (payloads differ per run)
+        got = stepper.step(x, u, 1e-3, name)
+        assert got.tobytes() == step(python, x, u, 1e-3).tobytes()
+    with pytest.raises(ReplearnError, match="compiled batch"):
+        stepper.step(x[:2], u[:2], 1e-3, "rk4")
+
+
+def test_runs_of_one_model_and_motion_share_the_resets_computations(monkeypatch):
+    from replearn.controllers import base
+    from replearn.controllers.base import Task
+    from replearn.runs.api import build
+
+    monkeypatch.setattr(base, "_SHARED", {})
+    calls = []
+    real = base.Robot.inverse_dynamics
+
+    def counted(self, *args):
+        calls.append(1)
+        return real(self, *args)
+
+    monkeypatch.setattr(base.Robot, "inverse_dynamics", counted)
+    laws = []
+    for seed, error in ((1, 0.0), (2, 0.0), (3, 0.2)):
+        built = build(config_of("two_link_ch4", controller="arimoto-pd", duration=0.3,
+                                seed=seed, model_error=error))  # fmt: skip
+        built.law.reset(Task(built.reference, built.nominal, built.plant.spec))
+        laws.append(built.law)
+    N = laws[0].u.shape[0]
+    assert len(calls) == 2 * N  # the second run's u_0 was the first's; the third's model differs
+    assert laws[0].u.tobytes() == laws[1].u.tobytes() and laws[0].u is not laws[1].u
+    assert laws[0].condition == laws[1].condition
+    assert laws[0].u.tobytes() != laws[2].u.tobytes()
