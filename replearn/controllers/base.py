@@ -52,9 +52,11 @@ class BatchCommand:
         return fb, ff
 
 
-#: what laws' resets computed, by what it depends on (:func:`shared`); at most SHARED_KEEP.
+#: what laws' resets computed, by what it depends on (:func:`shared`); at most SHARED_KEEP
+#: results and SHARED_BYTES bytes (the oldest go first).
 _SHARED: dict[Hashable, np.ndarray] = {}
 SHARED_KEEP = 16
+SHARED_BYTES = 64 * 2**20
 
 
 def along_key(model: Robot | None, *arrays: np.ndarray) -> bytes:
@@ -76,9 +78,11 @@ def shared(key: Hashable, compute: Callable[[], np.ndarray]) -> np.ndarray:
     found = _SHARED.get(key)
     if found is None:
         found = np.array(compute())
-        if _SHARED and len(_SHARED) >= SHARED_KEEP:
-            del _SHARED[next(iter(_SHARED))]
-        _SHARED[key] = found
+        if found.nbytes <= SHARED_BYTES:
+            held = sum(a.nbytes for a in _SHARED.values())
+            while _SHARED and (len(_SHARED) >= SHARED_KEEP or held + found.nbytes > SHARED_BYTES):
+                held -= _SHARED.pop(next(iter(_SHARED))).nbytes
+            _SHARED[key] = found
     return found.copy()
 
 
