@@ -280,3 +280,23 @@ def test_a_diverged_run_keeps_the_best_trials_memory_and_says_so(tmp_path, capsy
     best = int(err.split("the memory trial ")[1].split()[0])
     assert err.endswith(f"{mem}: the memory trial {best} ran on (the best).")
     assert read_memory(mem)[1]["trials"] == best - 1
+
+
+@pytest.mark.parametrize("law", ["two-mode", "norm-optimal"])
+def test_memory_and_feedforward_of_a_law_over_flexible_joints(tmp_path, capsys, law):
+    """The adapter's inner law keeps the memory; the table is read with the motors' state.
+
+    Both were refused or crashed: --save-memory said two-mode 'keeps no memory' (the flexible
+    adapter names none of its own), --export-feedforward of norm-optimal raised a ValueError
+    (its loop reads the motors, which the table's measurements lacked).
+    """
+    mem, ff = tmp_path / "m.npz", tmp_path / "ff.csv"
+    argv = ["run", "two_link_ch4", "--flexible", "3000,0.05", "--controller", law,
+            "--trials", "2", "--duration", "0.3", "--quiet"]  # fmt: skip
+    assert main([*argv, "--save-memory", str(mem), "--export-feedforward", str(ff)]) == 0
+    capsys.readouterr()
+    table = np.loadtxt(ff, delimiter=",", skiprows=1)
+    assert table.shape == (300, 3) and np.all(np.isfinite(table)) and np.abs(table[:, 1:]).max() > 0
+    state, _, _ = read_memory(mem)
+    assert state and all(np.all(np.isfinite(v)) for v in state.values())
+    assert main([*argv, "--memory", str(mem)]) == 0

@@ -98,7 +98,7 @@ def run_learn(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         index += 1
-    record = supervisor.record() if type(law).memory_fields else None
+    record = supervisor.record() if law.keeps_memory else None
     write_next(law, robot, reference, config, index, args.out, args.save_memory, record)
     wrote = [
         f"{path} ({what})"

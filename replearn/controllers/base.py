@@ -371,6 +371,11 @@ class Controller(ABC):
         """
         return LawRecord()
 
+    @property
+    def keeps_memory(self) -> bool:
+        """Whether the law learns something to keep between trials (:attr:`memory_fields`)."""
+        return bool(type(self).memory_fields)
+
     def memory_state(self) -> dict[str, np.ndarray]:
         """What the law has learnt, as arrays by name (the attributes of :attr:`memory`).
 
@@ -381,7 +386,7 @@ class Controller(ABC):
             ReplearnError: the law names no memory (it learns nothing to keep).
         """
         names = type(self).memory_fields
-        if not names:
+        if not self.keeps_memory:
             raise ReplearnError(
                 f"controller '{self.name}' keeps no memory between trials (its class names "
                 "none in `memory`), so there is nothing to save or load."

@@ -26,7 +26,7 @@ from replearn.fileio import as_path, read_npz, write_atomically
 from replearn.model.robot import Robot
 from replearn.motion.reference import Reference
 from replearn.motion.trajectory import Trajectory
-from replearn.plants.base import Measurement
+from replearn.plants.base import Measurement, Plant
 
 #: the layout of a memory file.
 MEMORY_VERSION = 1
@@ -274,20 +274,29 @@ def load_into(
     return meta
 
 
-def feedforward_table(law: Controller, reference: Reference | Trajectory, index: int) -> np.ndarray:
+def feedforward_table(
+    law: Controller, reference: Reference | Trajectory, index: int, plant: Plant | None = None
+) -> np.ndarray:
     """The feedforward part of trial ``index``'s command at each sample, (N, dof).
 
     Read from the law itself, asked for its command on the desired motion (a robot that
     follows it exactly): for a law with a learnt table (pd-feedforward's H, the ILC laws'
-    u, two-mode's S_hat) that is the table. The law is then made ready for the trial again.
+    u, two-mode's S_hat) that is the table. With ``plant``, the measurement also holds what
+    its sensors read on the desired motion beyond the links (the motors of flexible joints:
+    :meth:`~replearn.plants.base.Plant.initial_state` at each sample). The law is then made
+    ready for the trial again.
     """
     if isinstance(reference, Trajectory):
         reference = Reference(reference)
     tr, force = reference.trajectory, reference.force
     law.start_trial(index)
     out = np.empty((tr.steps, tr.dof))
+    zero = np.zeros(tr.dof)
     for i in range(tr.steps):
         y = Measurement(tr.q[i].copy(), tr.v[i].copy())
+        if plant is not None:
+            read = plant.measure(plant.initial_state(tr.q[i], tr.v[i], tr.a[i]), zero)
+            y = y._replace(motor_q=read.motor_q, motor_v=read.motor_v)
         if force is not None:
             y = y._replace(force=force[i].copy())
         out[i] = law.command(i, y)[1]

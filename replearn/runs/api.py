@@ -260,7 +260,7 @@ def execute(
     built = build(config, robot=robot, model=model, trajectory=trajectory)
     plant, law, nominal, true_robot = built.plant, built.law, built.nominal, built.true_robot
     reference = built.reference
-    if save_memory is not None and not type(law).memory_fields:
+    if save_memory is not None and not law.keeps_memory:
         raise ReplearnError(
             f"controller '{law.name}' keeps no memory between trials, so there is nothing to "
             "save; drop --save-memory (save_memory) or choose a learning law."

@@ -97,7 +97,7 @@ def write_files(
     table = None
     if export_feedforward is not None:
         where = f"--export-feedforward {export_feedforward}"
-        table = feedforward_table(law, reference, done + 1)
+        table = feedforward_table(law, reference, done + 1, built.plant)
         refuse_non_finite(table, where)
         refuse_over_effort(table, reference.trajectory.t, robot, where, fix)
     failed: list[str] = []

@@ -256,10 +256,11 @@ def write_next(
         save_memory,
         write_table,
     )
+    from replearn.runs.api import build
     from replearn.runs.outputs import reason
 
     tr = reference.trajectory
-    if type(law).memory_fields:
+    if law.keeps_memory:
         refuse_non_finite(law.memory_state(), f"the memory of {law.name} after this trial")
     extra = None
     if record is not None:
@@ -267,7 +268,9 @@ def write_next(
         extra = {RECORD_PREFIX + k: v for k, v in record.to_arrays().items()}
     table = None
     if out is not None:
-        table = feedforward_table(law, reference, index)
+        # flexible joints: the law reads the motors too, on the desired motion
+        plant = build(config).plant if config.plant.kind == "flexible" else None
+        table = feedforward_table(law, reference, index, plant)
         refuse_non_finite(table, f"--out {out}")
         refuse_over_effort(table, tr.t, robot, f"--out {out}", "lower the gain in --config")
     flag, path = "--save-memory", save

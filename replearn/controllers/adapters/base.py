@@ -114,6 +114,11 @@ class OverPlant(Controller):
         """What the adapter itself keeps from a trial (a force memory, say)."""
 
     # -- memory and gains: the inner law's, then the adapter's own -------------------------
+    @property
+    def keeps_memory(self) -> bool:
+        """The inner law's or the adapter's own memory."""
+        return self.inner.keeps_memory or bool(type(self).memory_fields)
+
     def memory_state(self) -> dict[str, np.ndarray]:
         """The inner law's memory (``inner/NAME``) and the adapter's own (its ``memory``).
 
@@ -124,7 +129,7 @@ class OverPlant(Controller):
         if type(self.inner).memory_fields:
             out.update({f"inner/{k}": v for k, v in self.inner.memory_state().items()})
         if type(self).memory_fields or not out:
-            out.update(super().memory_state())
+            out.update(super().memory_state())  # (raises where neither keeps one)
         return out
 
     def load_memory(self, state: dict[str, np.ndarray]) -> None:
