@@ -239,6 +239,10 @@ def test_every_law_batches_bit_for_bit(law):
          "known_delay": 1},  # fmt: skip
         {"controller": "norm-optimal", "encoder_resolution": 1e-4},
         {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8"},
+        # the force and the motors recorded as read, late, as run_trial records them
+        {"controller": "pd-feedforward", "wall": "x=0.7", "robot": "two_link_ch8",
+         "measure_delay": 1},  # fmt: skip
+        {"controller": "two-mode", "flexible": "1e4,0.1", "measure_delay": 2},
     ],
     ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()),
 )

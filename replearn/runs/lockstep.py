@@ -126,12 +126,6 @@ def lockstep_trial(
             y = _stacked_measurement(
                 [p.measure(xb, ub) for p, xb, ub in zip(plants, xs, u, strict=True)]
             )
-            for name in ("motor_q", "motor_v", "force"):
-                value = getattr(y, name)
-                if value is not None:
-                    if name not in extra:
-                        extra[name] = np.empty((B, N + 1, value.shape[1]))
-                    extra[name][:, i] = value
         Q[:, i], V[:, i] = y.q, y.v
         if NQ is not None and NV is not None:
             if quiet is None:
@@ -145,6 +139,13 @@ def lockstep_trial(
         if readings is not None:
             readings.append(y)
             y = readings[0]
+        if not vector:  # the motors and the force as the law reads them (late), as run_trial
+            for name in ("motor_q", "motor_v", "force"):
+                value = getattr(y, name)
+                if value is not None:
+                    if name not in extra:
+                        extra[name] = np.empty((B, N + 1, value.shape[1]))
+                    extra[name][:, i] = value
         if sensed:
             QM[:, i], VM[:, i] = y.q, y.v
         if i == N:
