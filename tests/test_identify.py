@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import replearn
 from replearn import learn, load_robot
 from replearn.analysis.identify import FIT_TOLERANCE, fit_parameters
 from replearn.controllers.base import Task
@@ -294,3 +295,19 @@ def test_norm_optimal_keeps_a_fit_that_still_explains_the_trial():
     assert len(fits) == 2 and all(f is not None and f.used for f in fits)
     assert fits[1].residual == fits[0].residual, "trial 2's update kept trial 1's fit"
     assert law.fit.residual_on(history.trials[-1]) <= 1.1 * law.fit.residual + 1e-6
+
+
+@pytest.mark.slow
+def test_norm_optimal_on_the_handless_panda_with_its_friction_at_the_default_model_error():
+    """Issue 21's case: the first update's step on the fit with friction was refused (its
+    prediction NaN) and the second trial replayed the first; now the update falls back to the
+    fit without friction at once, and the law converges (6 trials of 1 s, about 10 s)."""
+    e = np.array(
+        replearn.run(
+            "panda", controller="norm-optimal", trials=6, duration=1.0,
+            joint_friction="panda", remove_tool="panda_hand",
+        ).series("rms_error")
+    )  # fmt: skip
+    assert np.all(np.isfinite(e))
+    assert e[1] < 0.5 * e[0], e
+    assert e[-1] < 0.1 * e[0], e

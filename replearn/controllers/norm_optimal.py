@@ -113,6 +113,7 @@ class ModelILC(Controller):
         self._record = NormOptimalRecord()
         self.fit: Fit | None = None
         self._fit_refused = False  # said once per run
+        self._fit_friction = True  # fits may add joint friction (until a back-off after one)
         self._prediction: np.ndarray | None = None
         # the last trial model linearised (G, states, commands), kept while it still holds
         self._linearised: tuple[TrialModel, np.ndarray, np.ndarray] | None = None
@@ -162,7 +163,9 @@ class ModelILC(Controller):
         loop = self.loop_k = self.loop
         if self.options.identify:
             if not self._fit_holds(trial):
-                self.fit = fit_parameters(self.task.model, trial, self.task.plant)
+                self.fit = fit_parameters(
+                    self.task.model, trial, self.task.plant, friction=self._fit_friction
+                )
             assert self.fit is not None
             if self.fit.used:
                 loop = dataclasses.replace(loop, plant=self.fit.plant(self.task.plant))
@@ -229,6 +232,26 @@ class ModelILC(Controller):
             self._learn(trial)
 
     def _learn(self, trial: Trial) -> None:
+        try:
+            self._update(trial)
+        except FloatingPointError:
+            if not self._drop_friction():
+                raise
+            self._update(trial)  # once more, on the fit without the joint friction
+
+    def _drop_friction(self) -> bool:
+        """Leave joint friction out of the later fits where the last used fit had it.
+
+        Returns whether it did (the next update then fits and linearises afresh).
+        """
+        if self.fit is None or not self.fit.used or self.fit.friction is None:
+            return False
+        self._fit_friction = False
+        self.fit = None
+        self._linearised = None
+        return True
+
+    def _update(self, trial: Trial) -> None:
         G = self.trial_model_of(trial)
         e = trial.measured_error[1:]
         u_k = trial.u_feedforward
@@ -444,9 +467,15 @@ class NormOptimal(ModelILC):
         self.W = self.S + self.R
 
     def back_off(self, factor: float) -> bool:
-        """The weight S of the change of u divided by ``factor``: smaller, surer steps."""
+        """The weight S of the change of u divided by ``factor``: smaller, surer steps.
+
+        Where the update that made the trial worse linearised a fit with joint friction, the
+        later fits leave the friction out (the rigid bodies and the armature only); so does
+        an update whose step on such a fit is refused (:meth:`learn`), at once.
+        """
         self.S = self.S / factor
         self.W = self.S + self.R
+        self._drop_friction()
         return True
 
     def step(self, G: TrialModel, e: np.ndarray, u: np.ndarray, trial: Trial) -> np.ndarray:
