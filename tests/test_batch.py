@@ -338,3 +338,25 @@ def test_runs_of_one_model_and_motion_share_the_resets_computations(monkeypatch)
     assert laws[0].u.tobytes() == laws[1].u.tobytes() and laws[0].u is not laws[1].u
     assert laws[0].condition == laws[1].condition
     assert laws[0].u.tobytes() != laws[2].u.tobytes()
+
+
+def test_compiled_off_keeps_the_batch_out_of_the_compiled_library(monkeypatch):
+    # --compiled off says 'never': the lockstep batch's exact dynamics steps in Python then,
+    # and runs that differ in it do not batch together.
+    from replearn.runs import compiled
+
+    asked = []
+    real = compiled.lockstep
+
+    def counted(models):
+        asked.append(len(models))
+        return real(models)
+
+    monkeypatch.setattr(compiled, "lockstep", counted)
+    base = config_of("two_link_ch4", controller="pd", trials=1, duration=0.05)
+    off = [base.with_changes(compiled="off", seed=s) for s in (1, 2)]
+    assert can_batch(off) and not can_batch([base, off[0]])
+    run_batch(off, dynamics="loop")
+    assert asked == []
+    run_batch([base, base.with_changes(seed=2)], dynamics="loop")
+    assert asked, "with compiled auto the batch asks for the library"

@@ -35,6 +35,7 @@ KEY_FIELDS = (
     "dt",
     "trials",
     "integrator",
+    "compiled",
     "saturate",
     "initial_error",
     "max_samples",
@@ -219,6 +220,7 @@ def _learn_batch(runs: list[_Run], config: RunConfig, dynamics: str) -> None:
         measure_delay=config.measure_delay,
         command_delay=config.command_delay,
         resolution=config.encoder_resolution,
+        compiled=config.compiled,  # 'off': the exact dynamics steps in Python too
     )
     trials = config.trials
     for k in range(1, trials + 1):

@@ -103,7 +103,7 @@ def lockstep_trial(
     sensed = NQ is not None or readings is not None or resolution > 0
 
     if vector:
-        advance = _stepper(plants, n, dynamics, settings.integrator, dt)
+        advance = _stepper(plants, n, dynamics, settings, dt)
     steps = [_step_of(p, settings.integrator, dt) for p in plants]
 
     # Run-major (B, N + 1, n): each run's series is a contiguous block, handed to its Trial
@@ -278,14 +278,16 @@ def _model_key(model: pin.Model) -> bytes:
 
 
 def _stepper(
-    plants: Sequence[Plant], n: int, how: str, name: str, dt: float
+    plants: Sequence[Plant], n: int, how: str, settings: TrialSettings, dt: float
 ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """(x, u) -> the (B, 2n) states one step of dt later (RK4, else semi-implicit Euler).
 
-    'loop' runs in the compiled library where it can be had (pin.aba per run in one call:
-    the same aba, the same arithmetic, no Python between the runs), else in Python.
+    'loop' runs in the compiled library where it can be had and ``settings.compiled`` is
+    not 'off' (pin.aba per run in one call: the same aba, the same arithmetic, no Python
+    between the runs), else in Python.
     """
-    if how == "loop":
+    name = settings.integrator
+    if how == "loop" and settings.compiled != "off":
         from replearn.runs.compiled import lockstep
 
         compiled = lockstep([p.robot.model for p in plants])
