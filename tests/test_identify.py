@@ -294,3 +294,17 @@ def test_norm_optimal_keeps_a_fit_that_still_explains_the_trial():
     assert len(fits) == 2 and all(f is not None and f.used for f in fits)
     assert fits[1].residual == fits[0].residual, "trial 2's update kept trial 1's fit"
     assert law.fit.residual_on(history.trials[-1]) <= 1.1 * law.fit.residual + 1e-6
+
+
+def test_a_richer_fit_that_cannot_be_used_does_not_replace_one_that_can():
+    """A used fit stays over a richer one with half its residual whose M is indefinite."""
+    from replearn.analysis.identify import Fit, _richer
+
+    robot = load_robot("two_link_ch4")
+    used = Fit(robot, 4e-3, 0.2, True)
+    indefinite = Fit(robot, 1e-3, 0.2, False, "the fitted M is not positive definite")
+    better = Fit(robot, 1e-3, 0.2, True)
+    assert _richer(used, indefinite) is used
+    assert _richer(used, better) is better
+    unused = Fit(robot, 4e-2, 0.2, False, "explains the torques to 4 % only")
+    assert _richer(unused, indefinite) is indefinite  # neither used: the lower residual

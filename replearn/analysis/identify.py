@@ -221,7 +221,12 @@ def fit_parameters(
 
 
 def _richer(fit: Fit, richer: Fit) -> Fit:
-    """``richer`` (more columns) where its residual is below :data:`RICHER` of ``fit``'s."""
+    """``richer`` (more columns) where its residual is below :data:`RICHER` of ``fit``'s.
+
+    Not where ``fit`` is used and ``richer`` is not (its M indefinite): the usable one stays.
+    """
+    if fit.used and not richer.used:
+        return fit
     return richer if richer.residual < RICHER * fit.residual else fit
 
 
