@@ -360,3 +360,35 @@ def test_compiled_off_keeps_the_batch_out_of_the_compiled_library(monkeypatch):
     assert asked == []
     run_batch([base, base.with_changes(seed=2)], dynamics="loop")
     assert asked, "with compiled auto the batch asks for the library"
+
+
+def test_the_shared_table_takes_threads(monkeypatch):
+    # runs in threads (a Dask worker with several) fill and trim one table: no
+    # 'dictionary changed size during iteration'
+    import sys
+    import threading
+
+    from replearn.controllers import base
+
+    monkeypatch.setattr(base, "_SHARED", {})
+    errors = []
+
+    def work(t):
+        try:
+            for k in range(2000):
+                got = base.shared((t, k), lambda k=k: np.full(10, float(k)))
+                assert got[0] == k
+        except Exception as exc:  # noqa: BLE001 - what a thread raised, to the test
+            errors.append(repr(exc))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(t,)) for t in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert errors == [] and len(base._SHARED) <= base.SHARED_KEEP

@@ -6,6 +6,7 @@ import dataclasses
 import hashlib
 import importlib
 import json
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Hashable, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -57,6 +58,7 @@ class BatchCommand:
 _SHARED: dict[Hashable, np.ndarray] = {}
 SHARED_KEEP = 16
 SHARED_BYTES = 64 * 2**20
+_SHARED_LOCK = threading.Lock()  # runs in threads (a Dask worker's) share the table
 
 
 def along_key(model: Robot | None, *arrays: np.ndarray) -> bytes:
@@ -75,14 +77,18 @@ def shared(key: Hashable, compute: Callable[[], np.ndarray]) -> np.ndarray:
     nominal model and one motion (a batch, a sweep's worker) compute it once. ``key`` holds
     everything the result depends on (:func:`along_key`): the result is the same bytes.
     """
-    found = _SHARED.get(key)
+    with _SHARED_LOCK:
+        found = _SHARED.get(key)
     if found is None:
         found = np.array(compute())
         if found.nbytes <= SHARED_BYTES:
-            held = sum(a.nbytes for a in _SHARED.values())
-            while _SHARED and (len(_SHARED) >= SHARED_KEEP or held + found.nbytes > SHARED_BYTES):
-                held -= _SHARED.pop(next(iter(_SHARED))).nbytes
-            _SHARED[key] = found
+            with _SHARED_LOCK:
+                held = sum(a.nbytes for a in _SHARED.values())
+                while _SHARED and (
+                    len(_SHARED) >= SHARED_KEEP or held + found.nbytes > SHARED_BYTES
+                ):
+                    held -= _SHARED.pop(next(iter(_SHARED))).nbytes
+                _SHARED[key] = found
     return found.copy()
 
 
