@@ -516,3 +516,13 @@ def test_offline_learn_with_a_known_delay_is_the_simulated_learn(tmp_path):
     # a memory learnt on the late motion is not loaded into a run told of no delay
     with pytest.raises(ReplearnError, match="1 sample late"):
         replearn.run(h.config.with_changes(known_delay=0, memory=str(tmp_path / "sim.npz")))
+
+
+def test_a_known_delay_as_long_as_the_trial_is_refused():
+    """Told a delay of the whole trial, the law would be given the motion's start alone."""
+    config = RunConfig(robot="two_link_ch4", duration=0.3, trials=1)
+    steps = build(config).trajectory.steps
+    with pytest.raises(ReplearnError, match=f"known_delay {steps} samples is not shorter") as exc:
+        replearn.run(config.with_changes(known_delay=steps))
+    assert "\n" not in str(exc.value)
+    assert len(replearn.run(config.with_changes(known_delay=steps - 1))) == 1

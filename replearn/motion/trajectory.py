@@ -109,9 +109,18 @@ class Trajectory:
         The start (position, velocity and acceleration) is held for the first k samples; k = 0
         is this motion itself. Named '<name>, k samples late' (a memory learnt on it is told
         apart from one learnt on the motion itself).
+
+        Raises:
+            ReplearnError: k of the motion's steps or more (every sample would be the start).
         """
         if k == 0:
             return self
+        if k >= self.steps:
+            raise ReplearnError(
+                f"known_delay {k} samples is not shorter than the trial ({self.steps} steps of "
+                f"{self.dt:g} s): the law would be given the start alone; give the robot's "
+                "measure delay (a few samples) or a longer trial."
+            )
         late = late_samples(self.t.size, k)
         word = "sample" if k == 1 else "samples"
         return Trajectory(
