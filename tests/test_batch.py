@@ -342,3 +342,57 @@ def test_runs_of_one_model_and_motion_share_the_resets_computations(monkeypatch)
     assert laws[0].u.tobytes() == laws[1].u.tobytes() and laws[0].u is not laws[1].u
     assert laws[0].condition == laws[1].condition
     assert laws[0].u.tobytes() != laws[2].u.tobytes()
+
+
+def test_compiled_off_keeps_the_batch_out_of_the_compiled_library(monkeypatch):
+    # --compiled off says 'never': the lockstep batch's exact dynamics steps in Python then,
+    # and runs that differ in it do not batch together.
+    from replearn.runs import compiled
+
+    asked = []
+    real = compiled.lockstep
+
+    def counted(models):
+        asked.append(len(models))
+        return real(models)
+
+    monkeypatch.setattr(compiled, "lockstep", counted)
+    base = config_of("two_link_ch4", controller="pd", trials=1, duration=0.05)
+    off = [base.with_changes(compiled="off", seed=s) for s in (1, 2)]
+    assert can_batch(off) and not can_batch([base, off[0]])
+    run_batch(off, dynamics="loop")
+    assert asked == []
+    run_batch([base, base.with_changes(seed=2)], dynamics="loop")
+    assert asked, "with compiled auto the batch asks for the library"
+
+
+def test_the_shared_table_takes_threads(monkeypatch):
+    # runs in threads (a Dask worker with several) fill and trim one table: no
+    # 'dictionary changed size during iteration'
+    import sys
+    import threading
+
+    from replearn.controllers import base
+
+    monkeypatch.setattr(base, "_SHARED", {})
+    errors = []
+
+    def work(t):
+        try:
+            for k in range(2000):
+                got = base.shared((t, k), lambda k=k: np.full(10, float(k)))
+                assert got[0] == k
+        except Exception as exc:  # noqa: BLE001 - what a thread raised, to the test
+            errors.append(repr(exc))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(t,)) for t in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert errors == [] and len(base._SHARED) <= base.SHARED_KEEP

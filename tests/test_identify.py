@@ -311,3 +311,17 @@ def test_norm_optimal_on_the_handless_panda_with_its_friction_at_the_default_mod
     assert np.all(np.isfinite(e))
     assert e[1] < 0.5 * e[0], e
     assert e[-1] < 0.1 * e[0], e
+
+
+def test_a_richer_fit_that_cannot_be_used_does_not_replace_one_that_can():
+    """A used fit stays over a richer one with half its residual whose M is indefinite."""
+    from replearn.analysis.identify import Fit, _richer
+
+    robot = load_robot("two_link_ch4")
+    used = Fit(robot, 4e-3, 0.2, True)
+    indefinite = Fit(robot, 1e-3, 0.2, False, "the fitted M is not positive definite")
+    better = Fit(robot, 1e-3, 0.2, True)
+    assert _richer(used, indefinite) is used
+    assert _richer(used, better) is better
+    unused = Fit(robot, 4e-2, 0.2, False, "explains the torques to 4 % only")
+    assert _richer(unused, indefinite) is indefinite  # neither used: the lower residual
