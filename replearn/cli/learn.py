@@ -12,6 +12,7 @@ EFFORT = {"rad": "N m", "m": "N", "rad|m": "N m|N"}
 
 def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
     """The ``learn`` subcommand's parser (``help``: its line in ``replearn --help``)."""
+    from replearn.cli.parser import add_field_option
     from replearn.runs.logs import DEFAULT_TOPIC
 
     p = sub.add_parser("learn", help=help)
@@ -29,20 +30,9 @@ def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
         help=f"the JointState topic of a bag (default {DEFAULT_TOPIC}); effort is the command",
     )
     p.add_argument("--memory", metavar="MEM.npz", help="the law's memory before this trial")
-    p.add_argument(
-        "--known-delay",
-        type=int,
-        metavar="K",
-        help="the logged readings are K samples late (the config's known_delay): the law is "
-        "given the motion K samples late, so the true motion follows it",
-    )
-    p.add_argument(
-        "--supervise",
-        choices=("on", "off"),
-        help="on (the config's default): a round that got worse sends the next back to the "
-        "best round's memory with the law's learning gain lowered (the record is kept in the "
-        "memory file); off: the law as given",
-    )
+    # the run description's own options (help, unit and check declared once, in RunConfig)
+    add_field_option(p, "known_delay")
+    add_field_option(p, "supervise")
     p.add_argument("--out", metavar="NEXT.csv", help="the next trial's feedforward (CSV)")
     p.add_argument(
         "--save-memory",
@@ -67,15 +57,14 @@ def run_learn(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     if args.memory is not None:
         config = config.with_changes(memory=args.memory)
-    if args.known_delay is not None:
-        config = config.with_changes(known_delay=args.known_delay)
+    given = {k: getattr(args, k) for k in ("known_delay", "supervise") if hasattr(args, k)}
+    if given:
+        config = config.with_changes(**given)
     outputs = {"--out": args.out, "--save-memory": args.save_memory}
     inputs = {"--config": args.config, "--trial": args.trial, **config.input_files()}
     refuse_clashes(outputs, inputs)
     check_output(args.out, "--out", (".csv",))
     check_output(args.save_memory, "--save-memory", (".npz",))
-    if args.supervise is not None:
-        config = config.with_changes(supervise=args.supervise == "on")
     law, robot, reference, done = prepared_law(config)
     supervisor = round_supervisor(config, law, reference.trajectory.steps, config.supervise)
     index = done + 1

@@ -77,6 +77,29 @@ def _default_text(f: dataclasses.Field) -> str:
     return f"{f.default:g}" if isinstance(f.default, float) else str(f.default)
 
 
+def add_field_option(p: argparse.ArgumentParser, name: str) -> None:
+    """RunConfig field ``name`` as the flag ``--NAME`` (its option's help, unit, check).
+
+    The flag's value is read and checked as the field's; not given, it is not set on the
+    namespace (``argparse.SUPPRESS``), so a ``--config`` file's value stands.
+    """
+    from replearn.runs.config import RunConfig
+
+    f = next(f for f in dataclasses.fields(RunConfig) if f.name == name)
+    m = f.metadata
+    unit = f" ({m['unit']})" if m["unit"] else ""
+    choices = f"; one of {', '.join(m['choices'])}" if m["choices"] else ""
+    aliases = ["--plant"] if f.name == "simulator" else []  # --plant mujoco
+    p.add_argument(
+        f"--{f.name.replace('_', '-')}",
+        *aliases,
+        default=argparse.SUPPRESS,
+        type=_nonempty(f"--{f.name}") if m["kind"] == "word" else _field_type(f),
+        metavar=f.name.upper(),
+        help=f"{m['help']}{unit}{choices} (default: {_default_text(f)})",
+    )
+
+
 def add_run_options(run: argparse.ArgumentParser, outputs: bool = True) -> None:
     """Every RunConfig field as a flag (defaults from the config, so --config can be topped).
 
@@ -105,18 +128,7 @@ def add_run_options(run: argparse.ArgumentParser, outputs: bool = True) -> None:
     for f in dataclasses.fields(RunConfig):
         if f.name in special or "kind" not in f.metadata:
             continue
-        m = f.metadata
-        unit = f" ({m['unit']})" if m["unit"] else ""
-        choices = f"; one of {', '.join(m['choices'])}" if m["choices"] else ""
-        aliases = ["--plant"] if f.name == "simulator" else []  # --plant mujoco
-        run.add_argument(
-            f"--{f.name.replace('_', '-')}",
-            *aliases,
-            default=S,
-            type=_nonempty(f"--{f.name}") if m["kind"] == "word" else _field_type(f),
-            metavar=f.name.upper(),
-            help=f"{m['help']}{unit}{choices} (default: {_default_text(f)})",
-        )
+        add_field_option(run, f.name)
     run.add_argument(
         "--noise",
         action="store_true",
