@@ -145,8 +145,10 @@ def test_two_mode_runs_in_python_where_the_dot_is_not_numpys(monkeypatch):
         return type(law).command(law, i, y)
 
     monkeypatch.setattr(law, "command", command)
-    auto = run_trial(plant, law, traj, 2, TrialSettings())
-    assert len(called) == traj.steps  # the Python loop ran
+    monkeypatch.setattr(compiled, "_said", set())
+    with pytest.warns(ReplearnWarning, match="sums e . e over 2 joints"):
+        auto = run_trial(plant, law, traj, 2, TrialSettings())
+    assert len(called) == traj.steps  # the Python loop ran, and said why once
     on = run_trial(plant, law, traj, 2, TrialSettings(compiled="on"))
     assert len(called) == traj.steps and np.abs(auto.q - on.q).max() <= 1e-12
 

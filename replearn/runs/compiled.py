@@ -349,8 +349,9 @@ def compiled_trial(
     form = 1
     if rf is not None:
         found = lib.dot_form(n)
-        if found is None and mode == "auto":
-            return None  # numpy sums e @ e otherwise here: within rounding, as exact=False
+        if found is None and mode == "auto":  # within rounding only, as exact=False: say so
+            say_once(f"numpy sums e . e over {n} joints in an order the library does not copy")
+            return None
         form = 1 if found is None else found
     state = np.array(x, dtype=float)
     Q, V = np.empty((N + 1, n)), np.empty((N + 1, n))
