@@ -62,7 +62,7 @@ def planar4_path() -> str:
 
 
 def cases() -> dict[str, dict]:
-    """Case name -> the RunConfig fields that make its true robot (model error 0 for all)."""
+    """Case name -> the RunConfig fields that make its true robot (model error 0 unless named)."""
     out: dict[str, dict] = {}
     arms = {"panda": "panda", "ur5": "ur5", "xarm7": "xarm7", "kinova": "kinova",
             "planar4": planar4_path(), "z1": "z1"}  # fmt: skip
@@ -95,6 +95,11 @@ def cases() -> dict[str, dict]:
         "measure_delay": 1,
         "command_delay": 2,
     }
+    # the default model error (0.2, the model's bodies scaled) on top of the friction cases
+    out["panda friction, model error 0.2"] = {"robot": "panda", "joint_friction": "panda",
+                                              "model_error": 0.2}  # fmt: skip
+    out["panda no hand + friction, model error 0.2"] = {**hand, "joint_friction": "panda",
+                                                        "model_error": 0.2}  # fmt: skip
     # the same measure delays with the law told of them (known_delay): ", known"
     for name, fields in list(out.items()):
         if fields.get("measure_delay"):
@@ -104,7 +109,9 @@ def cases() -> dict[str, dict]:
 
 def one(fields: dict, law: str, trials: int, duration: float | None) -> dict[str, object]:
     """One case under one law: every trial's RMS error (rad) and clipped steps, the floor."""
-    config = RunConfig(**fields, controller=law, trials=trials, duration=duration, model_error=0.0)
+    config = RunConfig(
+        **({"model_error": 0.0} | fields), controller=law, trials=trials, duration=duration
+    )
     try:
         history = run(config)
     except ReplearnError as exc:  # a DivergenceError carries the trials before it
