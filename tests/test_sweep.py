@@ -40,17 +40,22 @@ seed = [0, 1]
 """
 
 #: 24 runs at dt 0.1 ms (about 0.15 s each): long enough to be killed halfway.
+#: 24 runs of about a third of a second each (compiled trials), one task each (batch = 1, so
+#: every run is a part file of its own and the kill comes between them).
 SPEC_KILL = """
 [base]
 robot = "two_link_ch4"
 controller = "pd-feedforward"
 trials = 2
-duration = 0.3
+duration = 3.0
 dt = 1e-4
 
 [grid]
 gains.beta = [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
 model_error = [0.0, 0.1, 0.2, 0.3]
+
+[sweep]
+batch = 1
 """
 
 
