@@ -434,10 +434,10 @@ def test_an_adapter_keeps_the_inner_laws_memory_and_its_own(panda):
 def test_norm_optimal_refuses_a_step_its_unstable_model_predicts():
     """Every realistic difference at once with delays of 2 samples each way: the model
     norm-optimal fits to trial 1 (armature and friction, 0.94 % residual) is unstable along
-    the trial, its step predicting an RMS error of many rad. Refused before it is played:
-    trial 2 replays trial 1's memory, no step clipped. (With delays of 1 the fitted model
-    now learns the case to its floor, and the step of the earlier fit that had been refused
-    there is not made: docs/readings.md, "norm-optimal's fit: armature and smooth friction".)
+    the trial, its step predicting an RMS error that is not finite. Refused before it is
+    played, and made again at once on the fit without joint friction (one line says so): no
+    supervisor line, trial 2 below trial 1, no step clipped. (Before that fallback trial 2
+    replayed trial 1's memory; docs/readings.md, "norm-optimal at the default model error".)
     """
     fields = dict(
         remove_tool="panda_hand", perturb=0.3, joint_friction="panda", armature=0.05,
@@ -447,8 +447,10 @@ def test_norm_optimal_refuses_a_step_its_unstable_model_predicts():
         warnings.simplefilter("always")
         history = replearn.run("panda", controller="norm-optimal", trials=3, model_error=0,
                                **fields)  # fmt: skip
-    lines = [str(w.message) for w in caught if "supervisor:" in str(w.message)]
-    assert any("trial 1: its update failed (FloatingPointError" in line for line in lines), lines
+    said = [str(w.message) for w in caught]
+    again = [m for m in said if "made again on the model fitted without joint friction" in m]
+    assert len(again) == 1 and "step after trial 1 predicts an RMS error of nan" in again[0], said
+    assert not [m for m in said if "supervisor:" in m], said
     rms = _rms(history)
-    assert rms[1] == pytest.approx(rms[0], rel=1e-12)
+    assert rms[1] < 0.8 * rms[0] and rms[2] < rms[1], rms
     assert history.series("saturated_steps")[1] == 0

@@ -12,7 +12,7 @@ EFFORT = {"rad": "N m", "m": "N", "rad|m": "N m|N"}
 
 def add_learn_parser(sub: Any, help: str) -> argparse.ArgumentParser:
     """The ``learn`` subcommand's parser (``help``: its line in ``replearn --help``)."""
-    from replearn.cli.parser import add_field_option
+    from replearn.cli.flags import add_field_option
     from replearn.runs.logs import DEFAULT_TOPIC
 
     p = sub.add_parser("learn", help=help)

@@ -234,16 +234,19 @@ class ModelILC(Controller):
     def _learn(self, trial: Trial) -> None:
         try:
             self._update(trial)
-        except FloatingPointError:
+        except FloatingPointError as exc:
             if not self._drop_friction():
                 raise
+            warnings.warn(
+                f"{exc}; the step is made again on the model fitted without joint friction, "
+                "and the later fits leave it out.",
+                ReplearnWarning,
+                stacklevel=3,
+            )
             self._update(trial)  # once more, on the fit without the joint friction
 
     def _drop_friction(self) -> bool:
-        """Leave joint friction out of the later fits where the last used fit had it.
-
-        Returns whether it did (the next update then fits and linearises afresh).
-        """
+        """Leave joint friction out of the later fits where the last used fit had it (if so)."""
         if self.fit is None or not self.fit.used or self.fit.friction is None:
             return False
         self._fit_friction = False
