@@ -12,7 +12,7 @@ from replearn.errors import ReplearnError
 from replearn.model.robot import Robot
 from replearn.plants.base import Plant
 from replearn.plants.flexible import FlexibleJoints
-from replearn.plants.friction import STICTION_SPEED, FrictionPlant
+from replearn.plants.friction import STICTION_SPEED, FrictionPlant, friction_torque
 
 #: the fit is used only where it explains the trial's torques to this fraction (relative RMS).
 FIT_TOLERANCE = 1e-2
@@ -72,7 +72,7 @@ class Fit:
         tau = (self.robot.regressors(qm, vm, a) @ self.robot.parameters).reshape(a.shape)
         tau += np.asarray(self.robot.model.armature, float) * a
         if self.damping is not None and self.friction is not None:
-            tau += self.damping * vm + self.friction * np.tanh(vm / self.stiction_speed)
+            tau += friction_torque(self.damping, self.friction, vm, self.stiction_speed)
         u = link_torque(trial, joints)[at]
         return float(np.linalg.norm(tau - u)) / max(float(np.linalg.norm(u)), 1e-300)
 

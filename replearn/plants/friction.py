@@ -27,6 +27,13 @@ from replearn.plants.rigid import RigidPlant
 STICTION_SPEED = 1e-3
 
 
+def friction_torque(
+    damping: np.ndarray, friction: np.ndarray, v: np.ndarray, stiction_speed: float
+) -> np.ndarray:
+    """D q' + F_c tanh(q' / v_s), N m: the joints' viscous and smoothed Coulomb friction."""
+    return damping * v + friction * np.tanh(v / stiction_speed)
+
+
 class FrictionPlant(RigidPlant):
     """A rigid plant with viscous damping and (smoothed) Coulomb friction at every joint."""
 
@@ -46,7 +53,7 @@ class FrictionPlant(RigidPlant):
         """(q', q'') with the joint friction taken from the command."""
         n = self._n
         q, v = x[:n], x[n:]
-        loss = self.damping * v + self.friction * np.tanh(v / self.stiction_speed)
+        loss = friction_torque(self.damping, self.friction, v, self.stiction_speed)
         out = np.empty(2 * n)
         out[:n] = v
         cfg = self._cfg
